@@ -1,0 +1,120 @@
+"""Split a problem into independent blocks [P08 eq. 26] and solve actuator-only dofs in closed form.
+
+Muscles couple only through the dofs they cross. The connected components of the bipartite
+muscle–dof graph (an edge where a muscle's moment arm about a dof is ever non-negligible) are
+independent programs: for a walking model, the right leg and the left leg. Dofs that no muscle
+crosses (pelvis residuals, lumbar and arm coordinate actuators) need no optimization over time:
+each sample's actuator controls follow from the joint moment in closed form.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from physinv.problem import Problem
+
+MOMENT_ARM_TOLERANCE_M = 1e-6
+"""A muscle crosses a dof when its |moment arm| exceeds this (m) at some sample."""
+
+
+@dataclass(frozen=True)
+class Block:
+    """One independent sub-problem and where its muscles, dofs and actuators sit in the parent."""
+
+    label: str
+    problem: Problem
+    muscle_index: np.ndarray
+    dof_index: np.ndarray
+    actuator_index: np.ndarray
+
+
+@dataclass(frozen=True)
+class ActuatorOnlyDofs:
+    """Dofs no muscle crosses, solved in closed form.
+
+    Per sample, min Σ_i w_i c_i² subject to Σ_i f_i c_i = τ (f = optimal force) gives
+    c_i = τ (f_i / w_i) / Σ_i (f_i² / w_i); controls outside their bounds, or a dof with a
+    nonzero moment and no actuator, are reported as infeasible (dof and times).
+    """
+
+    dof_index: np.ndarray
+    actuator_index: np.ndarray
+    controls: np.ndarray  # [K, A_only] actuator controls
+    infeasible: dict[str, list[float]]  # dof name -> times (s) where the moment cannot be met
+
+
+def crossing_matrix(problem: Problem, tol: float = MOMENT_ARM_TOLERANCE_M) -> np.ndarray:
+    """[N, J] bool: muscle j crosses dof n."""
+    return np.abs(problem.moment_arms).max(axis=0) > tol
+
+
+def decompose(problem: Problem, tol: float = MOMENT_ARM_TOLERANCE_M) -> tuple[list[Block], ActuatorOnlyDofs]:
+    """The independent muscle blocks and the closed-form actuator-only dofs of ``problem``."""
+    N, J = problem.n_dofs, problem.n_muscles
+    cross = crossing_matrix(problem, tol)
+    n_idx, j_idx = np.nonzero(cross)
+    # Bipartite graph: nodes 0..N-1 dofs, N..N+J-1 muscles.
+    graph = coo_matrix((np.ones(n_idx.size), (n_idx, N + j_idx)), shape=(N + J, N + J))
+    _, labels = connected_components(graph, directed=False)
+    muscle_dofs = cross.any(axis=1)
+    blocks: list[Block] = []
+    act_dof = np.array([problem.dof_index(d) for d in problem.actuators.dof], dtype=int)
+    seen = []
+    for j in range(J):
+        lab = labels[N + j]
+        if lab in seen:
+            continue
+        seen.append(lab)
+        muscles = np.flatnonzero(labels[N:] == lab)
+        dofs = np.flatnonzero((labels[:N] == lab) & muscle_dofs)
+        acts = np.flatnonzero(np.isin(act_dof, dofs))
+        label = _label(problem, muscles, len(blocks))
+        sub = problem.subset(muscles=muscles, dofs=dofs, actuators=acts, name=f"{problem.name}:{label}")
+        blocks.append(Block(label, sub, muscles, dofs, acts))
+    only = np.flatnonzero(~muscle_dofs)
+    return blocks, solve_actuator_only(problem, only)
+
+
+def _label(problem: Problem, muscles: np.ndarray, i: int) -> str:
+    names = [problem.muscle_names[j] for j in muscles]
+    if all(n.endswith("_r") for n in names):
+        return "right"
+    if all(n.endswith("_l") for n in names):
+        return "left"
+    return f"block{i}"
+
+
+def solve_actuator_only(problem: Problem, dofs: np.ndarray, weights: np.ndarray | None = None) -> ActuatorOnlyDofs:
+    """Closed-form controls of the actuators on dofs that no muscle crosses.
+
+    ``weights`` [A] are the cost weights of the actuators' squared controls (default 1).
+    """
+    K = problem.n_samples
+    A = len(problem.actuators)
+    w = np.ones(A) if weights is None else np.asarray(weights, float)
+    act_dof = np.array([problem.dof_index(d) for d in problem.actuators.dof], dtype=int)
+    acts = np.flatnonzero(np.isin(act_dof, dofs)) if A else np.zeros(0, int)
+    controls = np.zeros((K, acts.size))
+    infeasible: dict[str, list[float]] = {}
+    for n in dofs:
+        tau = problem.joint_moments[:, n]
+        mine = np.flatnonzero(act_dof[acts] == n)
+        name = problem.dof_names[n]
+        if mine.size == 0:
+            bad = np.flatnonzero(np.abs(tau) > 1e-9 * max(1.0, np.abs(tau).max()))
+            if bad.size:
+                infeasible[name] = problem.time[bad].tolist()
+            continue
+        ia = acts[mine]
+        f = problem.actuators.optimal_force[ia]
+        share = (f / w[ia]) / np.sum(f**2 / w[ia])
+        c = tau[:, None] * share[None, :]
+        lo, hi = problem.actuators.min_control[ia], problem.actuators.max_control[ia]
+        out = np.any((c < lo - 1e-12) | (c > hi + 1e-12), axis=1)
+        if out.any():
+            infeasible[name] = problem.time[out].tolist()
+        controls[:, mine] = np.clip(c, lo, hi)
+    return ActuatorOnlyDofs(np.asarray(dofs, int), acts, controls, infeasible)

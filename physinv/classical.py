@@ -1,0 +1,19 @@
+"""The classical inverse (static optimization) [P08 §3.2]: no activation dynamics.
+
+K independent programs min Σ_j (F_jk/C_j)^p s.t. Σ_j R_k F_k + B c_k = τ_k, 0 ≤ a ≤ 1, solved as
+one batched sparse program: the Phase I program of the block with the dynamics replaced by
+u = a (the program separates over samples, so its optimum is that of K separate solves).
+Forces use the same contraction model as the physiological inverse (force–length–velocity with
+a = activation, like OpenSim's Static Optimization), so the two differ only in physiology.
+"""
+from __future__ import annotations
+
+from physinv.phase1 import Phase1, Phase1Solution
+from physinv.transcription import Transcription
+
+
+def solve_classical(tr: Transcription, *, time_limit_s: float | None = None) -> Phase1Solution:
+    """Static optimization of a block; the report's phase is ``classical``."""
+    sol = Phase1(tr, None, dynamics=False).solve(time_limit_s=time_limit_s)
+    sol.report.phase = "classical"
+    return sol

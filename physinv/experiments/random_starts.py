@@ -1,0 +1,149 @@
+"""What the hot start buys: Phase II from random starts versus from the Phase I optimum [P08 §7.3].
+
+For one block, Phase II is compiled once and solved (1) from the Phase I optimum and (2) from N
+random points that meet only the bounds (a, u uniform within their bounds; bounded actuator
+controls uniform within theirs, unbounded ones 0), seeded, each with a time limit. Reported per
+start: exit class, objective, iterations, wall time, and excitation "nervousness" (mean total
+variation of the excitations over time, Σ_k |u_k+1 − u_k| averaged over muscles), and in the
+summary: exit-class counts, (f − f_hot)/f_hot and time relative to the hot start for the starts
+that converged.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from physinv.blocks import decompose
+from physinv.errors import PhysinvInputError
+from physinv.phase1 import Phase1
+from physinv.phase2 import Phase2
+from physinv.pipeline import identify_block, prepare_block
+from physinv.problem import Problem
+from physinv.settings import Settings
+from physinv.status import EXIT_CLASSES, SUCCESS
+
+
+def nervousness(u: np.ndarray, K: int, J: int) -> float:
+    """Mean over muscles of the total variation of the excitation history (1 = one full swing)."""
+    U = np.asarray(u).reshape(K, J)
+    return float(np.abs(np.diff(U, axis=0)).sum(axis=0).mean())
+
+
+@dataclass
+class StartOutcome:
+    start: int  # -1 = hot start
+    status: str
+    objective: float
+    iterations: int
+    wall_s: float
+    nervousness: float
+    seed: int | None = None
+
+
+@dataclass
+class RandomStartStudy:
+    """Hot start and random starts of Phase II on one block."""
+
+    block: str
+    muscles: int
+    samples: int
+    sample_rate_hz: float
+    phase1_s: float
+    hot: StartOutcome
+    starts: list[StartOutcome] = field(default_factory=list)
+    time_limit_s: float | None = None
+    seed: int = 0
+
+    def summary(self) -> dict[str, Any]:
+        """Counts per exit class and the converged starts' objective and time relative to the hot start."""
+        conv = [s for s in self.starts if s.status in SUCCESS]
+        f_hot, t_hot = self.hot.objective, self.hot.wall_s
+        rel = [(s.objective - f_hot) / abs(f_hot) for s in conv] if np.isfinite(f_hot) else []
+        ratio = [s.wall_s / t_hot for s in conv] if t_hot > 0 else []
+        pct = lambda x, q: float(np.percentile(x, q)) if len(x) else None  # noqa: E731
+        return {
+            "block": self.block,
+            "muscles": self.muscles,
+            "samples": self.samples,
+            "sample_rate_hz": self.sample_rate_hz,
+            "n_starts": len(self.starts),
+            "time_limit_s": self.time_limit_s,
+            "seed": self.seed,
+            "exit_classes": {c: sum(s.status == c for s in self.starts) for c in EXIT_CLASSES},
+            "converged_fraction": len(conv) / len(self.starts) if self.starts else None,
+            "hot_status": self.hot.status,
+            "hot_objective": f_hot,
+            "hot_time_s": t_hot,
+            "hot_iterations": self.hot.iterations,
+            "hot_nervousness": self.hot.nervousness,
+            "phase1_s": self.phase1_s,
+            "best_random_objective": min((s.objective for s in conv), default=None),
+            "median_random_time_s": pct([s.wall_s for s in conv], 50),
+            "median_random_iterations": pct([s.iterations for s in conv], 50),
+            "relative_objective": {"min": pct(rel, 0), "median": pct(rel, 50), "max": pct(rel, 100)},
+            "time_ratio": {"min": pct(ratio, 0), "median": pct(ratio, 50), "max": pct(ratio, 100)},
+            "at_hot_optimum_fraction": (sum(abs(r) <= 1e-6 for r in rel) / len(conv)) if conv else None,
+            "better_than_hot": sum(r < -1e-6 for r in rel),
+            "median_random_nervousness": pct([s.nervousness for s in conv], 50),
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"summary": self.summary(), "hot": asdict(self.hot), "starts": [asdict(s) for s in self.starts]}
+
+
+def random_point(ph2: Phase2, rng: np.random.Generator) -> np.ndarray:
+    """A point drawn uniformly within the bounds (unbounded coordinates at 0)."""
+    lo, hi = ph2.lbx, ph2.ubx
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    x = np.zeros(ph2.nx)
+    x[bounded] = rng.uniform(lo[bounded], hi[bounded])
+    return x
+
+
+def run_random_starts(problem: Problem, settings: Settings | None = None, *, block: str | int = 0,
+                      n_starts: int = 10, seed: int = 0, time_limit_s: float | None = 60.0,
+                      start_indices: list[int] | None = None,
+                      progress: Callable[[StartOutcome], None] | None = None) -> RandomStartStudy:
+    """Hot start and ``n_starts`` random starts of Phase II on one block of ``problem``.
+
+    ``block`` is a block label ("right") or index. Start i uses seed ``seed + i`` so any subset of
+    starts (``start_indices``) can be run separately (batches, resumption) with the same points.
+    """
+    settings = settings or Settings()
+    blocks, _ = decompose(problem)
+    if isinstance(block, str):
+        match = [b for b in blocks if b.label == block]
+        if not match:
+            raise PhysinvInputError(f"no block {block!r}; blocks are {[b.label for b in blocks]}")
+        blk = match[0]
+    else:
+        if not 0 <= block < len(blocks):
+            raise PhysinvInputError(f"block index {block} out of range: {len(blocks)} blocks")
+        blk = blocks[block]
+    tr, model, _ = prepare_block(blk.problem, settings)
+    lin_models, _ = identify_block(blk.problem, settings)
+    ph1 = Phase1(tr, lin_models, initial=settings.initial).solve()
+    ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial, ipopt_options=settings.ipopt_options)
+    K, J = tr.K, tr.J
+    if not ph1.report.success:
+        hot = StartOutcome(-1, ph1.report.status, float("nan"), 0, 0.0, float("nan"))
+    else:
+        h = ph2.solve(ph1.a, ph1.u, ph1.c, hot=True, time_limit_s=time_limit_s)
+        hot = StartOutcome(-1, h.report.status, h.report.objective, h.report.iterations, h.report.wall_s,
+                           nervousness(h.u, K, J) if h.report.success else float("nan"))
+    study = RandomStartStudy(blk.label, J, K, problem.sample_rate, ph1.report.wall_s + ph1.report.build_s, hot,
+                             time_limit_s=time_limit_s, seed=seed)
+    indices = list(range(n_starts)) if start_indices is None else list(start_indices)
+    for i in indices:
+        rng = np.random.default_rng(seed + i)
+        x0 = random_point(ph2, rng)
+        nkj = K * J
+        s = ph2.solve(x0[:nkj], x0[nkj: 2 * nkj], x0[2 * nkj:], hot=False, time_limit_s=time_limit_s)
+        out = StartOutcome(i, s.report.status, s.report.objective, s.report.iterations, s.report.wall_s,
+                           nervousness(s.u, K, J) if s.report.success else float("nan"), seed + i)
+        study.starts.append(out)
+        if progress:
+            progress(out)
+    return study

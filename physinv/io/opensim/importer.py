@@ -1,0 +1,540 @@
+"""Import an OpenSim trial into physinv's arrays (parent side; never imports ``opensim``).
+
+`import_trial` validates the inputs here (files, time range, NaN, EMG), then runs
+``python -m physinv.io.opensim.worker request.json`` in a child process with a clean
+environment (``opensim`` and ``casadi`` cannot share a process, and ``import opensim`` edits
+``PATH``/``LD_LIBRARY_PATH``/``SIMBODY_HOME``, which would break casadi in later children). The
+worker writes an npz; this side reads it, adds EMG, vertical GRF, body mass and provenance, and
+reports data defects as `PhysinvDataWarning` s.
+
+Output keys are those of the reference bundles (``shared/reference/export/README.txt``), plus
+``emg``, ``emg_channel_names``, ``emg_map_channel``/``emg_map_muscle``, ``grf_vertical``,
+``grf_body_names``, ``body_mass`` and ``provenance`` (JSON string: inputs with sha256, time range,
+grid, settings, OpenSim version, warnings, created UTC).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import importlib.util
+import json
+import math
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time as _time
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from physinv.errors import OpenSimUnavailableError, PhysinvInputError
+from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
+from physinv.io.grf import read_external_loads, vertical_grf
+from physinv.io.sto import PhysinvDataWarning, coordinate_name, detect_degrees_mislabelled, read_table
+
+__all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
+           "save_bundle", "OUTPUT_KEYS"]
+
+#: keys of the reference bundle (README.txt array dictionary) that import_trial returns
+REFERENCE_KEYS = (
+    "time coord_names coord_types q qdot qddot all_coord_names q_all qdot_all qddot_all tau_id tau_id_all "
+    "coupler_dependent coupler_independent coupler_ddep_dind muscle_names lmt vmt moment_arm "
+    "norm_fiber_length norm_fiber_velocity cos_pennation fl_active fv f_passive fmax_eff f_damping "
+    "f_passive_tendon param_max_isometric_force param_optimal_fiber_length param_tendon_slack_length "
+    "param_pennation_angle_at_optimal param_max_contraction_velocity param_activation_time_constant "
+    "param_deactivation_time_constant param_tendon_strain_at_one_norm_force "
+    "param_passive_fiber_strain_at_one_norm_force param_active_force_width_scale param_fiber_damping "
+    "param_default_activation param_min_control param_max_control flag_ignore_tendon_compliance "
+    "flag_ignore_passive_fiber_force flag_ignore_activation_dynamics act_names act_coordinate "
+    "act_optimal_force act_min_control act_max_control act_is_reserve"
+).split()
+EXTRA_KEYS = ("emg emg_channel_names emg_map_channel emg_map_muscle grf_vertical grf_body_names body_mass "
+              "provenance").split()
+OUTPUT_KEYS = tuple(REFERENCE_KEYS) + tuple(EXTRA_KEYS)
+
+_TOL = 1e-9  # s, slack on time-range checks (grids built by floating-point sums)
+
+
+@dataclass(frozen=True)
+class CoordinateActuatorSpec:
+    """A CoordinateActuator added to the model before the reserves (generalized force = F_opt * u).
+
+    gait10dof18musc has no lumbar muscles: the reference adds
+    ``CoordinateActuatorSpec("lumbar_extension", 100.0, -1.0, 1.0, name="lumbar_ext")``.
+    """
+
+    coordinate: str
+    optimal_force: float
+    min_control: float = -1.0
+    max_control: float = 1.0
+    name: str | None = None
+
+    def as_request(self) -> dict:
+        return dict(coordinate=self.coordinate, optimal_force=float(self.optimal_force),
+                    min_control=float(self.min_control), max_control=float(self.max_control),
+                    name=self.name or f"{self.coordinate}_actuator")
+
+
+def _as_spec(x) -> CoordinateActuatorSpec:
+    if isinstance(x, CoordinateActuatorSpec):
+        s = x
+    elif isinstance(x, Mapping):
+        s = CoordinateActuatorSpec(**x)
+    else:
+        x = tuple(x)
+        if not 2 <= len(x) <= 5:
+            raise PhysinvInputError(
+                f"extra_coordinate_actuators: {x!r}: expected (coordinate, optimal_force[, min_control, "
+                "max_control[, name]])")
+        s = CoordinateActuatorSpec(*x)
+    if not (math.isfinite(s.optimal_force) and s.optimal_force > 0 and s.min_control < s.max_control):
+        raise PhysinvInputError(f"extra_coordinate_actuators: {s}: need optimal_force > 0 and min < max control")
+    return s
+
+
+# ----------------------------------------------------------------------------- environment
+def _opensim_dir() -> str | None:
+    try:
+        spec = importlib.util.find_spec("opensim")
+    except (ImportError, ValueError):
+        return None
+    if spec is None:
+        return None
+    locs = list(spec.submodule_search_locations or [])
+    if locs:
+        return locs[0]
+    return os.path.dirname(spec.origin) if spec.origin else None
+
+
+def opensim_available() -> bool:
+    """True when the optional ``opensim`` package is installed (checked without importing it)."""
+    return _opensim_dir() is not None
+
+
+def clean_environment(env: Mapping[str, str] | None = None) -> dict[str, str]:
+    """A copy of ``env`` (default ``os.environ``) without what ``import opensim`` adds.
+
+    Removes ``SIMBODY_HOME`` and every ``PATH`` / ``LD_LIBRARY_PATH`` / ``DYLD_LIBRARY_PATH`` entry
+    inside the opensim package folder; ``import opensim`` sets ``LD_LIBRARY_PATH`` (Linux) or
+    ``DYLD_LIBRARY_PATH`` (macOS) to a copy of ``PATH``, so such a variable equal to the cleaned
+    ``PATH`` is dropped too.
+    """
+    out = dict(os.environ if env is None else env)
+    d = _opensim_dir()
+    roots = {os.path.normpath(x) for x in ([d, os.path.realpath(d)] if d else [])}
+
+    def inside(p: str) -> bool:
+        q = os.path.normpath(p)
+        return any(q == r or q.startswith(r + os.sep) for r in roots)
+
+    out.pop("SIMBODY_HOME", None)
+    for var in ("PATH", "LD_LIBRARY_PATH", "DYLD_LIBRARY_PATH"):
+        if var in out:
+            parts = [p for p in out[var].split(os.pathsep) if p and not inside(p)]
+            out[var] = os.pathsep.join(parts)
+    for var in ("LD_LIBRARY_PATH", "DYLD_LIBRARY_PATH"):
+        if var in out and (out[var] == out.get("PATH") or not out[var]):
+            del out[var]
+    # make sure the child imports this very physinv (editable install or a source checkout)
+    root = str(Path(__file__).resolve().parents[3])
+    pp = [p for p in out.get("PYTHONPATH", "").split(os.pathsep) if p]
+    if root not in pp:
+        out["PYTHONPATH"] = os.pathsep.join([root] + pp)
+    return out
+
+
+# ----------------------------------------------------------------------------- helpers
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _file(path, role: str) -> Path:
+    if path is None:
+        raise PhysinvInputError(f"{role}: no file given")
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise PhysinvInputError(f"{role} file not found: {p}")
+    return p.resolve()
+
+
+def _make_grid(t_lo: float, t_hi: float, time_range, grid, sample_rate, where: str) -> np.ndarray:
+    if time_range is not None:
+        tr = tuple(float(x) for x in time_range)
+        if len(tr) != 2 or not all(math.isfinite(x) for x in tr) or tr[0] >= tr[1]:
+            raise PhysinvInputError(f"time_range must be (start, end) with start < end (s), got {time_range!r}")
+        if tr[0] < t_lo - _TOL or tr[1] > t_hi + _TOL:
+            raise PhysinvInputError(
+                f"time_range {tr[0]!r}..{tr[1]!r} s is outside the kinematics data {t_lo!r}..{t_hi!r} s "
+                f"in {where}; choose a range within it")
+    if grid is not None:
+        if sample_rate is not None:
+            raise PhysinvInputError("give either grid or sample_rate, not both")
+        g = np.asarray(grid, dtype=np.float64).reshape(-1)
+        if g.size < 2 or not np.all(np.isfinite(g)) or np.any(np.diff(g) <= 0):
+            raise PhysinvInputError("grid must be a finite, strictly increasing array of >= 2 times (s)")
+        lo, hi = (tr if time_range is not None else (t_lo, t_hi))
+        if g[0] < lo - _TOL or g[-1] > hi + _TOL:
+            raise PhysinvInputError(
+                f"grid {g[0]!r}..{g[-1]!r} s is outside the "
+                + (f"time_range {lo!r}..{hi!r} s" if time_range is not None else
+                   f"kinematics data {lo!r}..{hi!r} s in {where}"))
+        return g
+    sr = 100.0 if sample_rate is None else float(sample_rate)
+    if not (math.isfinite(sr) and sr > 0):
+        raise PhysinvInputError(f"sample_rate must be > 0 Hz, got {sample_rate!r}")
+    t0, t1 = tr if time_range is not None else (t_lo, t_hi)
+    dt = 1.0 / sr
+    n = int(math.floor((t1 - t0) / dt + 1e-6)) + 1
+    if n < 2:
+        raise PhysinvInputError(f"time range {t0}..{t1} s holds fewer than 2 samples at {sr} Hz")
+    return np.arange(t0, t0 + (n - 1) * dt + 0.5 * dt, dt)[:n]  # = np.arange(t0, t1 + eps, dt)
+
+
+def _check_cover(t: np.ndarray, grid: np.ndarray, what: str, where) -> None:
+    if grid[0] < t[0] - _TOL or grid[-1] > t[-1] + _TOL:
+        raise PhysinvInputError(
+            f"the grid {grid[0]!r}..{grid[-1]!r} s leaves the {what} time range {t[0]!r}..{t[-1]!r} s of "
+            f"{where}; cut time_range to the data")
+
+
+def _tail(path: Path, n: int = 15) -> str:
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    return "\n".join(lines[-n:])
+
+
+def save_bundle(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], *, compressed: bool = True) -> Path:
+    """Write arrays to ``path`` (npz) atomically: temporary file in the same folder, then os.replace."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            (np.savez_compressed if compressed else np.savez)(f, **arrays)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return p
+
+
+def _warn(msgs: list[str], msg: str) -> None:
+    msgs.append(msg)
+    warnings.warn(msg, PhysinvDataWarning, stacklevel=3)
+
+
+# ----------------------------------------------------------------------------- main entry
+def import_trial(
+    model: str | os.PathLike,
+    coordinates: str | os.PathLike,
+    *,
+    external_loads: str | os.PathLike | None = None,
+    emg: str | os.PathLike | EmgData | None = None,
+    emg_map: Mapping[str, str | Sequence[str]] | None = None,
+    emg_side: str | None = None,
+    function_based_paths: str | os.PathLike | None = None,
+    time_range: tuple[float, float] | None = None,
+    grid: Sequence[float] | np.ndarray | None = None,
+    sample_rate: float | None = None,
+    lowpass_hz: float | None = None,
+    model_processing: str = "mocoinverse",
+    reserves_optimal_force: float = 1.0,
+    residuals: tuple[float, float, float] = (250.0, 50.0, 1.0),
+    extra_coordinate_actuators: Sequence | None = None,
+    kinematics_padding: float | None = 0.5,
+    output: str | os.PathLike | None = None,
+    timeout_s: float = 1800.0,
+    keep_workdir: str | os.PathLike | None = None,
+) -> dict[str, np.ndarray]:
+    """Model + kinematics (+ GRF, EMG) -> the arrays of a muscle-redundancy problem on a time grid.
+
+    Parameters
+    ----------
+    model : ``.osim`` file.
+    coordinates : kinematics ``.sto``/``.mot`` (IK or RRA output; degrees converted when
+        ``inDegrees=yes``). Coupled (dependent) coordinates are recomputed from the independent ones
+        by assembling the model, so wrong values there (shared moco3dwalking: knee_angle_*_beta in
+        degrees) are harmless; they are reported.
+    external_loads : ExternalLoads ``.xml`` (its data file is resolved like OpenSim does); used by the
+        InverseDynamicsTool and for ``grf_vertical``. Without it ``tau_id`` has no ground reaction.
+    emg : ``.sto``/``.mot``/``.c3d``/``.csv`` file or an `EmgData`; resampled linearly onto the grid.
+    emg_map, emg_side : channel -> muscle(s) overrides and side filter, see `physinv.io.emg.map_channels`.
+    function_based_paths : FunctionBasedPathSet ``.xml`` -> ``ModOpReplacePathsWithFunctionBasedPaths``.
+    time_range : (start, end) s; default the whole kinematics file.
+    grid : explicit time grid (s), or ``sample_rate`` (Hz) for a uniform one from start to end
+        (default 100 Hz: ``np.arange(start, end + eps, 0.01)``, as the reference export).
+    lowpass_hz : low-pass the kinematics (OpenSim's ``TabOpLowPassFilter``, padded IIR) before
+        assembly, splines and inverse dynamics. Default None = no filter, like the reference and
+        MocoInverse. Many OpenSim users filter IK at 6 Hz (``lowpass_hz=6.0``); RRA output such as
+        the shared trials is smooth already.
+    model_processing : ``"mocoinverse"`` = exampleMocoInverse's operators (weld mtp_r/mtp_l if present,
+        residuals, rigid tendon, DeGrooteFregly2016, no passive fiber force, active force width x1.5,
+        function-based paths if given, reserves) or ``"none"`` (the model as is, plus the optional
+        paths/actuators).
+    reserves_optimal_force, residuals : ``ModOpAddReserves(F)`` and ``ModOpAddResiduals(rot, trans, bound)``.
+    extra_coordinate_actuators : CoordinateActuators added before the reserves, as
+        `CoordinateActuatorSpec` or tuples ``(coordinate, optimal_force, min, max[, name])``.
+    kinematics_padding : assemble and spline only the kinematics within [start - pad, end + pad] s
+        (long trials); None = the whole file. The shared trials' results change by < 1e-6 N·m.
+    output : also write the arrays there (npz, atomically). Nothing is written on error.
+    timeout_s : limit for the OpenSim worker process.
+    keep_workdir : keep the worker's files (request, log, ID model/setup/output) in this folder.
+
+    Returns
+    -------
+    dict of numpy arrays; keys `OUTPUT_KEYS`. ``json.loads(str(out["provenance"]))`` gives the record.
+    """
+    t_start = _time.perf_counter()
+    msgs: list[str] = []
+    if model_processing not in ("mocoinverse", "none"):
+        raise PhysinvInputError(f"model_processing must be 'mocoinverse' or 'none', got {model_processing!r}")
+    model_p = _file(model, "model (.osim)")
+    coords_p = _file(coordinates, "coordinates (kinematics .sto/.mot)")
+    inputs = {"model": model_p, "coordinates": coords_p}
+    loads_p = grf_data_p = None
+    if external_loads is not None:
+        loads_p = _file(external_loads, "external loads (.xml)")
+        grf_data_p, _ = read_external_loads(loads_p)
+        if not grf_data_p.is_file():
+            raise PhysinvInputError(f"external loads data file not found: {grf_data_p} (named by {loads_p})")
+        inputs["external_loads"] = loads_p
+        inputs["external_loads_data"] = grf_data_p.resolve()
+    fbp_p = None
+    if function_based_paths is not None:
+        fbp_p = _file(function_based_paths, "function-based paths (.xml)")
+        inputs["function_based_paths"] = fbp_p
+    emg_data: EmgData | None = None
+    if isinstance(emg, EmgData):
+        emg_data = emg
+    elif emg is not None:
+        inputs["emg"] = _file(emg, "EMG")
+        emg_data = read_emg(inputs["emg"])
+    if lowpass_hz is not None and not (math.isfinite(float(lowpass_hz)) and float(lowpass_hz) > 0):
+        raise PhysinvInputError(f"lowpass_hz must be None or > 0 Hz, got {lowpass_hz!r}")
+    if len(tuple(residuals)) != 3:
+        raise PhysinvInputError(f"residuals must be (rotational N·m, translational N, bound), got {residuals!r}")
+    if not float(reserves_optimal_force) > 0:
+        raise PhysinvInputError(f"reserves_optimal_force must be > 0, got {reserves_optimal_force!r}")
+    specs = [_as_spec(x) for x in (extra_coordinate_actuators or [])]
+    if not opensim_available():
+        raise OpenSimUnavailableError(
+            "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
+            'pip install "physinv[opensim]"')
+
+    # ---- kinematics: time range, grid, NaN within the window used
+    kin = read_table(coords_p, allow_nonfinite=True)
+    msgs += kin.warnings
+    g = _make_grid(float(kin.time[0]), float(kin.time[-1]), time_range, grid, sample_rate, str(coords_p))
+    if kinematics_padding is None:
+        window = (float(kin.time[0]), float(kin.time[-1]))
+    else:
+        pad = float(kinematics_padding)
+        if not pad >= 0:
+            raise PhysinvInputError(f"kinematics_padding must be >= 0 s or None, got {kinematics_padding!r}")
+        window = (max(float(kin.time[0]), g[0] - pad), min(float(kin.time[-1]), g[-1] + pad))
+    rows = (kin.time >= window[0] - _TOL) & (kin.time <= window[1] + _TOL)
+    sub = kin.data[rows]
+    if not np.all(np.isfinite(sub)):
+        k, j = np.argwhere(~np.isfinite(sub))[0]
+        raise PhysinvInputError(
+            f"{coords_p}: kinematics column {kin.columns[j]!r} is NaN/inf at time {float(kin.time[rows][k])!r} s "
+            f"(within the {window[0]:g}..{window[1]:g} s used); fill the gap or cut time_range")
+
+    # ---- GRF and EMG on the grid (before the slow part: fail fast)
+    grf_v = np.zeros((g.size, 0))
+    grf_bodies: list[str] = []
+    if loads_p is not None:
+        gtab, grf_bodies, gv = vertical_grf(loads_p)
+        msgs += gtab.warnings
+        _check_cover(gtab.time, g, "external loads", grf_data_p)
+        grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
+    else:
+        _warn(msgs, "no external_loads: tau_id contains no ground reaction forces, so the pelvis residuals "
+                    "carry the whole body weight. Pass the trial's ExternalLoads .xml.")
+    if emg_data is not None:
+        msgs += emg_data.warnings
+        _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
+        emg_g = resample_emg(emg_data.time, emg_data.data, g, name=str(emg_data.path or "EMG"))
+        emg_names = list(emg_data.channel_names)
+        if emg_map:
+            unknown = [c for c in emg_map if c not in emg_names]
+            if unknown:
+                raise PhysinvInputError(
+                    f"emg_map: channel(s) {unknown} are not in the EMG data {emg_data.path or ''}; "
+                    f"its channels are {emg_names}")
+    else:
+        if emg_map:
+            raise PhysinvInputError("emg_map given but no emg data")
+        emg_g, emg_names = np.zeros((g.size, 0)), []
+
+    # ---- the OpenSim worker
+    own_wd = keep_workdir is None
+    wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
+    wd.mkdir(parents=True, exist_ok=True)
+    try:
+        req = dict(
+            model=str(model_p), coordinates=str(coords_p),
+            external_loads=str(loads_p) if loads_p else None,
+            function_based_paths=str(fbp_p) if fbp_p else None,
+            model_processing=model_processing, residuals=[float(x) for x in residuals],
+            reserves_optimal_force=float(reserves_optimal_force),
+            extra_coordinate_actuators=[s.as_request() for s in specs],
+            lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
+            kinematics_window=None if kinematics_padding is None else list(window),
+            grid=[float(x) for x in g], workdir=str(wd),
+            output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
+        )
+        req_path = wd / "request.json"
+        req_path.write_text(json.dumps(req, indent=1))
+        log = wd / "worker.log"
+        t_w = _time.perf_counter()
+        with open(log, "w") as logf:
+            try:
+                proc = subprocess.run([sys.executable, "-m", "physinv.io.opensim.worker", str(req_path)],
+                                      env=clean_environment(), cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT,
+                                      timeout=timeout_s)
+                rc = proc.returncode
+            except subprocess.TimeoutExpired:
+                raise PhysinvInputError(
+                    f"OpenSim worker did not finish within {timeout_s:g} s (model {model_p}); raise timeout_s "
+                    f"or shorten the trial. Last log lines:\n{_tail(log)}") from None
+        worker_s = _time.perf_counter() - t_w
+        status = {}
+        if Path(req["status"]).is_file():
+            status = json.loads(Path(req["status"]).read_text())
+        if rc != 0 or not status.get("ok"):
+            err = status.get("error") or f"the worker exited with code {rc} without a message"
+            raise PhysinvInputError(
+                f"OpenSim could not import the trial (model {model_p.name}, coordinates {coords_p.name}): {err}\n"
+                f"--- last lines of the OpenSim log ({log if not own_wd else 'worker.log'}):\n{_tail(log)}")
+        with np.load(req["output"], allow_pickle=False) as z:
+            res = {k: z[k] for k in z.files}
+    finally:
+        if own_wd:
+            shutil.rmtree(wd, ignore_errors=True)
+    info = json.loads(str(res.pop("worker_info")))
+    for w in info.get("warnings", []):
+        _warn(msgs, w)
+
+    # ---- defects and actuation reports
+    _report_assembly(msgs, info, res, coords_p)
+    rot_free = [n for n, t in zip(res["coord_names"].tolist(), res["coord_types"].tolist()) if t == "rotational"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysinvDataWarning)
+        bad = detect_degrees_mislabelled(kin, rot_free)
+    if bad:
+        _warn(msgs, f"{coords_p}: inDegrees=no but free rotational column(s) {bad} are implausible as radians "
+                    "(|q| > 7 or range > 2π); they are probably in degrees and were NOT corrected. Fix the file.")
+    _report_actuation(msgs, res, specs)
+
+    # ---- EMG mapping
+    muscles = res["muscle_names"].tolist()
+    if emg_names:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            mapping = map_channels(emg_names, muscles, emg_map, side=emg_side)
+        for w in caught:
+            _warn(msgs, str(w.message))
+    else:
+        mapping = {}
+    pairs = [(c, m) for c in emg_names for m in mapping.get(c, [])]
+
+    out = {k: res[k] for k in REFERENCE_KEYS}
+    out.update(
+        emg=emg_g.astype(np.float64), emg_channel_names=np.array(emg_names, dtype=str),
+        emg_map_channel=np.array([p[0] for p in pairs], dtype=str),
+        emg_map_muscle=np.array([p[1] for p in pairs], dtype=str),
+        grf_vertical=grf_v, grf_body_names=np.array(grf_bodies, dtype=str),
+        body_mass=np.array(float(info["body_mass"])),
+    )
+    from physinv import __version__ as physinv_version
+
+    dtg = np.diff(g)
+    prov = dict(
+        created_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        tool="physinv.io.opensim.import_trial", physinv_version=physinv_version,
+        opensim_version=info.get("opensim_version"), opensim_build=info.get("opensim_build"),
+        python=platform.python_version(), numpy=np.__version__,
+        inputs={k: dict(path=str(v), sha256=_sha256(v), bytes=v.stat().st_size) for k, v in inputs.items()},
+        emg_source=None if emg_data is None else str(emg_data.path or "EmgData object"),
+        time_range=[float(g[0]), float(g[-1])],
+        grid=dict(n=int(g.size), uniform=bool(np.allclose(dtg, dtg[0], rtol=0, atol=1e-9)),
+                  dt=float(dtg[0]) if np.allclose(dtg, dtg[0], rtol=0, atol=1e-9) else None,
+                  explicit=grid is not None),
+        settings=dict(model_processing=model_processing, residuals=list(map(float, residuals)),
+                      reserves_optimal_force=float(reserves_optimal_force),
+                      extra_coordinate_actuators=[s.as_request() for s in specs],
+                      lowpass_hz=lowpass_hz, kinematics_window=list(window),
+                      kinematics_padding=kinematics_padding, emg_map=dict(emg_map or {}), emg_side=emg_side,
+                      welded_joints=info.get("welded_joints", []),
+                      inverse_dynamics="OpenSim InverseDynamicsTool, actuators excluded, no filter on the "
+                                       "(already filtered if lowpass_hz) assembled kinematics, linear "
+                                       "interpolation onto the grid; coupled coordinates folded"),
+        emg_muscle_map={c: mapping.get(c, []) for c in emg_names},
+        timings_s=dict(worker=worker_s, total=_time.perf_counter() - t_start, **info.get("timings_s", {})),
+        warnings=msgs,
+    )
+    out["provenance"] = np.array(json.dumps(prov, indent=1, default=str))
+    if output is not None:
+        save_bundle(output, out)
+    return out
+
+
+def _report_assembly(msgs: list[str], info: dict, res: dict, coords_p: Path) -> None:
+    dep_of = dict(zip(res["coupler_dependent"].tolist(), res["coupler_independent"].tolist()))
+    for c in info.get("assembly_changes", []):
+        d = c["max_abs_change"]
+        if not (d > 1e-6):
+            continue
+        n = c["coordinate"]
+        if c["dependent"]:
+            ind = dep_of.get(n, "the independent coordinates")
+            looks_deg = max(abs(c["file_min"]), abs(c["file_max"])) > 7 or (c["file_max"] - c["file_min"]) > 2 * math.pi
+            _warn(msgs, (
+                f"{coords_p.name}: column {c['column']!r} (coupled coordinate {n!r}) was replaced by the value "
+                f"recomputed from {ind!r} when assembling the model: max change {d:.4g} (file "
+                f"{c['file_min']:.4g}..{c['file_max']:.4g}, assembled {c['assembled_min']:.4g}.."
+                f"{c['assembled_max']:.4g})"
+                + (". The file's values look like degrees although inDegrees=no (known defect of "
+                   "moco3dwalking/coordinates.sto); tools that do not assemble get wrong pelvis moments."
+                   if looks_deg else ".")))
+        else:
+            _warn(msgs, f"{coords_p.name}: assembling the model changed free coordinate {n!r} by up to {d:.3g}: the "
+                        "kinematics violate the model's constraints (check the model/IK pairing).")
+
+
+def _report_actuation(msgs: list[str], res: dict, specs: list[CoordinateActuatorSpec]) -> None:
+    """Warn about dofs with net moments that no muscle crosses and no real actuator drives."""
+    R, tau = res["moment_arm"], res["tau_id"]
+    names, types = res["coord_names"].tolist(), res["coord_types"].tolist()
+    acoord, areserve = res["act_coordinate"].tolist(), res["act_is_reserve"].tolist()
+    aforce = res["act_optimal_force"]
+    for j, (n, typ) in enumerate(zip(names, types)):
+        unit = "N·m" if typ == "rotational" else "N"
+        tmax = float(np.nanmax(np.abs(tau[:, j]))) if tau.size else 0.0
+        if not tmax > 1.0:
+            continue
+        if R.size and float(np.max(np.abs(R[:, :, j]))) > 1e-5:
+            continue
+        real = [k for k, c in enumerate(acoord) if c == n and not areserve[k]]
+        if real:
+            continue
+        res_k = [k for k, c in enumerate(acoord) if c == n and areserve[k]]
+        have = (f"only a reserve actuator of {float(aforce[res_k[0]]):g} {unit}, which would then dominate the "
+                "objective" if res_k else "no actuator, so the problem is infeasible there")
+        _warn(msgs, f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
+                    f"{have}. Add a torque actuator, e.g. extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)] "
+                    "(gait10dof18musc: lumbar_extension).")

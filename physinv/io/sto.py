@@ -1,0 +1,437 @@
+"""Read and write OpenSim ``.sto`` / ``.mot`` tables without OpenSim (numpy only).
+
+File layout (Storage version 1 and STOFileAdapter version 3 both follow it)::
+
+    <table name>                 optional first line without '='
+    key=value                    metadata: version, nRows, nColumns, inDegrees, DataType, ...
+    free text                    kept in ``metadata['header_text']``
+    endheader
+    time<TAB>label1<TAB>label2   column labels, first column is time
+    0.0<TAB>1.0<TAB>2.0          one row per sample (tabs; whitespace-only files are accepted)
+
+``nColumns`` counts the time column (OpenSim's convention), ``nRows`` the data rows.
+
+Real files have defects; this reader tolerates the harmless ones with a `PhysinvDataWarning`
+(also recorded in ``Table.warnings``) and refuses the ones that would corrupt results with a
+`PhysinvInputError` naming the file, line, column or time:
+
+==========================================  =====================================================
+wrong ``nColumns`` / ``nRows``              warning, the real counts are used
+repeated time stamp, same values            warning, the duplicate row is dropped (first kept)
+repeated time stamp, different values       error (names the line and time)
+time going backwards                        error (names the line and time)
+NaN / inf cell                              error (names column and time) unless allow_nonfinite
+duplicated column label                     error
+missing ``endheader``                       error
+ragged row / non-numeric cell               error (names the line)
+==========================================  =====================================================
+
+Angles: ``inDegrees=yes`` is reported as ``Table.in_degrees``; `to_radians` converts the rotational
+columns. `detect_degrees_mislabelled` flags rotational columns that are implausible as radians
+(``|q| > 7`` or a range above 2π): the shared ``moco3dwalking/coordinates.sto`` has its
+``knee_angle_*_beta`` columns in degrees under ``inDegrees=no``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+import warnings
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+
+from physinv.errors import PhysinvInputError
+
+__all__ = [
+    "PhysinvDataWarning",
+    "Table",
+    "read_table",
+    "write_table",
+    "to_radians",
+    "detect_degrees_mislabelled",
+    "coordinate_name",
+]
+
+
+class PhysinvDataWarning(UserWarning):
+    """A defect in an input file that physinv tolerated (and how it was handled)."""
+
+
+# Non-finite spellings written by various OpenSim builds / platforms.
+_NONFINITE = {
+    "nan": math.nan, "-nan": math.nan, "+nan": math.nan, "-nan(ind)": math.nan, "nan(ind)": math.nan,
+    "1.#qnan": math.nan, "-1.#qnan": math.nan, "1.#ind": math.nan, "-1.#ind": math.nan,
+    "inf": math.inf, "+inf": math.inf, "-inf": -math.inf, "infinity": math.inf, "-infinity": -math.inf,
+    "1.#inf": math.inf, "-1.#inf": -math.inf,
+}
+_RESERVED_KEYS = ("version", "nRows", "nColumns", "inDegrees", "DataType")
+_PATH_LABEL = re.compile(r"^/?(?:.*/)?([^/]+)/(value|speed)$")
+
+
+def coordinate_name(label: str) -> str:
+    """Coordinate name of a column label: ``/jointset/hip_r/hip_flexion_r/value`` -> ``hip_flexion_r``.
+
+    Plain labels (``hip_flexion_r``) are returned unchanged.
+    """
+    m = _PATH_LABEL.match(label)
+    if m and "/" in label:
+        return m.group(1)
+    return label
+
+
+@dataclass
+class Table:
+    """An OpenSim table: ``time`` [T] in s, ``data`` [T, C] (float64), ``columns`` [C] labels."""
+
+    time: np.ndarray
+    columns: list[str]
+    data: np.ndarray
+    metadata: dict[str, str] = field(default_factory=dict)
+    in_degrees: bool = False
+    warnings: list[str] = field(default_factory=list)
+    path: Path | None = None
+    name: str = ""
+
+    @property
+    def n_rows(self) -> int:
+        return int(self.time.shape[0])
+
+    def column(self, label: str) -> np.ndarray:
+        """One column by its label, or by coordinate name for path labels (``.../hip_flexion_r/value``)."""
+        if label in self.columns:
+            return self.data[:, self.columns.index(label)]
+        matches = [j for j, c in enumerate(self.columns) if coordinate_name(c) == label]
+        if len(matches) == 1:
+            return self.data[:, matches[0]]
+        raise PhysinvInputError(
+            f"{self._where()}: no column {label!r}; columns are {self.columns[:12]}"
+            + (" ..." if len(self.columns) > 12 else "")
+        )
+
+    def to_dataframe(self):
+        """A pandas DataFrame indexed by ``time`` (s) with one column per label."""
+        import pandas as pd
+
+        df = pd.DataFrame(self.data, columns=list(self.columns), index=pd.Index(self.time, name="time"))
+        df.attrs.update(metadata=dict(self.metadata), in_degrees=self.in_degrees,
+                        path=str(self.path) if self.path else None)
+        return df
+
+    def _where(self) -> str:
+        return str(self.path) if self.path else "<table>"
+
+
+def _warn(msgs: list[str], msg: str, stacklevel: int = 3) -> None:
+    msgs.append(msg)
+    warnings.warn(msg, PhysinvDataWarning, stacklevel=stacklevel)
+
+
+def _split(line: str) -> list[str]:
+    line = line.rstrip("\r\n")
+    if "\t" in line:
+        parts = line.split("\t")
+        # trailing tabs (common in .mot files written by spreadsheets) are not cells
+        while parts and parts[-1].strip() == "":
+            parts.pop()
+        return [p.strip() for p in parts]
+    return line.split()
+
+
+def _to_float(cell: str) -> float:
+    try:
+        return float(cell)
+    except ValueError:
+        v = _NONFINITE.get(cell.strip().lower())
+        if v is None:
+            raise
+        return v
+
+
+def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rtol: float = 1e-9) -> Table:
+    """Read an OpenSim ``.sto`` / ``.mot`` file (see the module docstring for defect handling).
+
+    Parameters
+    ----------
+    path : the file.
+    allow_nonfinite : keep NaN/inf cells instead of raising (e.g. marker gaps); default False.
+    dup_rtol : a row repeating the previous time stamp is dropped (with a warning) when its values
+        equal the previous row's within ``rtol = atol = dup_rtol`` (rounding in the last printed
+        digit, as in the shared ``subject_adjusted_Kinematics_q.sto``); otherwise it is an error.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise PhysinvInputError(f"{p}: file not found (OpenSim table .sto/.mot expected)")
+    with open(p, "r", encoding="utf-8", errors="replace") as f:
+        lines = f.read().splitlines()
+    msgs: list[str] = []
+    # ---- header
+    end = None
+    for i, ln in enumerate(lines):
+        if ln.strip().lower() == "endheader":
+            end = i
+            break
+    if end is None:
+        raise PhysinvInputError(
+            f"{p}: no 'endheader' line; an OpenSim table has header lines (name, key=value) ending with "
+            "'endheader', then the column labels. Add the header or export the file from OpenSim."
+        )
+    metadata: dict[str, str] = {}
+    text: list[str] = []
+    name = ""
+    for i, ln in enumerate(lines[:end]):
+        s = ln.strip().strip("\t")
+        if not s:
+            continue
+        if "=" in s:
+            k, v = s.split("=", 1)
+            metadata[k.strip()] = v.strip()
+        elif i == 0:
+            name = s
+        else:
+            text.append(s)
+    if text:
+        metadata["header_text"] = "\n".join(text)
+    # ---- labels
+    li = end + 1
+    while li < len(lines) and not lines[li].strip():
+        li += 1
+    if li >= len(lines):
+        raise PhysinvInputError(f"{p}: no column labels after 'endheader' (line {end + 1})")
+    labels = _split(lines[li])
+    if not labels or labels[0].lower() != "time":
+        raise PhysinvInputError(
+            f"{p}, line {li + 1}: the first column label must be 'time', got {labels[:1]!r}"
+        )
+    columns = labels[1:]
+    seen: dict[str, int] = {}
+    dups = []
+    for c in columns:
+        seen[c] = seen.get(c, 0) + 1
+        if seen[c] == 2:
+            dups.append(c)
+    if dups:
+        raise PhysinvInputError(
+            f"{p}, line {li + 1}: duplicated column label(s) {dups}; column labels must be unique. "
+            "Rename or remove the duplicates."
+        )
+    ncol = len(labels)
+    # ---- data
+    rows: list[list[float]] = []
+    line_no: list[int] = []
+    for k in range(li + 1, len(lines)):
+        ln = lines[k]
+        if not ln.strip():
+            continue
+        cells = _split(ln)
+        if len(cells) != ncol:
+            raise PhysinvInputError(
+                f"{p}, line {k + 1}: {len(cells)} cells but {ncol} column labels (time + {ncol - 1}); "
+                "the row is ragged (truncated file or a missing/extra cell). Fix or remove the row."
+            )
+        try:
+            rows.append([_to_float(c) for c in cells])
+        except ValueError:
+            bad = next(j for j, c in enumerate(cells) if not _is_number(c))
+            raise PhysinvInputError(
+                f"{p}, line {k + 1}, column {labels[bad]!r}: cell {cells[bad]!r} is not a number"
+            ) from None
+        line_no.append(k + 1)
+    arr = np.asarray(rows, dtype=np.float64).reshape(len(rows), ncol)
+    time, data = arr[:, 0].copy(), arr[:, 1:].copy()
+    # ---- header counts
+    if "nRows" in metadata and _int_or_none(metadata["nRows"]) != len(rows):
+        _warn(msgs, f"{p}: header says nRows={metadata['nRows']} but the file has {len(rows)} data rows; "
+                    f"using {len(rows)}.")
+    if "nColumns" in metadata and _int_or_none(metadata["nColumns"]) != ncol:
+        _warn(msgs, f"{p}: header says nColumns={metadata['nColumns']} but the file has {ncol} columns "
+                    f"(time + {ncol - 1}); using {ncol}.")
+    # ---- time
+    if len(time) == 0:
+        raise PhysinvInputError(f"{p}: no data rows after the column labels (line {li + 1})")
+    if not np.all(np.isfinite(time)):
+        k = int(np.flatnonzero(~np.isfinite(time))[0])
+        raise PhysinvInputError(f"{p}, line {line_no[k]}: time is {time[k]}; time stamps must be finite")
+    dt = np.diff(time)
+    if np.any(dt <= 0):
+        keep = np.ones(len(time), bool)
+        maxdiff = 0.0
+        for k in np.flatnonzero(dt <= 0) + 1:
+            if time[k] < time[k - 1]:
+                raise PhysinvInputError(
+                    f"{p}, line {line_no[k]}: time {float(time[k])!r} s is earlier than the previous row's "
+                    f"{float(time[k - 1])!r} s; time must increase. Sort the rows or cut the file."
+                )
+            # "duplicate" = same time and the same values up to the last printed digit
+            same = np.allclose(data[k], data[k - 1], rtol=dup_rtol, atol=dup_rtol, equal_nan=True)
+            if not same:
+                j = int(np.nanargmax(np.abs(data[k] - data[k - 1])))
+                raise PhysinvInputError(
+                    f"{p}, line {line_no[k]}: time {float(time[k])!r} s repeats the previous row's time with "
+                    f"different values (column {columns[j]!r}: {data[k - 1, j]!r} vs {data[k, j]!r}); "
+                    "which one is right is unknown. Remove one of the rows."
+                )
+            keep[k] = False
+            maxdiff = max(maxdiff, float(np.nanmax(np.abs(data[k] - data[k - 1]), initial=0.0)))
+        dropped = [f"line {line_no[k]} (t={float(time[k])!r} s)" for k in np.flatnonzero(~keep)]
+        _warn(msgs, f"{p}: dropped {len(dropped)} duplicate row(s) repeating the previous time stamp: "
+                    + ", ".join(dropped[:5]) + (" ..." if len(dropped) > 5 else "")
+                    + f" (values equal to within {maxdiff:.3g}; the first row is kept; OpenSim itself "
+                    "refuses such files).")
+        time, data = time[keep], data[keep]
+        line_no = [n for n, kp in zip(line_no, keep) if kp]
+    # ---- finiteness
+    if not allow_nonfinite and not np.all(np.isfinite(data)):
+        bad = np.argwhere(~np.isfinite(data))
+        cols = sorted({int(j) for j in bad[:, 1]})
+        k, j = int(bad[0, 0]), int(bad[0, 1])
+        raise PhysinvInputError(
+            f"{p}: {len(bad)} non-finite cell(s) (NaN/inf); first in column {columns[j]!r} at time "
+            f"{float(time[k])!r} s (line {line_no[k]}); columns affected: {[columns[c] for c in cols][:10]}. "
+            "Fill the gaps (interpolate) or cut the time range, or pass allow_nonfinite=True."
+        )
+    in_deg = metadata.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
+    return Table(time=time, columns=columns, data=data, metadata=metadata, in_degrees=in_deg,
+                 warnings=msgs, path=p, name=name)
+
+
+def _is_number(c: str) -> bool:
+    try:
+        _to_float(c)
+        return True
+    except ValueError:
+        return False
+
+
+def _int_or_none(s: str) -> int | None:
+    try:
+        return int(s.strip())
+    except ValueError:
+        return None
+
+
+def write_table(
+    path: str | os.PathLike,
+    time: Sequence[float] | np.ndarray,
+    columns: Sequence[str],
+    data: np.ndarray,
+    *,
+    name: str | None = None,
+    in_degrees: bool = False,
+    metadata: Mapping[str, object] | None = None,
+) -> Path:
+    """Write an OpenSim table atomically (temporary file in the same folder, then ``os.replace``).
+
+    The file is loadable by ``opensim.TimeSeriesTable`` / ``opensim.Storage`` (version=1 layout,
+    ``nColumns`` including time, values with 17 significant digits so a read returns them exactly).
+    ``metadata`` adds key=value lines (the counts, version, DataType and inDegrees are set here).
+    """
+    p = Path(path)
+    t = np.asarray(time, dtype=np.float64).reshape(-1)
+    X = np.asarray(data, dtype=np.float64)
+    cols = [str(c) for c in columns]
+    if X.ndim == 1:
+        X = X.reshape(-1, 1)
+    if X.shape != (t.size, len(cols)):
+        raise PhysinvInputError(
+            f"write_table({p}): data has shape {X.shape}, expected (len(time), len(columns)) = "
+            f"({t.size}, {len(cols)})"
+        )
+    if len(set(cols)) != len(cols) or "time" in cols:
+        raise PhysinvInputError(f"write_table({p}): column labels must be unique and not 'time': {cols}")
+    bad = [c for c in cols if any(ch in c for ch in "\t\r\n")]
+    if bad:
+        raise PhysinvInputError(f"write_table({p}): column labels may not contain tabs/newlines: {bad}")
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        raise PhysinvInputError(f"write_table({p}): time must increase; row {k} has t={t[k]!r} s")
+    if not np.all(np.isfinite(t)):
+        raise PhysinvInputError(f"write_table({p}): time contains NaN/inf")
+    nm = name if name is not None else p.stem
+    head = [nm, "version=1", f"nRows={t.size}", f"nColumns={len(cols) + 1}",
+            f"inDegrees={'yes' if in_degrees else 'no'}", "DataType=double"]
+    for k, v in (metadata or {}).items():
+        if k in _RESERVED_KEYS or k == "header_text":
+            continue
+        if "=" in str(k) or "\n" in str(k) or "\n" in str(v):
+            raise PhysinvInputError(f"write_table({p}): metadata key/value {k!r}={v!r} not writable")
+        head.append(f"{k}={v}")
+    head += ["endheader", "\t".join(["time"] + cols)]
+    body = np.column_stack([t, X]) if X.size or t.size else np.zeros((0, 1))
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write("\n".join(head) + "\n")
+            for row in body:
+                f.write("\t".join(repr(float(v)) for v in row) + "\n")
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return p
+
+
+def to_radians(table: Table, coordinate_types: Mapping[str, str]) -> Table:
+    """Return a copy with rotational columns in radians when ``table.in_degrees`` (else a copy).
+
+    ``coordinate_types`` maps a coordinate name (``hip_flexion_r``) or column label to
+    ``'rotational'`` or ``'translational'`` (OpenSim's Coordinate motion type). Columns whose type is
+    not given are left unchanged and listed in a warning.
+    """
+    out = replace(table, data=table.data.copy(), metadata=dict(table.metadata), warnings=list(table.warnings))
+    if not table.in_degrees:
+        return out
+    unknown = []
+    for j, c in enumerate(table.columns):
+        typ = coordinate_types.get(c, coordinate_types.get(coordinate_name(c)))
+        if typ is None:
+            unknown.append(c)
+        elif str(typ).lower().startswith("rot"):
+            out.data[:, j] = np.deg2rad(table.data[:, j])
+        elif not str(typ).lower().startswith("trans"):
+            raise PhysinvInputError(f"to_radians: coordinate type {typ!r} for {c!r} is not rotational/translational")
+    if unknown:
+        _warn(out.warnings, f"{table._where()}: inDegrees=yes but no coordinate type for column(s) {unknown}; "
+                            "they were left unchanged (not converted to radians).")
+    out.in_degrees = False
+    out.metadata["inDegrees"] = "no"
+    return out
+
+
+def detect_degrees_mislabelled(
+    table: Table, rotational_columns: Iterable[str], *, max_abs_rad: float = 7.0,
+    max_range_rad: float = 2 * math.pi,
+) -> list[str]:
+    """Rotational columns that look like degrees although the header says radians.
+
+    A column is flagged when ``inDegrees`` is no and its values are implausible as joint angles in
+    radians: ``max|q| > max_abs_rad`` (7 rad ≈ 400°) or ``max(q) - min(q) > max_range_rad`` (2π).
+    ``rotational_columns`` are labels or coordinate names. Returns the flagged column labels and
+    warns (`PhysinvDataWarning`) once, naming them with their ranges.
+    """
+    if table.in_degrees:
+        return []
+    wanted = set(rotational_columns)
+    flagged, detail = [], []
+    for j, c in enumerate(table.columns):
+        if c not in wanted and coordinate_name(c) not in wanted:
+            continue
+        x = table.data[:, j]
+        x = x[np.isfinite(x)]
+        if x.size == 0:
+            continue
+        mx, rg = float(np.max(np.abs(x))), float(np.ptp(x))
+        if mx > max_abs_rad or rg > max_range_rad:
+            flagged.append(c)
+            detail.append(f"{c!r} (range {x.min():.4g}..{x.max():.4g})")
+    if flagged:
+        msg = (f"{table._where()}: inDegrees=no but rotational column(s) {', '.join(detail)} are implausible "
+               "as radians (|q| > 7 or range > 2π): they are probably in degrees. Convert them, or (for "
+               "coupled coordinates) let the importer recompute them from the independent coordinates.")
+        warnings.warn(msg, PhysinvDataWarning, stacklevel=2)
+    return flagged

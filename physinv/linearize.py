@@ -1,0 +1,207 @@
+"""Global linearization of the muscle physiology for Phase I [P08 §4–5]: physinv glue over
+``identification/``.
+
+* :func:`identify_activation` simulates the exact nonlinear activation dynamics (with the
+  discretization Phase II uses) on excitation signals that resemble real ones (measured EMG
+  envelopes when given, else ``identification.design.burst_signals``), and fits output-error
+  models of order 1 and 2 with unit DC gain, validated on held-out signals.
+* :func:`linearize_contraction` gives the affine model F = v + w·a per muscle and sample: exact for
+  rigid tendons; for compliant tendons the least-squares line over equidistant a ∈ [0, 1] of the
+  static fiber–tendon equilibrium force, with its R².
+"""
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from identification import LinearModel, fit_lines
+from identification.design import burst_signals, from_envelopes
+from identification.validation import select_order
+from physinv.errors import PhysinvInputError
+from physinv.physiology import discretization
+from physinv.physiology.activation import ActivationModel, HeActivation
+from physinv.physiology.contraction import compliant_static_force_curve, rigid_tendon_force_model
+from physinv.problem import Problem
+from physinv.transcription import AffineContraction
+
+DEFAULT_SIGNALS = 40
+DEFAULT_DURATION_S = 2.0
+GAIT_BURSTS: dict[str, Any] = {"burst_rate": 2.0, "duration_range": (0.1, 0.5), "amplitude_range": (0.0, 1.0),
+                               "step_probability": 0.0}
+"""Burst design that resembles processed gait EMG: 2 bursts/s of 0.1–0.5 s, peaks uniform in
+[0, 1], no full-range steps. The best linear approximation depends on the input: with frequent
+0→1 steps (which the asymmetric He dynamics follows least linearly) the order-1 validation RMS at
+60 Hz rises from 0.027 to 0.04; on the measured envelopes of the walking trial this design's model
+validates at RMS 0.024 (benchmarks/identification.py)."""
+
+
+def numerator_order(order: int, scheme: str) -> int:
+    """Numerator degree matching the discretization: with trapezoidal or backward Euler, a(i+1)
+    depends on u(i+1) (direct feedthrough, m = n); with the exact zero-order hold only on u(i)
+    (one-sample delay, m = n − 1, the form of [P08]'s R1 = 0.557/(q − 0.443))."""
+    return order - 1 if scheme == "exact_zoh" else order
+
+
+@dataclass
+class ActivationIdentification:
+    """Identified linear activation models (order 1 first) and the data behind them."""
+
+    fs: float
+    scheme: str
+    activation_model: dict[str, Any]
+    candidates: list[dict[str, Any]]
+    preferred_order: int
+    models: dict[int, LinearModel]
+    u_validation: np.ndarray = field(repr=False)
+    a_validation: np.ndarray = field(repr=False)
+    source: str = "burst_signals"
+
+    @property
+    def model(self) -> LinearModel:
+        """The preferred model (lower order unless the higher one is clearly better)."""
+        return self.models[self.preferred_order]
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{"fs", "scheme", "activation_model", "preferred_order", "models": [...]}``."""
+        return {"fs": self.fs, "scheme": self.scheme, "activation_model": self.activation_model,
+                "source": self.source, "preferred_order": self.preferred_order, "models": self.candidates}
+
+    def plot(self, ax: Any = None, signal: int = 0) -> Any:
+        """Nonlinear vs identified linear response on one validation signal (matplotlib Axes)."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            _, ax = plt.subplots(figsize=(7, 3))
+        t = np.arange(self.u_validation.shape[1]) / self.fs
+        ax.plot(t, self.u_validation[signal], color="0.7", lw=1, label="excitation u")
+        ax.plot(t, self.a_validation[signal], color="k", lw=2, label="nonlinear activation")
+        for order, m in sorted(self.models.items()):
+            ax.plot(t, m.simulate(self.u_validation[signal]), "--", lw=1.5, label=f"identified order {order}")
+        ax.set_xlabel("time (s)")
+        ax.set_ylabel("activation")
+        ax.set_title(f"activation identification at {self.fs:g} Hz ({self.scheme})")
+        ax.legend(loc="upper right", fontsize=8)
+        return ax
+
+
+def identify_activation(
+    fs: float,
+    excitations: np.ndarray | None = None,
+    model: ActivationModel | None = None,
+    *,
+    scheme: str = discretization.DEFAULT_SCHEME,
+    orders: Sequence[int] = (1, 2),
+    excitations_fs: float | None = None,
+    n_signals: int = DEFAULT_SIGNALS,
+    duration_s: float = DEFAULT_DURATION_S,
+    seed: int = 0,
+) -> ActivationIdentification:
+    """Identify discrete-time linear models of ``model``'s activation dynamics at ``fs`` (Hz).
+
+    Args:
+        fs: sample rate of the problem (Hz); the identified model depends on it.
+        excitations: measured envelopes [S, T] (rows = signals, values ≥ 0) sampled at
+            ``excitations_fs`` (default ``fs``); they are resampled and normalized to [0, 1].
+            None: designed gait-like bursts (``burst_signals``).
+        model: the nonlinear activation dynamics with scalar time constants (default He et al.
+            11/68 ms as in [P08]).
+        scheme: the discretization, the same one Phase II uses.
+        orders: model orders to fit; the preferred one follows ``select_order``'s rule.
+    """
+    if not (np.isfinite(fs) and fs > 0):
+        raise PhysinvInputError(f"fs must be a positive sample rate in Hz, got {fs}")
+    model = model if model is not None else HeActivation(0.011, 0.068)
+    ts = 1.0 / fs
+    rng = np.random.default_rng(seed)
+    if excitations is None:
+        n = max(int(round(duration_s * fs)), 8)
+        signals = burst_signals(2 * n_signals, n, ts, rng=rng, **GAIT_BURSTS)
+        source = "burst_signals"
+    else:
+        env = np.asarray(excitations, float)
+        if env.ndim == 1:
+            env = env[None, :]
+        signals = from_envelopes(env, 1.0 / (excitations_fs or fs), ts)
+        if signals.shape[0] < 2:
+            raise PhysinvInputError("identification from measured envelopes needs at least 2 signals (fit + validation)")
+        source = "measured envelopes"
+    idx = rng.permutation(signals.shape[0])
+    half = max(1, signals.shape[0] // 2)
+    u_fit, u_val = signals[idx[:half]], signals[idx[half:]]
+    a_fit = discretization.simulate(model, u_fit.T, ts, scheme=scheme).T
+    a_val = discretization.simulate(model, u_val.T, ts, scheme=scheme).T
+    sel = select_order(u_fit, a_fit, u_val, a_val, orders=orders, ts=ts, dc_gain=1.0,
+                       feedthrough=numerator_order(1, scheme) == 1)
+    cands, models = [], {}
+    for c in sel.candidates:
+        d = c.model.to_dict()
+        cands.append({"order": c.order, "numerator": d["numerator"], "denominator": d["denominator"],
+                      "poles": d["poles"], "dc_gain": d["dc_gain"], "rms_fit": c.fit_rms,
+                      "rms_validation": c.validation_rms, "stable": c.stable})
+        models[c.order] = c.model
+    return ActivationIdentification(float(fs), scheme, model.to_dict(), cands, sel.preferred.order, models,
+                                    u_val, a_val, source)
+
+
+@functools.lru_cache(maxsize=64)
+def _identify_cached(kind: str, tau_act: float, tau_deact: float, smoothing: float, fs: float, scheme: str,
+                     seed: int) -> ActivationIdentification:
+    from physinv.settings import activation_model
+
+    return identify_activation(fs, model=activation_model(kind, tau_act, tau_deact, smoothing), scheme=scheme, seed=seed)
+
+
+def identify_for_muscles(kind: str, tau_act: np.ndarray, tau_deact: np.ndarray, smoothing: float, fs: float,
+                         scheme: str, order: int, seed: int = 0) -> tuple[list[LinearModel], list[ActivationIdentification]]:
+    """One identified model per muscle (identified once per distinct pair of time constants)."""
+    models: list[LinearModel] = []
+    runs: dict[tuple[float, float], ActivationIdentification] = {}
+    for ta, td in zip(np.round(tau_act, 12), np.round(tau_deact, 12)):
+        key = (float(ta), float(td))
+        if key not in runs:
+            runs[key] = _identify_cached(kind, key[0], key[1], float(smoothing), round(float(fs), 9), scheme, seed)
+        models.append(runs[key].models[order])
+    return models, list(runs.values())
+
+
+@dataclass(frozen=True)
+class ContractionLinearization:
+    """The affine contraction model of a problem and how good the lines are."""
+
+    model: AffineContraction
+    rigid: np.ndarray  # [J] bool
+
+    def r2_summary(self) -> dict[str, float]:
+        """R² over the compliant muscles' (sample, muscle) lines (rigid ones are exact)."""
+        r2 = self.model.r2[:, ~self.rigid]
+        if r2.size == 0:
+            return {"n_compliant": 0, "min": 1.0, "median": 1.0, "p05": 1.0}
+        return {"n_compliant": int((~self.rigid).sum()), "min": float(r2.min()), "median": float(np.median(r2)),
+                "p05": float(np.percentile(r2, 5))}
+
+
+def linearize_contraction(problem: Problem, *, n_points: int = 11, compliant: bool | None = None) -> ContractionLinearization:
+    """F ≈ v + w·a for every muscle and sample of ``problem`` (see module docstring).
+
+    ``compliant`` overrides the muscles' own tendon flag: True treats every tendon as compliant,
+    False every tendon as rigid; None follows ``ignore_tendon_compliance``.
+    """
+    params = problem.muscles
+    rigid = np.asarray(params.ignore_tendon_compliance, bool).copy()
+    if compliant is not None:
+        rigid[:] = not compliant
+    exact = rigid_tendon_force_model(params, problem.lmt, problem.vmt)
+    v = np.array(exact.offset, float)
+    w = np.array(exact.slope, float)
+    r2 = np.ones_like(v)
+    if (~rigid).any():
+        cols = np.flatnonzero(~rigid)
+        sub = params.subset(cols)
+        x = np.linspace(0.0, 1.0, n_points)
+        curve = compliant_static_force_curve(sub, problem.lmt[:, cols], problem.vmt[:, cols], n_points=n_points)
+        fit = fit_lines(x, curve)
+        v[:, cols], w[:, cols], r2[:, cols] = fit.v, fit.w, fit.r2
+    return ContractionLinearization(AffineContraction(v, w, r2), rigid)

@@ -1,0 +1,219 @@
+"""Phase I: the convex physiological inverse (cvxpy + Clarabel) [P08 §6].
+
+The nonlinear activation dynamics are replaced by the identified discrete-time linear model
+C(q) a = D(q) u (``identification.LinearModel``), contraction by the affine model F = v + w·a.
+With a quadratic objective the result is a sparse QP (cubic force costs give a conic program),
+whose global optimum hot-starts Phase II.
+
+Built from constant sparse matrices over all samples and muscles (no per-scalar loops). The
+equilibrium right-hand side is a cvxpy Parameter, so one compiled program can be re-solved for new
+joint moments (``Phase1.solve(joint_moments=...)``) without recompiling.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Literal, Sequence
+
+import cvxpy as cp
+import numpy as np
+import scipy.sparse as sp
+
+from identification import LinearModel
+from physinv.errors import PhysinvInputError
+from physinv.objective import objective_terms
+from physinv.status import PhaseReport, from_cvxpy
+from physinv.transcription import Transcription
+
+InitialCondition = Literal["free", "steady", "periodic"]
+INITIAL_CONDITIONS = ("free", "steady", "periodic")
+
+
+def shift(rows: int, cols: int, offset: int) -> sp.csr_matrix:
+    """[rows, cols] matrix selecting x[r + offset] in row r."""
+    return sp.eye(rows, cols, k=offset, format="csr")
+
+
+def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int, J: int
+                             ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """(Da, Du) with Da @ a == Du @ u  ⇔  C(q) a = D(q) u at every valid sample, a and u flat [K*J].
+
+    ``model`` is one model for every muscle or one per muscle (all of the same orders).
+    Row block r (r = 0..K-1-n): Σ_i c_i a(r+n−i) = Σ_i d_i u(r+m−i).
+    """
+    models = [model] * J if isinstance(model, LinearModel) else list(model)
+    if len(models) != J:
+        raise PhysinvInputError(f"{len(models)} activation models for {J} muscles")
+    c = np.array([np.asarray(m.denominator, float) for m in models]).T  # [n+1, J]
+    d = np.array([np.asarray(m.numerator, float) for m in models]).T  # [m+1, J]
+    n, m = c.shape[0] - 1, d.shape[0] - 1
+    rows = K - n
+    if rows <= 0:
+        raise PhysinvInputError(f"{K} samples are too few for an order-{n} activation model")
+    Da = sum(sp.kron(shift(rows, K, n - i), sp.diags(c[i])) for i in range(n + 1))
+    Du = sum(sp.kron(shift(rows, K, m - i), sp.diags(d[i])) for i in range(m + 1))
+    return sp.csr_matrix(Da), sp.csr_matrix(Du)
+
+
+def _model_dict(model: Any) -> Any:
+    if model is None:
+        return None
+    if isinstance(model, LinearModel):
+        return model.to_dict()
+    return model[0].to_dict() if len({repr(m) for m in model}) == 1 else [m.to_dict() for m in model]
+
+
+def _cvx_wsum(w: np.ndarray, x: Any, p: int) -> Any:
+    if p == 2:
+        return cp.sum_squares(cp.multiply(np.sqrt(w), x))
+    return cp.sum(cp.multiply(w, cp.power(cp.abs(x), p)))
+
+
+@dataclass
+class Phase1Solution:
+    """Phase I optimum (flat arrays) and how the solve went."""
+
+    a: np.ndarray
+    u: np.ndarray
+    c: np.ndarray
+    report: PhaseReport
+    terms: dict[str, float]
+
+
+class Phase1:
+    """The compiled convex program of one block."""
+
+    def __init__(self, tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *, initial: InitialCondition = "steady",
+                 dynamics: bool = True) -> None:
+        if initial not in INITIAL_CONDITIONS:
+            raise PhysinvInputError(f"initial condition must be one of {INITIAL_CONDITIONS}, got {initial!r}")
+        t0 = time.perf_counter()
+        self.tr, self.model, self.initial, self.dynamics = tr, model, initial, dynamics
+        K, J, A = tr.K, tr.J, tr.A
+        b = tr.bounds()
+        self.a = cp.Variable(K * J, name="a")
+        self.u = cp.Variable(K * J, name="u")
+        self.c = cp.Variable(K * A, name="c") if A else None
+        self.rhs = cp.Parameter(K * tr.N, name="tau", value=tr.eq_rhs)
+        eq_lhs = tr.eq_a @ self.a + (tr.eq_c @ self.c if A else 0)
+        cons = [eq_lhs == self.rhs, self.a >= b["a"][0], self.a <= b["a"][1],
+                self.u >= b["u"][0], self.u <= b["u"][1]]
+        if A:
+            lo, hi = b["c"]
+            if np.isfinite(lo).any():
+                f = np.isfinite(lo)
+                cons.append(self.c[np.flatnonzero(f)] >= lo[f])
+            if np.isfinite(hi).any():
+                f = np.isfinite(hi)
+                cons.append(self.c[np.flatnonzero(f)] <= hi[f])
+        if dynamics:
+            if model is None:
+                raise PhysinvInputError("Phase I with dynamics needs an identified linear activation model")
+            Da, Du = linear_dynamics_matrices(model, K, J)
+            cons.append(Da @ self.a == Du @ self.u)
+            if initial == "steady":
+                cons.append(self.a[:J] == self.u[:J])
+            elif initial == "periodic":
+                cons.append(self.a[:J] == self.a[(K - 1) * J:])
+        else:
+            cons.append(self.a == self.u)
+        off, slope = tr.force_normalized_parts()
+        w = tr.weights
+        emg_res = (self.u[w.emg_index] - w.emg_target) if w.emg_weight is not None else None
+        self.terms = objective_terms(
+            w, force_normalized=off + cp.multiply(slope, self.a), activation=self.a, excitation=self.u,
+            actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum,
+        )
+        self.problem = cp.Problem(cp.Minimize(sum(self.terms.values())), cons)
+        self.build_s = time.perf_counter() - t0
+        self._compiled = False
+
+    def solve(self, *, joint_moments: np.ndarray | None = None, time_limit_s: float | None = None,
+              verbose: bool = False) -> Phase1Solution:
+        """Solve with Clarabel; failures come back as a status, never as an exception."""
+        tr = self.tr
+        if joint_moments is not None:
+            jm = np.asarray(joint_moments, float)
+            if jm.shape != (tr.K, tr.N):
+                raise PhysinvInputError(f"joint_moments must have shape {(tr.K, tr.N)}, got {jm.shape}")
+            passive = np.einsum("knj,kj->kn", tr.problem.moment_arms, tr.contraction.offset)
+            self.rhs.value = ((jm - passive).ravel() * tr.row_scale)
+        opts: dict[str, Any] = {}
+        if time_limit_s is not None:
+            opts["time_limit"] = float(time_limit_s)
+        w0, c0 = time.perf_counter(), time.process_time()
+        message = ""
+        try:
+            self.problem.solve(solver=cp.CLARABEL, verbose=verbose, **opts)
+            raw = self.problem.status
+        except cp.error.SolverError as exc:  # solver crashed: a status, not an exception
+            raw, message = "solver_error", str(exc)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        status = from_cvxpy(raw, message)
+        stats = self.problem.solver_stats
+        n_cons = sum(int(np.prod(c.shape)) for c in self.problem.constraints)
+        report = PhaseReport(
+            phase="phase1", status=status, solver_status=str(raw), message=message,
+            iterations=int(getattr(stats, "num_iters", 0) or 0) if stats else 0,
+            wall_s=wall, cpu_s=cpu, build_s=self.build_s,
+            n_variables=int(sum(v.size for v in self.problem.variables())), n_constraints=n_cons,
+            objective=float(self.problem.value) if status in ("optimal", "acceptable") else float("nan"),
+            details={"compile_s": float(getattr(self.problem, "compilation_time", 0.0) or 0.0),
+                     "solver_s": float(getattr(stats, "solve_time", 0.0) or 0.0) if stats else 0.0,
+                     "model": _model_dict(self.model),
+                     "initial": self.initial, "dynamics": self.dynamics},
+        )
+        K, J, A = tr.K, tr.J, tr.A
+        ok = status in ("optimal", "acceptable") and self.a.value is not None
+        a = np.asarray(self.a.value) if ok else np.full(K * J, np.nan)
+        u = np.asarray(self.u.value) if ok else np.full(K * J, np.nan)
+        c = (np.asarray(self.c.value) if ok else np.full(K * A, np.nan)) if A else np.zeros(0)
+        terms = {k: float(v.value) for k, v in self.terms.items()} if ok else {}
+        return Phase1Solution(np.clip(a, 0, 1) if ok else a, u, c, report, terms)
+
+
+def diagnose_infeasibility(tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *, initial: InitialCondition = "steady",
+                           tol_nm: float = 1e-4) -> dict[str, list[float]]:
+    """Which dofs and times cannot meet their joint moments: minimize Σ|slack| on equilibrium.
+
+    Returns dof name -> times (s) where the L1-optimal slack exceeds ``tol_nm`` (N·m or N).
+    """
+    K, J, A, N = tr.K, tr.J, tr.A, tr.N
+    b = tr.bounds()
+    a = cp.Variable(K * J)
+    u = cp.Variable(K * J)
+    s = cp.Variable(K * N)
+    cons = [a >= 0, a <= 1, u >= b["u"][0], u <= b["u"][1]]
+    lhs = tr.eq_a @ a + s
+    if A:
+        c = cp.Variable(K * A)
+        lhs = lhs + tr.eq_c @ c
+        lo, hi = b["c"]
+        f = np.isfinite(lo)
+        if f.any():
+            cons.append(c[np.flatnonzero(f)] >= lo[f])
+        f = np.isfinite(hi)
+        if f.any():
+            cons.append(c[np.flatnonzero(f)] <= hi[f])
+    cons.append(lhs == tr.eq_rhs)
+    if model is not None:
+        Da, Du = linear_dynamics_matrices(model, K, J)
+        cons.append(Da @ a == Du @ u)
+        if initial == "steady":
+            cons.append(a[:J] == u[:J])
+        elif initial == "periodic":
+            cons.append(a[:J] == a[(K - 1) * J:])
+    prob = cp.Problem(cp.Minimize(cp.norm1(s)), cons)
+    try:
+        prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        return {}
+    if s.value is None:
+        return {}
+    slack = (np.asarray(s.value) / tr.row_scale).reshape(K, N)
+    out: dict[str, list[float]] = {}
+    for n in range(N):
+        bad = np.flatnonzero(np.abs(slack[:, n]) > tol_nm)
+        if bad.size:
+            out[tr.problem.dof_names[n]] = tr.problem.time[bad].round(6).tolist()
+    return out

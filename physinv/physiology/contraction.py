@@ -1,0 +1,492 @@
+"""Hill-type contraction (DeGroote-Fregly 2016 curves, OpenSim 4.6 conventions).
+
+Geometry (constant-thickness pennation, as OpenSim): fiber width ``h = l_opt sin(alpha_0)``;
+for a fiber length along the tendon ``l_MT - l_T``, the fiber length is
+``l_M = sqrt(h^2 + (l_MT - l_T)^2)``, ``cos(alpha) = (l_MT - l_T)/l_M``; fiber velocity
+``v_M = v_along cos(alpha)`` with ``v_along = v_MT - v_T``; normalized ``l~ = l_M/l_opt``,
+``v~ = v_M/(v_max l_opt)`` (v_max in optimal fiber lengths per second).
+
+Fiber force (normalized by F_max): ``a fL(l~) fV(v~) + fP(l~) + beta v~`` (fP omitted when
+``ignore_passive_fiber_force``; beta = ``fiber_damping``), projected on the tendon by
+``cos(alpha)``.
+
+* Rigid tendon (l_T = l_TS, v_T = 0): :func:`rigid_tendon_force_model` -- the tendon force is
+  exactly affine in activation, ``F = offset + slope * a``
+  (slope = F_max fL fV cos(alpha), offset = F_max cos(alpha) (fP + beta v~)); it reproduces
+  OpenSim's ``fmax_eff`` and ``f_damping`` of the shared bundle.
+* Compliant tendon, static: :func:`compliant_static_force` solves the fiber-tendon force
+  equilibrium for the normalized tendon force; :func:`compliant_static_force_curve` evaluates it
+  on equidistant activations (for the affine fit of [P08 sec. 5]).
+* Compliant tendon, dynamic (implicit, normalized tendon force as state, De Groote et al.
+  2016): :func:`compliant_dynamics_residual` (numpy/CasADi).
+
+Shapes: data ``lmt``/``vmt`` are ``(K, J)`` (samples x muscles; any ``(..., J)`` works with
+numpy); per-muscle parameters are ``(J,)``. For CasADi, all variables and data must share one
+2-D shape; parameters are expanded automatically.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
+from typing import Any, Mapping
+
+import numpy as np
+
+from physinv.errors import PhysinvInputError
+from physinv.physiology import curves
+from physinv.physiology._roots import bracketed_root
+from physinv.physiology.backend import is_symbolic, match_params, ops
+
+__all__ = [
+    "MuscleParameters",
+    "AffineForce",
+    "rigid_tendon_force_model",
+    "compliant_static_force",
+    "compliant_static_force_curve",
+    "static_force_curve",
+    "compliant_dynamics_residual",
+    "PARAMETER_KEYS",
+]
+
+PARAMETER_KEYS: tuple[str, ...] = (
+    "max_isometric_force",
+    "optimal_fiber_length",
+    "tendon_slack_length",
+    "pennation_angle_at_optimal",
+    "max_contraction_velocity",
+    "tendon_strain_at_one_norm_force",
+    "passive_fiber_strain_at_one_norm_force",
+    "active_force_width_scale",
+    "fiber_damping",
+    "ignore_passive_fiber_force",
+    "ignore_tendon_compliance",
+)
+_REQUIRED = PARAMETER_KEYS[:5]
+_BOOL_KEYS = ("ignore_passive_fiber_force", "ignore_tendon_compliance")
+
+# (check, requirement text, unit/hint) per numeric field.
+_RULES: dict[str, tuple[Any, str, str]] = {
+    "max_isometric_force": (lambda x: x > 0, "> 0", "N"),
+    "optimal_fiber_length": (lambda x: x > 0, "> 0", "m"),
+    "tendon_slack_length": (lambda x: x > 0, "> 0", "m"),
+    "pennation_angle_at_optimal": (
+        lambda x: (x >= 0) & (x < np.pi / 2),
+        "in [0, pi/2)",
+        "rad; did you pass degrees? use np.deg2rad",
+    ),
+    "max_contraction_velocity": (lambda x: x > 0, "> 0", "optimal fiber lengths per second, typically 10"),
+    "tendon_strain_at_one_norm_force": (lambda x: x > 0, "> 0", "strain, default 0.049"),
+    "passive_fiber_strain_at_one_norm_force": (lambda x: x > 0, "> 0", "strain, default 0.6"),
+    "active_force_width_scale": (lambda x: x >= 1, ">= 1 (as OpenSim requires)", "default 1.0"),
+    "fiber_damping": (lambda x: x >= 0, ">= 0", "default 0.0"),
+}
+
+# Bracket of the normalized tendon force in the static compliant solve: the tendon curve is
+# defined above -c3 = -0.2; slightly negative values let fiber damping during shortening pull
+# as in the rigid model. 5 is OpenSim's upper bound.
+_FT_LO = -0.19
+_FT_HI = curves.MAX_NORM_TENDON_FORCE
+
+
+@dataclass(frozen=True, eq=False)
+class MuscleParameters:
+    """Per-muscle Hill-type (DeGrooteFregly2016) parameters, arrays of shape ``(J,)``.
+
+    Scalars are broadcast to all J muscles (J is taken from ``max_isometric_force``). Units:
+    N, m, m, rad, optimal fiber lengths per second. Boolean flags: ``ignore_passive_fiber_force``
+    (default False) and ``ignore_tendon_compliance`` (default True: rigid tendon, as
+    MocoInverse's ``ModOpIgnoreTendonCompliance``). Arrays are read-only.
+    """
+
+    max_isometric_force: Any
+    optimal_fiber_length: Any
+    tendon_slack_length: Any
+    pennation_angle_at_optimal: Any
+    max_contraction_velocity: Any
+    tendon_strain_at_one_norm_force: Any = 0.049
+    passive_fiber_strain_at_one_norm_force: Any = 0.6
+    active_force_width_scale: Any = 1.0
+    fiber_damping: Any = 0.0
+    ignore_passive_fiber_force: Any = False
+    ignore_tendon_compliance: Any = True
+
+    def __post_init__(self) -> None:
+        fmax = self._as_float("max_isometric_force", self.max_isometric_force, None)
+        if fmax.ndim != 1 or fmax.size == 0:
+            raise PhysinvInputError(
+                "MuscleParameters.max_isometric_force must be a 1-D array with one value per muscle "
+                f"(N), got shape {fmax.shape}"
+            )
+        n = fmax.size
+        for key in PARAMETER_KEYS:
+            raw = getattr(self, key)
+            if key in _BOOL_KEYS:
+                arr = self._as_bool(key, raw, n)
+            else:
+                arr = fmax if key == "max_isometric_force" else self._as_float(key, raw, n)
+                ok, req, hint = _RULES[key]
+                with np.errstate(invalid="ignore"):
+                    bad = ~(np.isfinite(arr) & ok(arr))
+                if bad.any():
+                    j = int(np.flatnonzero(bad)[0])
+                    raise PhysinvInputError(
+                        f"MuscleParameters.{key}[{j}] (muscle index {j}) = {arr[j]!r} must be finite and "
+                        f"{req} ({hint}); {int(bad.sum())} muscle(s) affected -- fix the model parameters"
+                    )
+            arr = arr.copy()
+            arr.setflags(write=False)
+            object.__setattr__(self, key, arr)
+
+    @staticmethod
+    def _as_float(key: str, raw: Any, n: int | None) -> np.ndarray:
+        try:
+            arr = np.asarray(raw, dtype=float)
+        except (TypeError, ValueError):
+            raise PhysinvInputError(f"MuscleParameters.{key} must be numeric, got {raw!r}") from None
+        if n is None:
+            return arr
+        if arr.ndim == 0:
+            return np.full(n, float(arr))
+        if arr.shape != (n,):
+            raise PhysinvInputError(
+                f"MuscleParameters.{key} must be a scalar or have shape ({n},) (one value per muscle, "
+                f"like max_isometric_force), got shape {arr.shape}"
+            )
+        return arr
+
+    @staticmethod
+    def _as_bool(key: str, raw: Any, n: int) -> np.ndarray:
+        arr = np.asarray(raw)
+        if arr.dtype != bool:
+            if not (np.issubdtype(arr.dtype, np.number) and np.all(np.isin(arr, (0, 1)))):
+                raise PhysinvInputError(f"MuscleParameters.{key} must be boolean (True/False per muscle), got {raw!r}")
+            arr = arr.astype(bool)
+        if arr.ndim == 0:
+            return np.full(n, bool(arr))
+        if arr.shape != (n,):
+            raise PhysinvInputError(
+                f"MuscleParameters.{key} must be a bool or have shape ({n},), got shape {arr.shape}"
+            )
+        return arr
+
+    # ------------------------------------------------------------------------------------
+    @property
+    def n_muscles(self) -> int:
+        return int(self.max_isometric_force.size)
+
+    def subset(self, indices: Any) -> "MuscleParameters":
+        """Parameters of the muscles ``indices`` (int array, list, slice or boolean mask)."""
+        idx = indices if isinstance(indices, slice) else np.asarray(indices)
+        try:
+            return MuscleParameters(**{k: getattr(self, k)[idx] for k in PARAMETER_KEYS})
+        except IndexError as exc:
+            raise PhysinvInputError(f"MuscleParameters.subset: bad muscle indices for {self.n_muscles} muscles: {exc}") from None
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        """Dict of (writable copies of) the arrays, keys = ``PARAMETER_KEYS``."""
+        return {k: np.array(getattr(self, k)) for k in PARAMETER_KEYS}
+
+    @classmethod
+    def from_arrays(cls, arrays: Mapping[str, Any]) -> "MuscleParameters":
+        """Inverse of :meth:`to_arrays`; optional keys may be missing (defaults), unknown keys are refused."""
+        unknown = set(arrays) - set(PARAMETER_KEYS)
+        if unknown:
+            raise PhysinvInputError(
+                f"MuscleParameters.from_arrays: unknown key(s) {sorted(unknown)}; allowed: {list(PARAMETER_KEYS)}"
+            )
+        missing = [k for k in _REQUIRED if k not in arrays]
+        if missing:
+            raise PhysinvInputError(f"MuscleParameters.from_arrays: missing required key(s) {missing}")
+        return cls(**{k: arrays[k] for k in PARAMETER_KEYS if k in arrays})
+
+    @classmethod
+    def from_bundle(cls, bundle: Mapping[str, Any]) -> "MuscleParameters":
+        """From an exported bundle (``np.load('bundle.npz')``): keys ``param_<name>`` and ``flag_<name>``."""
+        d = {}
+        for k in PARAMETER_KEYS:
+            key = ("flag_" if k in _BOOL_KEYS else "param_") + k
+            if key in bundle:
+                d[k] = np.asarray(bundle[key])
+            elif k in _REQUIRED:
+                raise PhysinvInputError(f"MuscleParameters.from_bundle: the bundle has no array {key!r}")
+        return cls(**d)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, MuscleParameters):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, k), getattr(other, k)) for k in PARAMETER_KEYS)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, eq=False)
+class AffineForce:
+    """Tendon force affine in activation: ``F = offset + slope * a`` (arrays ``(K, J)``, N).
+
+    Also carries the fiber state it was computed at (normalized fiber length and velocity,
+    cos of pennation). Exact for a rigid tendon.
+    """
+
+    offset: Any
+    slope: Any
+    norm_fiber_length: Any
+    norm_fiber_velocity: Any
+    cos_pennation: Any
+
+    def force(self, a: Any) -> Any:
+        """Tendon force (N) at activation ``a`` (numpy or CasADi of the same shape)."""
+        return self.offset + self.slope * a
+
+    def subset(self, indices: Any) -> "AffineForce":
+        """The columns (muscles, last axis) ``indices``."""
+        idx = indices if isinstance(indices, slice) else np.asarray(indices)
+        return AffineForce(*(np.asarray(getattr(self, f))[..., idx] for f in
+                             ("offset", "slope", "norm_fiber_length", "norm_fiber_velocity", "cos_pennation")))
+
+    def out_of_domain(self) -> np.ndarray:
+        """Mask of samples outside the curves' intended domain: l~ not in [0.2, 1.8] or |v~| > 1."""
+        nfl = np.asarray(self.norm_fiber_length)
+        nfv = np.asarray(self.norm_fiber_velocity)
+        return (nfl < curves.MIN_NORM_FIBER_LENGTH) | (nfl > curves.MAX_NORM_FIBER_LENGTH) | (np.abs(nfv) > 1.0)
+
+
+# ------------------------------------------------------------------------------------------
+# The equations (written once; numpy or CasADi).
+def _view(params: MuscleParameters, variables: tuple[Any, ...], extra_dims: int = 0) -> SimpleNamespace:
+    """Parameters shaped for ``variables``: (J,)+(1,)*extra_dims for numpy, the CasADi shape else."""
+    if not isinstance(params, MuscleParameters):
+        raise PhysinvInputError(f"params must be a MuscleParameters, got {type(params).__name__}")
+    p = params
+    width = p.optimal_fiber_length * np.sin(p.pennation_angle_at_optimal)
+    raw = dict(
+        fmax=p.max_isometric_force,
+        lopt=p.optimal_fiber_length,
+        lts=p.tendon_slack_length,
+        width=width,
+        vmax=p.max_contraction_velocity * p.optimal_fiber_length,  # m/s
+        eps_t=p.tendon_strain_at_one_norm_force,
+        eps_p=p.passive_fiber_strain_at_one_norm_force,
+        scale=p.active_force_width_scale,
+        beta=p.fiber_damping,
+        keep_passive=(~p.ignore_passive_fiber_force).astype(float),
+    )
+    if not is_symbolic(*variables):
+        tail = (1,) * extra_dims
+        return SimpleNamespace(**{k: np.asarray(v, dtype=float).reshape(v.shape + tail) for k, v in raw.items()})
+    vals = match_params(variables, *raw.values())
+    return SimpleNamespace(**dict(zip(raw, vals)))
+
+
+def _fiber_state(P: SimpleNamespace, along: Any, v_along: Any):
+    """Fiber kinematics from fiber length/velocity along the tendon -> (l~, v~, cos alpha)."""
+    m = ops(along, v_along)
+    fiber_length = m.sqrt(along * along + P.width * P.width)
+    cos_alpha = along / fiber_length
+    norm_length = fiber_length / P.lopt
+    norm_velocity = v_along * cos_alpha / P.vmax
+    return norm_length, norm_velocity, cos_alpha
+
+
+def _fiber_terms(P: SimpleNamespace, norm_length: Any, norm_velocity: Any):
+    """(active multiplier fL fV, passive+damping normalized force) along the fiber."""
+    m = ops(norm_length, norm_velocity)
+    fl = curves.active_force_length(norm_length, P.scale)
+    fv = curves.force_velocity(norm_velocity)
+    fp = curves.passive_force_length(norm_length, P.eps_p)
+    fp = m.where(P.keep_passive > 0.5, fp, 0.0 * norm_length)
+    return fl * fv, fp + P.beta * norm_velocity
+
+
+def _equilibrium_residual(P, a, norm_tendon_force, d_norm_tendon_force, lmt, vmt):
+    """(a fL fV + fP + beta v~) cos(alpha) - F~T with the tendon state (F~T, dF~T/dt)."""
+    ltn = curves.tendon_force_length_inverse(norm_tendon_force, P.eps_t)
+    along = lmt - P.lts * ltn
+    tendon_velocity = P.lts * d_norm_tendon_force / curves.tendon_force_length_derivative(ltn, P.eps_t)
+    nfl, nfv, cos_alpha = _fiber_state(P, along, vmt - tendon_velocity)
+    active, passive = _fiber_terms(P, nfl, nfv)
+    return (a * active + passive) * cos_alpha - norm_tendon_force
+
+
+# ------------------------------------------------------------------------------------------
+def _check_data(params: MuscleParameters, lmt: Any, vmt: Any, *, need_vmt: bool = True):
+    if is_symbolic(lmt, vmt):
+        return lmt, vmt
+    lmt = np.asarray(lmt, dtype=float)
+    J = params.n_muscles
+    if lmt.ndim == 0 or lmt.shape[-1] != J:
+        raise PhysinvInputError(
+            f"lmt must have the muscles on its last axis ({J} muscles, e.g. shape (K, {J})), got shape {lmt.shape}"
+        )
+    if vmt is None:
+        if need_vmt:
+            raise PhysinvInputError("vmt (musculotendon lengthening speed, m/s) is required")
+        vmt = np.zeros_like(lmt)
+    vmt = np.asarray(vmt, dtype=float)
+    if vmt.shape != lmt.shape:
+        raise PhysinvInputError(f"vmt must have the shape of lmt {lmt.shape}, got {vmt.shape}")
+    for name, x in (("lmt", lmt), ("vmt", vmt)):
+        if not np.all(np.isfinite(x)):
+            idx = tuple(int(i) for i in np.argwhere(~np.isfinite(x))[0])
+            raise PhysinvInputError(f"{name} contains NaN or inf (first at index {idx}); fill or drop those samples")
+    return lmt, vmt
+
+
+def rigid_tendon_force_model(params: MuscleParameters, lmt: Any, vmt: Any) -> AffineForce:
+    """Rigid-tendon tendon force, exactly affine in activation.
+
+    ``lmt`` (m) and ``vmt`` (m/s) of shape ``(K, J)``. Fiber length along the tendon
+    ``lmt - l_TS``; ``F = slope * a + offset`` with ``slope = F_max fL fV cos(alpha)`` (OpenSim's
+    ``fmax_eff``) and ``offset = F_max cos(alpha) (fP + beta v~)`` (``f_passive_tendon +
+    f_damping``; fP = 0 for muscles with ``ignore_passive_fiber_force``).
+    """
+    lmt, vmt = _check_data(params, lmt, vmt)
+    P = _view(params, (lmt, vmt))
+    along = lmt - P.lts
+    if not is_symbolic(along):
+        bad = along <= 0
+        if bad.any():
+            idx = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise PhysinvInputError(
+                f"rigid tendon: lmt <= tendon_slack_length for {int(bad.sum())} sample(s) (first: index {idx}, "
+                f"muscle index {idx[-1]}); the fiber would have no length along the tendon -- check units (m) "
+                "and the tendon slack length"
+            )
+    nfl, nfv, cos_alpha = _fiber_state(P, along, vmt)
+    active, passive = _fiber_terms(P, nfl, nfv)
+    return AffineForce(
+        offset=P.fmax * cos_alpha * passive,
+        slope=P.fmax * active * cos_alpha,
+        norm_fiber_length=nfl,
+        norm_fiber_velocity=nfv,
+        cos_pennation=cos_alpha,
+    )
+
+
+def compliant_dynamics_residual(
+    params: MuscleParameters,
+    a: Any,
+    norm_tendon_force: Any,
+    d_norm_tendon_force: Any,
+    lmt: Any,
+    vmt: Any,
+) -> Any:
+    """Fiber-tendon equilibrium residual of the implicit compliant-tendon model (De Groote 2016).
+
+    Given the normalized tendon force F~T and its time derivative dF~T/dt: tendon length
+    ``l_TS fT^-1(F~T)``, fiber length along the tendon ``lmt - l_T``, tendon velocity
+    ``l_TS dF~T/dt / fT'(l~T)``, fiber velocity ``(vmt - v_T) cos(alpha)``; returns
+    ``(a fL fV + fP + beta v~) cos(alpha) - F~T`` (normalized by F_max; the sign is opposite to
+    OpenSim's ``calcEquilibriumResidual``, which is in newtons). Numpy or CasADi (all variables
+    and data of one shape, e.g. ``(K, J)``).
+    """
+    lmt, vmt = _check_data(params, lmt, vmt)
+    variables = (a, norm_tendon_force, d_norm_tendon_force, lmt, vmt)
+    P = _view(params, variables)
+    return _equilibrium_residual(P, a, norm_tendon_force, d_norm_tendon_force, lmt, vmt)
+
+
+def _solve_static(params: MuscleParameters, a: np.ndarray, lmt: np.ndarray, vmt: np.ndarray, extra_dims: int):
+    """Normalized tendon force at static equilibrium (dF~T/dt = 0), vectorized."""
+    P = _view(params, (a, lmt, vmt), extra_dims)
+    shape = np.broadcast_shapes(a.shape, lmt.shape, vmt.shape)
+    a, lmt, vmt = (np.broadcast_to(x, shape) for x in (a, lmt, vmt))
+    zero = np.zeros(shape)
+
+    def fun(ft, active):
+        return _equilibrium_residual(P, a, ft, zero, lmt, vmt), None
+
+    # Upper end: F~T = 5 or the tendon length at which the fiber has (almost) no length along
+    # the tendon (there cos(alpha) -> 0 and the residual -> -F~T < 0).
+    ltn_max = (lmt - 1e-9 * P.lopt) / P.lts
+    with np.errstate(over="ignore"):
+        hi = np.minimum(_FT_HI, curves.tendon_force_length(ltn_max, P.eps_t))
+    lo = np.full(shape, _FT_LO)
+    short = hi <= lo
+    if short.any():
+        idx = tuple(int(i) for i in np.argwhere(short)[0])
+        raise PhysinvInputError(
+            f"compliant tendon: lmt is shorter than the slack tendon for {int(short.sum())} sample(s) "
+            f"(first at index {idx}, muscle index {idx[len(idx) - 1 - extra_dims]}); "
+            "check units (m) and tendon_slack_length"
+        )
+    # Start at the rigid-tendon force.
+    nfl, nfv, cos_alpha = _fiber_state(P, np.maximum(lmt - P.lts, 1e-9 * P.lopt), vmt)
+    act, pas = _fiber_terms(P, nfl, nfv)
+    x0 = np.clip((a * act + pas) * cos_alpha, lo, hi)
+    ft, res, bracketed = bracketed_root(fun, lo, hi, x0=x0, ftol=1e-13, xtol=1e-15)
+    if not bracketed.all():
+        idx = tuple(int(i) for i in np.argwhere(~bracketed)[0])
+        raise PhysinvInputError(
+            f"compliant tendon: no static equilibrium with normalized tendon force in [{_FT_LO}, {_FT_HI}] for "
+            f"{int((~bracketed).sum())} sample(s) (first at index {idx}, muscle index {idx[len(idx) - 1 - extra_dims]}); "
+            "the fiber force is out of range "
+            "(fiber far beyond its passive range, or shortening faster than v_max) -- check lmt, vmt and parameters"
+        )
+    return ft, P
+
+
+def compliant_static_force(params: MuscleParameters, a: Any, lmt: Any, vmt: Any = None) -> np.ndarray:
+    """Tendon force (N) of the compliant-tendon model at static fiber-tendon equilibrium.
+
+    Solves ``fT(l~T) = (a fL fV + fP + beta v~) cos(alpha)`` for every sample and muscle
+    (vectorized safeguarded false position/bisection on the normalized tendon force in
+    [-0.19, 5], to |residual| <= 1e-13). ``a`` broadcasts against ``lmt`` ``(K, J)``.
+
+    Fiber velocity: "static" means the tendon force is not changing (dF~T/dt = 0, the same
+    assumption as OpenSim's ``computeInitialFiberEquilibrium``), so the tendon length is
+    constant and the whole musculotendon speed goes to the fiber: ``v_M = vmt cos(alpha)``
+    (this overestimates |v_M| a little: in reality the tendon takes a share). ``vmt=None``
+    means isometric (v~ = 0: fV = 1, no damping). With this choice the result solves
+    ``compliant_dynamics_residual(params, a, F/F_max, 0, lmt, vmt) = 0`` and tends to the
+    rigid-tendon force as the tendon strain goes to 0. The muscles' ``ignore_tendon_compliance``
+    flags are not consulted (see :func:`static_force_curve`).
+    """
+    lmt, vmt = _check_data(params, lmt, vmt, need_vmt=False)
+    a = _activation(a)
+    ft, P = _solve_static(params, a, lmt, vmt, 0)
+    return P.fmax * ft
+
+
+def compliant_static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = None, n_points: int = 11) -> np.ndarray:
+    """:func:`compliant_static_force` at ``n_points`` equidistant activations in [0, 1].
+
+    Returns shape ``(K, J, P)`` (N), activation ``np.linspace(0, 1, n_points)`` on the last axis,
+    for the least-squares affine fit ``F ~ v + w a`` of [P08 sec. 5].
+    """
+    lmt, vmt = _check_data(params, lmt, vmt, need_vmt=False)
+    acts = _grid(n_points)
+    ft, P = _solve_static(params, acts, lmt[..., None], vmt[..., None], 1)
+    return P.fmax * ft
+
+
+def static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = None, n_points: int = 11) -> np.ndarray:
+    """Static tendon force (N) on equidistant activations, per muscle by its tendon flag.
+
+    Muscles with ``ignore_tendon_compliance`` use the (exactly affine) rigid-tendon model, the
+    others :func:`compliant_static_force_curve`. Shape ``(K, J, P)``.
+    """
+    lmt, vmt = _check_data(params, lmt, vmt, need_vmt=False)
+    acts = _grid(n_points)
+    out = np.empty(lmt.shape + (n_points,))
+    rigid = params.ignore_tendon_compliance
+    if rigid.any():
+        idx = np.flatnonzero(rigid)
+        aff = rigid_tendon_force_model(params.subset(idx), lmt[..., idx], vmt[..., idx])
+        out[..., idx, :] = aff.offset[..., None] + aff.slope[..., None] * acts
+    if (~rigid).any():
+        idx = np.flatnonzero(~rigid)
+        out[..., idx, :] = compliant_static_force_curve(params.subset(idx), lmt[..., idx], vmt[..., idx], n_points)
+    return out
+
+
+def _grid(n_points: int) -> np.ndarray:
+    if not isinstance(n_points, (int, np.integer)) or n_points < 2:
+        raise PhysinvInputError(f"n_points must be an integer >= 2, got {n_points!r}")
+    return np.linspace(0.0, 1.0, int(n_points))
+
+
+def _activation(a: Any) -> np.ndarray:
+    a = np.asarray(a, dtype=float)
+    if not np.all(np.isfinite(a)):
+        raise PhysinvInputError("a (activation) contains NaN or inf values")
+    return a

@@ -1,0 +1,211 @@
+"""Discretizations of the activation dynamics at the sample period ts, shared by everyone.
+
+System identification, Phase II (CasADi/IPOPT equality constraints), forward checks and the
+tests all use these functions, so that "the" discrete activation dynamics is one thing.
+
+Schemes (``SCHEMES``)
+---------------------
+``backward_euler``  ``a1 = a0 + ts * rate(a1, u1)``. First order, L-stable: never overshoots
+                    and never leaves [0, 1]; the most damped (the discretization "slows" the
+                    muscle by O(ts)).
+``trapezoidal``     ``a1 = a0 + ts/2 * (rate(a0, u0) + rate(a1, u1))``. Second order, A-stable.
+``exact_zoh``       Exact update for excitation held constant on [t_k, t_k+1) (zero-order hold,
+                    u = u_k). He: the rate constant ``c(u) = u/tau_act + (1 - u)/tau_deact``
+                    depends on u only, so ``a1 = u0 + (a0 - u0) exp(-c(u0) ts)``; linear:
+                    ``a1 = u0 + (a0 - u0) exp(-ts/tau)``. DeGrooteFregly has no closed form
+                    (its rate constant depends on a): a clear PhysinvInputError says to use
+                    'trapezoidal'.
+
+Why ``DEFAULT_SCHEME = "trapezoidal"``
+--------------------------------------
+* Second order: at the sample rates of gait data it is much closer to the continuous dynamics
+  than backward Euler for the same grid (measured orders in the tests: 1 for backward Euler,
+  2 for trapezoidal against a fine-step ODE reference with linearly interpolated excitation).
+* A-stable and, for the He model at 60 Hz, free of overshoot: at 60 Hz Ts/tau_act = 16.7/11 ~
+  1.5, where explicit Euler jumps from a = 0 to 1.5 on a unit excitation step (the test
+  demonstrates it). For a locally linear step ``a1 - u = R (a0 - u)`` the trapezoidal factor is
+  ``R = (1 - z/2)/(1 + z/2)`` with ``z = ts * c``, which stays in [0, 1) -- no overshoot -- as
+  long as ``z <= 2``; He's largest rate constant is 1/tau_act (z = 1.5 at 60 Hz). (With
+  DeGrooteFregly and a steep smoothing b = 10 the largest rate constant is
+  1/(0.5 tau_act) = 133/s, z = 2.2 at 60 Hz: a unit step from a = 0 can then overshoot
+  slightly; use backward Euler or a finer grid if that matters.)
+* One stencil for every activation model (exact_zoh exists only for He and linear).
+* It treats u as a continuous (piecewise-linear) signal, like the collocation of MocoInverse,
+  rather than as a held (piecewise-constant) one.
+
+All functions take the model (an :class:`~physinv.physiology.activation.ActivationModel`) and
+work on arrays whose *first* axis is time where a history is involved. ``residual`` also works on
+CasADi SX/MX (Phase II: ``residual(model, scheme, a[:-1], a[1:], u[:-1], u[1:], ts)`` on whole
+``(K-1, J)`` matrices; CasADi operands must have equal shapes).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from physinv.errors import PhysinvError, PhysinvInputError
+from physinv.physiology._roots import bracketed_root
+from physinv.physiology.activation import ActivationModel
+
+__all__ = ["SCHEMES", "DEFAULT_SCHEME", "residual", "step", "simulate", "simulate_reference"]
+
+SCHEMES: tuple[str, ...] = ("backward_euler", "trapezoidal", "exact_zoh")
+DEFAULT_SCHEME = "trapezoidal"
+
+_THETA = {"backward_euler": 1.0, "trapezoidal": 0.5}
+# Excitations/activations this close outside [0, 1] (solver tolerance) are clipped silently.
+_RANGE_TOL = 1e-6
+
+
+def _check_scheme(scheme: str) -> str:
+    if scheme not in SCHEMES:
+        raise PhysinvInputError(f"unknown discretization scheme {scheme!r}; use one of {SCHEMES}")
+    return scheme
+
+
+def _check_ts(ts: Any) -> float:
+    try:
+        t = float(ts)
+    except (TypeError, ValueError):
+        raise PhysinvInputError(f"ts (sample period, s) must be a number, got {ts!r}") from None
+    if not (np.isfinite(t) and t > 0):
+        raise PhysinvInputError(f"ts (sample period, s) must be positive and finite, got {ts!r}")
+    return t
+
+
+def _check_model(model: Any) -> ActivationModel:
+    if not isinstance(model, ActivationModel):
+        raise PhysinvInputError(
+            f"model must be an activation model (HeActivation, DeGrooteFreglyActivation, "
+            f"LinearActivation), got {type(model).__name__}"
+        )
+    return model
+
+
+def _unit_interval(x: Any, name: str) -> np.ndarray:
+    x = np.array(x, dtype=float)
+    if not np.all(np.isfinite(x)):
+        raise PhysinvInputError(f"{name} contains NaN or inf values; fill or drop those samples first")
+    if x.size and (x.min() < -_RANGE_TOL or x.max() > 1.0 + _RANGE_TOL):
+        idx = tuple(int(i) for i in np.argwhere((x < -_RANGE_TOL) | (x > 1 + _RANGE_TOL))[0])
+        raise PhysinvInputError(
+            f"{name} must lie in [0, 1] (got {x[idx]!r} at index {idx}); clip it, e.g. np.clip({name}, 0, 1)"
+        )
+    return np.clip(x, 0.0, 1.0)
+
+
+def residual(model: ActivationModel, scheme: str, a0: Any, a1: Any, u0: Any, u1: Any, ts: float) -> Any:
+    """Defect of one step a0 -> a1 (u0 -> u1) over ts; zero iff the step obeys the scheme.
+
+    Numpy or CasADi (any operand SX/MX/DM -> CasADi expression). Dimensionless (activation
+    units), so it can be used as an equality constraint directly.
+    """
+    _check_model(model)
+    _check_scheme(scheme)
+    ts = _check_ts(ts)
+    if scheme == "backward_euler":
+        return a1 - a0 - ts * model.rate(a1, u1)
+    if scheme == "trapezoidal":
+        return a1 - a0 - 0.5 * ts * (model.rate(a0, u0) + model.rate(a1, u1))
+    return a1 - model.exact_zoh_step(a0, u0, ts)
+
+
+def step(model: ActivationModel, scheme: str, a0: Any, u0: Any, u1: Any, ts: float) -> np.ndarray:
+    """a1 from a0 with excitation u0 -> u1 (numpy, vectorized).
+
+    Implicit schemes are solved by a vectorized Newton iteration safeguarded by bisection on the
+    bracket ``[min(u1, r), max(u1, r)]``, ``r = a0 + (1 - theta) ts rate(a0, u0)``, which always
+    contains the solution because every rate has the sign of ``u - a``; converged to
+    |defect| <= 1e-14.
+    """
+    _check_model(model)
+    _check_scheme(scheme)
+    ts = _check_ts(ts)
+    a0, u0, u1 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (a0, u0, u1)))
+    if scheme == "exact_zoh":
+        return np.asarray(model.exact_zoh_step(a0, u0, ts), dtype=float)
+    theta = _THETA[scheme]
+    rhs = a0 + (1.0 - theta) * ts * model.rate(a0, u0) if theta < 1.0 else a0.copy()
+
+    def fun(x, active):
+        return x - theta * ts * model.rate(x, u1) - rhs, 1.0 - theta * ts * model.d_rate_da(x, u1)
+
+    lo, hi = np.minimum(u1, rhs), np.maximum(u1, rhs)
+    # (With a rate constant that blows up at the model's activation floor the root lies above it.)
+    lo = np.maximum(lo, model.activation_floor + 1e-12)
+    x, _, _ = bracketed_root(fun, lo, hi, x0=a0, ftol=1e-14, xtol=1e-16)
+    return x
+
+
+def simulate(
+    model: ActivationModel,
+    u: Any,
+    ts: float,
+    *,
+    scheme: str = DEFAULT_SCHEME,
+    a0: Any = None,
+) -> np.ndarray:
+    """Activation history for the excitation history ``u`` (time on axis 0).
+
+    ``u`` has shape ``(T,)`` or ``(T, ...)`` (e.g. ``(T, J)`` muscles or ``(T, S, J)`` signals);
+    per-muscle parameters broadcast along the last axis. Returns ``a`` of the same shape with
+    ``a[0] = a0`` (default ``u[0]``: steady state at the first excitation). Values of u (and a0)
+    within 1e-6 outside [0, 1] are clipped; further out raise PhysinvInputError.
+    """
+    _check_model(model)
+    _check_scheme(scheme)
+    ts = _check_ts(ts)
+    u = _unit_interval(u, "u")
+    if u.ndim == 0 or u.shape[0] == 0:
+        raise PhysinvInputError("u must have a time axis (axis 0) with at least one sample")
+    a = np.empty_like(u)
+    a[0] = u[0] if a0 is None else np.broadcast_to(_unit_interval(a0, "a0"), u.shape[1:])
+    for k in range(u.shape[0] - 1):
+        a[k + 1] = step(model, scheme, a[k], u[k], u[k + 1], ts)
+    return a
+
+
+def simulate_reference(
+    model: ActivationModel,
+    u: Any,
+    ts: float,
+    *,
+    hold: str = "zoh",
+    a0: Any = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    method: str = "DOP853",
+) -> np.ndarray:
+    """Fine-step "truth": the continuous ODE integrated by scipy's solve_ivp, sampled on the grid.
+
+    ``hold="zoh"``: u(t) = u[k] on [t_k, t_k+1); ``hold="linear"``: u linearly interpolated.
+    All signals (trailing axes of u) are integrated as one system, interval by interval (so
+    the kinks/jumps of the input at the samples do not spoil the adaptive steps). Same shapes
+    and ``a0`` convention as :func:`simulate`.
+    """
+    from scipy.integrate import solve_ivp
+
+    _check_model(model)
+    ts = _check_ts(ts)
+    if hold not in ("zoh", "linear"):
+        raise PhysinvInputError(f"hold must be 'zoh' or 'linear', got {hold!r}")
+    u = _unit_interval(u, "u")
+    if u.ndim == 0 or u.shape[0] == 0:
+        raise PhysinvInputError("u must have a time axis (axis 0) with at least one sample")
+    shape = u.shape[1:]
+    a = np.empty_like(u)
+    a[0] = u[0] if a0 is None else np.broadcast_to(_unit_interval(a0, "a0"), shape)
+    for k in range(u.shape[0] - 1):
+        uk, uk1 = u[k], u[k + 1]
+        if hold == "zoh":
+            def fun(t, y, uk=uk):
+                return np.ravel(model.rate(y.reshape(shape), uk))
+        else:
+            def fun(t, y, uk=uk, du=(uk1 - uk) / ts):
+                return np.ravel(model.rate(y.reshape(shape), uk + t * du))
+        sol = solve_ivp(fun, (0.0, ts), np.ravel(a[k]), method=method, rtol=rtol, atol=atol)
+        if not sol.success:  # pragma: no cover - solve_ivp rarely fails on these ODEs
+            raise PhysinvError(f"simulate_reference: solve_ivp failed on interval {k}: {sol.message}")
+        a[k + 1] = sol.y[:, -1].reshape(shape)
+    return a

@@ -1,0 +1,287 @@
+"""solve(problem, settings) -> Result: blocks → identify → Phase I → Phase II → merged result.
+
+Each block runs on its own (in parallel processes when it pays): transcription (shared matrices),
+identification of the linear activation model at the problem's rate (cached per time constants),
+Phase I (cvxpy/Clarabel), Phase II hot-started from it (CasADi/IPOPT), optionally the classical
+inverse on the same transcription. Every outcome is checked numerically afterwards (equilibrium
+in N·m, discretized dynamics, bounds) with the same equations the solvers used.
+"""
+from __future__ import annotations
+
+import os
+import platform
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from physinv.blocks import Block, decompose
+from physinv.classical import solve_classical
+from physinv.linearize import identify_for_muscles, linearize_contraction
+from physinv.objective import numpy_wsum, objective_terms
+from physinv.phase1 import Phase1, diagnose_infeasibility
+from physinv.phase2 import Phase2
+from physinv.problem import Problem
+from physinv.result import BOUND_TOL, BlockResult, Result
+from physinv.settings import Settings, activation_model
+from physinv.status import PhaseReport
+from physinv.transcription import Transcription, transcribe
+
+PARALLEL_MIN_MUSCLE_SAMPLES = 6000
+"""'auto' parallelism: blocks run in processes when two or more have at least this many J·K."""
+
+
+@dataclass
+class BlockOutcome:
+    """A solved block: flat solutions per phase and the BlockResult (picklable)."""
+
+    result: BlockResult
+    solutions: dict[str, dict[str, np.ndarray]]
+
+
+def prepare_block(problem: Problem, settings: Settings) -> tuple[Transcription, Any, Any]:
+    """Transcription, exact activation model and contraction linearization of a block."""
+    lin = linearize_contraction(problem)
+    tr = transcribe(problem, lin.model, settings.objective)
+    ta, td = _time_constants(problem, settings)
+    model = activation_model(settings.activation, ta, td, settings.smoothing)
+    return tr, model, lin
+
+
+def _time_constants(problem: Problem, settings: Settings) -> tuple[np.ndarray, np.ndarray]:
+    if settings.time_constants is not None:
+        J = problem.n_muscles
+        return np.full(J, settings.time_constants[0]), np.full(J, settings.time_constants[1])
+    return np.asarray(problem.activation_time_constant), np.asarray(problem.deactivation_time_constant)
+
+
+def identify_block(problem: Problem, settings: Settings) -> tuple[list[Any], list[dict[str, Any]]]:
+    """Per-muscle identified linear activation models at the problem's rate (and their reports)."""
+    ta, td = _time_constants(problem, settings)
+    models, runs = identify_for_muscles(settings.activation, ta, td, settings.smoothing, problem.sample_rate,
+                                        settings.scheme, settings.identification_order, settings.seed)
+    return models, [r.to_dict() for r in runs]
+
+
+def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray) -> dict[str, float]:
+    """The objective terms at a numeric point, with the same formula the solvers used."""
+    off, slope = tr.force_normalized_parts()
+    w = tr.weights
+    return objective_terms(
+        w, force_normalized=off + slope * a, activation=a, excitation=u, actuator=c if tr.A else None,
+        emg_residual=(u[w.emg_index] - w.emg_target) if w.emg_weight is not None else None, wsum=numpy_wsum,
+    )
+
+
+def solve_block(block_problem: Problem, settings: Settings, label: str = "block") -> BlockOutcome:
+    """Run the requested phases on one block; never raises for solver trouble."""
+    tr, model, lin = prepare_block(block_problem, settings)
+    K, J, A = tr.K, tr.J, tr.A
+    reports: dict[str, PhaseReport] = {}
+    sols: dict[str, dict[str, np.ndarray]] = {}
+    ident: list[dict[str, Any]] = []
+    infeasible: dict[str, list[float]] = {}
+    lin_models = None
+    if "phase1" in settings.phases:
+        t0 = time.perf_counter()
+        lin_models, ident = identify_block(block_problem, settings)
+        ident_s = time.perf_counter() - t0
+        ph1 = Phase1(tr, lin_models, initial=settings.initial).solve(time_limit_s=settings.time_limit_s)
+        ph1.report.details["identification_s"] = ident_s
+        reports["phase1"] = ph1.report
+        sols["phase1"] = {"a": ph1.a, "u": ph1.u, "c": ph1.c}
+        if ph1.report.status == "infeasible":
+            infeasible = diagnose_infeasibility(tr, lin_models, initial=settings.initial)
+        if "phase2" in settings.phases:
+            ph2_problem = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial,
+                                 ipopt_options=settings.ipopt_options)
+            if ph1.report.success:
+                ph2 = ph2_problem.solve(ph1.a, ph1.u, ph1.c, hot=True, time_limit_s=settings.time_limit_s)
+            else:  # no hot start to be had: start mid-bounds and say so
+                lo, hi = ph2_problem.lbx, ph2_problem.ubx
+                mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+                ph2 = ph2_problem.solve(mid[: K * J], mid[K * J: 2 * K * J], mid[2 * K * J:], hot=False,
+                                        time_limit_s=settings.time_limit_s)
+                ph2.report.details["start"] = "mid-bounds (Phase I failed)"
+            reports["phase2"] = ph2.report
+            sols["phase2"] = {"a": ph2.a, "u": ph2.u, "c": ph2.c}
+            dyn = ph2_problem.dynamics_residual(ph2.a, ph2.u) if ph2.report.success else np.array([np.nan])
+        else:
+            dyn = np.array([0.0])
+    if "classical" in settings.phases:
+        cl = solve_classical(tr, time_limit_s=settings.time_limit_s)
+        reports["classical"] = cl.report
+        sols["classical"] = {"a": cl.a, "u": cl.u, "c": cl.c}
+        if not sols.get("phase1"):
+            dyn = np.array([0.0])
+    final_key = "phase2" if "phase2" in sols else ("phase1" if "phase1" in sols else "classical")
+    fin = sols[final_key]
+    rep = reports[final_key]
+    ok = rep.success
+    terms = evaluate(tr, fin["a"], fin["u"], fin["c"]) if ok else {}
+    for key, s in sols.items():
+        if reports[key].success:
+            reports[key].details["terms"] = evaluate(tr, s["a"], s["u"], s["c"])
+    eq = tr.equilibrium_residual(fin["a"], fin["c"]) if ok else np.array([[np.nan]])
+    b = tr.bounds()
+    viol = 0.0
+    if ok:
+        for name, x in (("a", fin["a"]), ("u", fin["u"]), ("c", fin["c"])):
+            lo, hi = b[name]
+            if x.size:
+                viol = max(viol, float(np.max(np.maximum(lo - x, 0))), float(np.max(np.maximum(x - hi, 0))))
+    res_mask = np.asarray(tr.problem.actuators.is_reserve, bool)
+    max_reserve = 0.0
+    if ok and A and res_mask.any():
+        cf = fin["c"].reshape(K, A) * tr.problem.actuators.optimal_force[None, :]
+        max_reserve = float(np.max(np.abs(cf[:, res_mask])))
+    at_upper = []
+    if ok:
+        aa = fin["a"].reshape(K, J)
+        at_upper = [tr.problem.muscle_names[j] for j in np.flatnonzero((aa > 1 - BOUND_TOL).any(axis=0))]
+    names = tr.problem.muscle_names
+    result = BlockResult(
+        label=label, muscles=list(names), dofs=list(tr.problem.dof_names), actuators=list(tr.problem.actuators.names),
+        samples=K, phases=reports, objective=float(sum(terms.values())) if ok else float("nan"),
+        objective_terms={k: float(v) for k, v in terms.items()},
+        identified_model=ident[0] if ident else None,
+        max_reserve=max_reserve,
+        max_equilibrium_residual=float(np.nanmax(np.abs(eq))) if ok else float("nan"),
+        max_dynamics_residual=float(np.nanmax(np.abs(dyn))) if ok else float("nan"),
+        max_bound_violation=viol, muscles_at_upper_bound=at_upper,
+        contraction_r2_min=float(lin.model.r2.min()), infeasible=infeasible,
+    )
+    if ident:
+        result.identified_model = {"runs": ident, "order_used": settings.identification_order}
+    return BlockOutcome(result, sols)
+
+
+def _solve_block_args(args: tuple[Problem, Settings, str]) -> BlockOutcome:
+    return solve_block(*args)
+
+
+def _versions() -> dict[str, str]:
+    import casadi
+    import clarabel
+    import cvxpy
+    import scipy
+
+    import physinv
+
+    return {"physinv": physinv.__version__, "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "cvxpy": cvxpy.__version__, "clarabel": getattr(clarabel, "__version__", "?"),
+            "casadi": casadi.__version__, "platform": platform.platform()}
+
+
+def solve(problem: Problem, settings: Settings | None = None, *,
+          progress: Callable[[str], None] | None = None) -> Result:
+    """Solve ``problem``: excitations, activations and forces of every muscle (see module docstring)."""
+    settings = settings or Settings()
+    t_start = time.perf_counter()
+    if settings.reserves is not None:
+        from physinv.blocks import crossing_matrix
+
+        muscle_dofs = [problem.dof_names[n] for n in np.flatnonzero(crossing_matrix(problem).any(axis=1))]
+        problem = problem.replace(actuators=problem.actuators.with_reserves(muscle_dofs, settings.reserves))
+    blocks, only = decompose(problem)
+    t_dec = time.perf_counter() - t_start
+    jobs = [(b.problem, settings, b.label) for b in blocks]
+    big = sum(b.problem.n_muscles * b.problem.n_samples >= PARALLEL_MIN_MUSCLE_SAMPLES for b in blocks)
+    cpus = os.cpu_count() or 1
+    parallel = settings.parallel is True or (settings.parallel == "auto" and big >= 2 and cpus > 1)
+    t_solve = time.perf_counter()
+    outcomes: list[BlockOutcome]
+    if parallel and len(jobs) > 1:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=min(len(jobs), cpus), mp_context=mp.get_context("fork")) as ex:
+            outcomes = []
+            for o in ex.map(_solve_block_args, jobs):
+                outcomes.append(o)
+                if progress:
+                    progress(f"block {o.result.label}: {o.result.status}")
+    else:
+        outcomes = []
+        for job in jobs:
+            o = solve_block(*job)
+            outcomes.append(o)
+            if progress:
+                progress(f"block {o.result.label}: {o.result.status}")
+    t_solve = time.perf_counter() - t_solve
+    result = merge(problem, blocks, outcomes, only, settings)
+    result.timings = {"decompose_s": t_dec, "blocks_s": t_solve, "total_s": time.perf_counter() - t_start,
+                      "parallel": float(parallel and len(jobs) > 1)}
+    result.versions = _versions()
+    return result
+
+
+def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], only: Any,
+          settings: Settings) -> Result:
+    """Stitch the blocks' solutions and the closed-form dofs back into whole-problem arrays."""
+    K, J, A, N = problem.n_samples, problem.n_muscles, len(problem.actuators), problem.n_dofs
+    nan = lambda *s: np.full(s, np.nan)  # noqa: E731
+    arrays = {ph: {"a": nan(K, J), "u": nan(K, J), "c": nan(K, A)} for ph in ("final", "phase1", "classical")}
+    for blk, out in zip(blocks, outcomes):
+        sols = out.solutions
+        final_key = "phase2" if "phase2" in sols else ("phase1" if "phase1" in sols else "classical")
+        for ph, key in (("final", final_key), ("phase1", "phase1"), ("classical", "classical")):
+            if key not in sols:
+                continue
+            s = sols[key]
+            Jb, Ab = blk.muscle_index.size, blk.actuator_index.size
+            arrays[ph]["a"][:, blk.muscle_index] = s["a"].reshape(K, Jb)
+            arrays[ph]["u"][:, blk.muscle_index] = s["u"].reshape(K, Jb)
+            if Ab:
+                arrays[ph]["c"][:, blk.actuator_index] = s["c"].reshape(K, Ab)
+    for ph in arrays:
+        if only.actuator_index.size:
+            arrays[ph]["c"][:, only.actuator_index] = only.controls
+    # Closed-form dofs' cost, with the same actuator weights as the blocks.
+    from physinv.objective import objective_data
+
+    w = objective_data(settings.objective, problem)
+    only_obj = 0.0
+    if w.actuator_weight is not None and only.actuator_index.size:
+        W = w.actuator_weight.reshape(K, A)[:, only.actuator_index]
+        only_obj = float(np.sum(W * only.controls**2))
+    lin = linearize_contraction(problem)
+
+    def forces(a: np.ndarray) -> np.ndarray:
+        return lin.model.offset + lin.model.slope * a
+
+    F = forces(arrays["final"]["a"])
+    c = arrays["final"]["c"]
+    R = problem.moment_arms
+    muscle_moments = np.einsum("knj,kj->kn", R, np.nan_to_num(F))
+    B = problem.actuation_matrix()
+    act_force = c * problem.actuators.optimal_force[None, :]
+    resid = muscle_moments + (np.nan_to_num(c) @ B.T if A else 0.0) - problem.joint_moments
+    terms: dict[str, float] = {}
+    for o in outcomes:
+        for k, v in o.result.objective_terms.items():
+            terms[k] = terms.get(k, 0.0) + v
+    if only_obj:
+        terms["actuator"] = terms.get("actuator", 0.0) + only_obj
+    objective = float(sum(terms.values())) if all(o.result.status in ("optimal", "acceptable") for o in outcomes) else float("nan")
+    phase1 = {}
+    if any("phase1" in o.solutions for o in outcomes):
+        phase1 = {"excitation": arrays["phase1"]["u"], "activation": arrays["phase1"]["a"],
+                  "force": forces(arrays["phase1"]["a"])}
+    classical = {}
+    if any("classical" in o.solutions for o in outcomes):
+        classical = {"activation": arrays["classical"]["a"], "force": forces(arrays["classical"]["a"]),
+                     "actuator_control": arrays["classical"]["c"]}
+    return Result(
+        name=problem.name, time=np.asarray(problem.time), muscle_names=list(problem.muscle_names),
+        dof_names=list(problem.dof_names), actuator_names=list(problem.actuators.names),
+        actuator_dofs=list(problem.actuators.dof),
+        excitation=arrays["final"]["u"], activation=arrays["final"]["a"], force=F, actuator_control=c,
+        actuator_force=act_force, equilibrium_residual=resid, joint_moments=np.asarray(problem.joint_moments),
+        muscle_moments=muscle_moments, blocks=[o.result for o in outcomes], settings=settings.to_dict(),
+        objective=objective, objective_terms=terms, phase1=phase1, classical=classical,
+        actuator_only={"dofs": [problem.dof_names[n] for n in only.dof_index], "infeasible": only.infeasible,
+                       "objective": only_obj},
+        identification=[r for o in outcomes if o.result.identified_model for r in o.result.identified_model["runs"]],
+    )

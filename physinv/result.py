@@ -1,0 +1,223 @@
+"""The result of a solve: labelled arrays, per-block statuses and timings, residuals, diagnostics.
+
+Arrays are [K, J] over (time, muscle) or [K, A] over (time, actuator), named with the problem's
+OpenSim names. Failures are values here (``status`` per phase and block), never exceptions.
+"""
+from __future__ import annotations
+
+import html
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from physinv.status import SUCCESS, PhaseReport
+
+BOUND_TOL = 1e-4
+"""An activation/excitation within this of a bound counts as 'at the bound'."""
+
+
+@dataclass
+class BlockResult:
+    """One independent block: what ran, how it went, and the worst residuals."""
+
+    label: str
+    muscles: list[str]
+    dofs: list[str]
+    actuators: list[str]
+    samples: int
+    phases: dict[str, PhaseReport]
+    objective: float
+    objective_terms: dict[str, float]
+    identified_model: dict[str, Any] | None
+    max_reserve: float  # N·m (or N), max |reserve generalized force|
+    max_equilibrium_residual: float  # N·m (or N)
+    max_dynamics_residual: float  # activation units (discretized dynamics residual)
+    max_bound_violation: float
+    muscles_at_upper_bound: list[str]
+    contraction_r2_min: float
+    infeasible: dict[str, list[float]] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """The exit class of the last phase that ran (Phase II if it ran)."""
+        for name in ("phase2", "phase1", "classical"):
+            if name in self.phases:
+                return self.phases[name].status
+        return "skipped"
+
+    def summary(self) -> dict[str, Any]:
+        """The per-block row of the run summary (JSON-ready)."""
+        p1, p2 = self.phases.get("phase1"), self.phases.get("phase2")
+        return {
+            "block": self.label,
+            "muscles": len(self.muscles),
+            "dofs": len(self.dofs),
+            "samples": self.samples,
+            "status": self.status,
+            "phase1_status": p1.status if p1 else None,
+            "phase2_status": p2.status if p2 else None,
+            "phase1_s": round(p1.wall_s + p1.build_s, 4) if p1 else None,
+            "phase2_s": round(p2.wall_s + p2.build_s, 4) if p2 else None,
+            "phase1_iterations": p1.iterations if p1 else None,
+            "phase2_iterations": p2.iterations if p2 else None,
+            "objective": _num(self.objective),
+            "max_reserve": _num(self.max_reserve),
+            "worst_residual": _num(max(self.max_equilibrium_residual, self.max_dynamics_residual)),
+            "max_equilibrium_residual_Nm": _num(self.max_equilibrium_residual),
+            "max_dynamics_residual": _num(self.max_dynamics_residual),
+            "muscles_at_upper_bound": self.muscles_at_upper_bound,
+            "infeasible": self.infeasible,
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["status"] = self.status
+        return d
+
+
+def _num(x: float) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+@dataclass
+class Result:
+    """Excitations, activations and forces of a whole problem (blocks merged)."""
+
+    name: str
+    time: np.ndarray
+    muscle_names: list[str]
+    dof_names: list[str]
+    actuator_names: list[str]
+    actuator_dofs: list[str]
+    excitation: np.ndarray  # [K, J]
+    activation: np.ndarray  # [K, J]
+    force: np.ndarray  # [K, J] N
+    actuator_control: np.ndarray  # [K, A]
+    actuator_force: np.ndarray  # [K, A] N·m or N
+    equilibrium_residual: np.ndarray  # [K, N] N·m or N
+    joint_moments: np.ndarray  # [K, N] the moments that were to be met
+    muscle_moments: np.ndarray  # [K, N] Σ R F
+    blocks: list[BlockResult]
+    settings: dict[str, Any]
+    objective: float
+    objective_terms: dict[str, float]
+    phase1: dict[str, np.ndarray] = field(default_factory=dict)  # excitation/activation/force of Phase I
+    classical: dict[str, np.ndarray] = field(default_factory=dict)  # activation/force of the classical inverse
+    actuator_only: dict[str, Any] = field(default_factory=dict)
+    identification: list[dict[str, Any]] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+
+    # ---------------------------------------------------------------- status
+    @property
+    def status(self) -> str:
+        """'optimal' if every block is optimal; else the worst block status."""
+        order = ["error", "infeasible", "time_limit", "iteration_limit", "acceptable", "optimal", "skipped"]
+        statuses = [b.status for b in self.blocks]
+        if self.actuator_only.get("infeasible"):
+            statuses.append("infeasible")
+        for s in order:
+            if s in statuses:
+                return s
+        return "skipped"
+
+    @property
+    def success(self) -> bool:
+        return self.status in SUCCESS
+
+    def _muscle(self, name: str) -> int:
+        try:
+            return self.muscle_names.index(name)
+        except ValueError:
+            raise KeyError(f"unknown muscle {name!r}") from None
+
+    # ---------------------------------------------------------------- summaries
+    def summary(self) -> dict[str, Any]:
+        """The run summary (also written as summary.json): settings, versions, blocks, totals."""
+        return {
+            "name": self.name,
+            "status": self.status,
+            "objective": _num(self.objective),
+            "objective_terms": {k: _num(v) for k, v in self.objective_terms.items()},
+            "samples": int(self.time.size),
+            "time_range_s": [float(self.time[0]), float(self.time[-1])],
+            "muscles": len(self.muscle_names),
+            "dofs": len(self.dof_names),
+            "blocks": [b.summary() for b in self.blocks],
+            "actuator_only_dofs": {
+                "dofs": self.actuator_only.get("dofs", []),
+                "infeasible": self.actuator_only.get("infeasible", {}),
+                "objective": _num(self.actuator_only.get("objective", float("nan"))),
+            },
+            "max_equilibrium_residual_Nm": _num(float(np.max(np.abs(self.equilibrium_residual)))),
+            "timings_s": {k: round(v, 4) for k, v in self.timings.items()},
+            "settings": self.settings,
+            "versions": self.versions,
+        }
+
+    def table(self) -> str:
+        """A plain-text table: per block muscles, samples, Phase I/II time, iterations, objective,
+        max reserve, worst residual."""
+        head = f"{'block':<10}{'muscles':>8}{'samples':>8}{'status':>12}{'PhI s':>8}{'PhII s':>8}{'iter':>6}" \
+               f"{'objective':>12}{'max res.':>10}{'residual':>10}"
+        lines = [head, "-" * len(head)]
+        for b in self.blocks:
+            s = b.summary()
+            f = lambda v, fmt: "-" if v is None else format(v, fmt)  # noqa: E731
+            lines.append(
+                f"{b.label:<10}{s['muscles']:>8}{s['samples']:>8}{s['status']:>12}{f(s['phase1_s'], '.3f'):>8}"
+                f"{f(s['phase2_s'], '.3f'):>8}{f(s['phase2_iterations'] or s['phase1_iterations'], 'd'):>6}"
+                f"{f(s['objective'], '.5g'):>12}{f(s['max_reserve'], '.3g'):>10}{f(s['worst_residual'], '.1e'):>10}"
+            )
+        lines.append(f"total objective {self.objective:.6g} ({', '.join(f'{k} {v:.4g}' for k, v in self.objective_terms.items())}); status {self.status}")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"<physinv.Result {self.name!r}: {len(self.blocks)} blocks, status {self.status}, objective {self.objective:.6g}>"
+
+    def _repr_html_(self) -> str:
+        rows = "".join(
+            "<tr>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in (
+                s["block"], s["muscles"], s["samples"], s["status"], s["phase1_s"], s["phase2_s"],
+                s["phase2_iterations"], f"{s['objective']:.5g}" if s["objective"] is not None else "-",
+                f"{s['max_reserve']:.3g}" if s["max_reserve"] is not None else "-",
+                f"{s['worst_residual']:.1e}" if s["worst_residual"] is not None else "-")) + "</tr>"
+            for s in (b.summary() for b in self.blocks))
+        return (f"<div><b>physinv result</b> {html.escape(self.name)} — status <b>{self.status}</b>, objective "
+                f"{self.objective:.6g}, {self.time.size} samples, {len(self.muscle_names)} muscles"
+                "<table><tr><th>block</th><th>muscles</th><th>samples</th><th>status</th><th>Phase I s</th>"
+                "<th>Phase II s</th><th>iterations</th><th>objective</th><th>max reserve</th><th>worst residual</th></tr>"
+                f"{rows}</table></div>")
+
+    # ---------------------------------------------------------------- conversions
+    def to_dataframe(self, quantity: str = "activation"):
+        """pandas DataFrame [time × muscle] of excitation, activation or force (or actuator_control)."""
+        import pandas as pd
+
+        arr = getattr(self, quantity)
+        cols = self.actuator_names if quantity.startswith("actuator") else self.muscle_names
+        return pd.DataFrame(arr, index=pd.Index(self.time, name="time"), columns=cols)
+
+    def to_xarray(self):
+        """xarray Dataset with dims (time, muscle), (time, actuator), (time, dof)."""
+        import xarray as xr
+
+        ds = xr.Dataset(
+            {
+                "excitation": (("time", "muscle"), self.excitation, {"units": "1"}),
+                "activation": (("time", "muscle"), self.activation, {"units": "1"}),
+                "force": (("time", "muscle"), self.force, {"units": "N"}),
+                "actuator_control": (("time", "actuator"), self.actuator_control, {"units": "1"}),
+                "actuator_force": (("time", "actuator"), self.actuator_force, {"units": "N·m | N"}),
+                "joint_moment": (("time", "dof"), self.joint_moments, {"units": "N·m | N"}),
+                "muscle_moment": (("time", "dof"), self.muscle_moments, {"units": "N·m | N"}),
+                "equilibrium_residual": (("time", "dof"), self.equilibrium_residual, {"units": "N·m | N"}),
+            },
+            coords={"time": ("time", self.time, {"units": "s"}), "muscle": self.muscle_names,
+                    "actuator": self.actuator_names, "dof": self.dof_names},
+            attrs={"name": self.name, "status": self.status, "objective": self.objective,
+                   "settings": json.dumps(self.settings)},
+        )
+        return ds

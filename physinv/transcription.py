@@ -1,0 +1,100 @@
+"""The data every program of a block shares: variable layout, bounds, equilibrium, objective weights.
+
+Decision vector (the same for Phase I, Phase II and the classical inverse), sample-major flat
+vectors: activations a[k*J + j], excitations u[k*J + j], actuator controls c[k*A + i].
+Musculotendon force is eliminated through the affine contraction model F = v + w·a (exact for
+rigid tendons; the identified line for compliant ones), so moment equilibrium is linear in (a, c):
+
+    Σ_j R[k,n,j] (v[k,j] + w[k,j] a[k,j]) + Σ_i B[n,i] c[k,i] = τ[k,n]    for every k, n.
+
+Equilibrium rows are scaled by 1/max(1, max_k |τ[:,n]|) per dof, so solver tolerances mean
+the same for a 140 N·m ankle and a 5 N·m arm; residuals are always reported unscaled (N·m or N).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from physinv.objective import Objective, ObjectiveData, objective_data
+from physinv.problem import Problem
+
+
+@dataclass(frozen=True)
+class AffineContraction:
+    """F = offset + slope·a (N), arrays [K, J]; ``r2`` [K, J] of the line fit (1 for rigid tendons)."""
+
+    offset: np.ndarray
+    slope: np.ndarray
+    r2: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Transcription:
+    """A block's programs in matrix form (see module docstring)."""
+
+    problem: Problem
+    contraction: AffineContraction
+    objective: Objective
+    weights: ObjectiveData
+    eq_a: sp.csr_matrix  # [K*N, K*J] scaled
+    eq_c: sp.csr_matrix  # [K*N, K*A] scaled
+    eq_rhs: np.ndarray  # [K*N] scaled
+    row_scale: np.ndarray  # [K*N] the scale applied (divide a scaled residual by it to get N·m)
+
+    @property
+    def K(self) -> int:
+        return self.problem.n_samples
+
+    @property
+    def J(self) -> int:
+        return self.problem.n_muscles
+
+    @property
+    def N(self) -> int:
+        return self.problem.n_dofs
+
+    @property
+    def A(self) -> int:
+        return len(self.problem.actuators)
+
+    def bounds(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Lower/upper bounds of a, u, c (flat)."""
+        p, K = self.problem, self.K
+        a = (np.zeros(K * self.J), np.ones(K * self.J))
+        u = (np.tile(p.min_excitation, K), np.tile(p.max_excitation, K))
+        c = (np.tile(p.actuators.min_control, K), np.tile(p.actuators.max_control, K))
+        return {"a": a, "u": u, "c": c}
+
+    def force(self, a: np.ndarray) -> np.ndarray:
+        """[K, J] musculotendon force (N) of activations [K, J] or flat."""
+        a = np.asarray(a).reshape(self.K, self.J)
+        return self.contraction.offset + self.contraction.slope * a
+
+    def force_normalized_parts(self) -> tuple[np.ndarray, np.ndarray]:
+        """(offset/C, slope/C) flat, so that F/C = offset/C + (slope/C)·a."""
+        C = self.weights.force_scale
+        return (self.contraction.offset / C).ravel(), (self.contraction.slope / C).ravel()
+
+    def equilibrium_residual(self, a: np.ndarray, c: np.ndarray) -> np.ndarray:
+        """[K, N] unscaled residual Σ R F + B c − τ (N·m or N)."""
+        r = self.eq_a @ np.ravel(a) + (self.eq_c @ np.ravel(c) if self.A else 0.0) - self.eq_rhs
+        return (r / self.row_scale).reshape(self.K, self.N)
+
+
+def transcribe(problem: Problem, contraction: AffineContraction, objective: Objective) -> Transcription:
+    """Build the shared matrices of ``problem`` for the given contraction model and objective."""
+    K, N, J = problem.n_samples, problem.n_dofs, problem.n_muscles
+    A = len(problem.actuators)
+    R = problem.moment_arms
+    scale_n = 1.0 / np.maximum(1.0, np.abs(problem.joint_moments).max(axis=0))  # [N]
+    row_scale = np.tile(scale_n, K)
+    coef = R * contraction.slope[:, None, :] * scale_n[None, :, None]  # [K, N, J]
+    k, n, j = np.nonzero(coef)
+    eq_a = sp.csr_matrix((coef[k, n, j], (k * N + n, k * J + j)), shape=(K * N, K * J))
+    B = problem.actuation_matrix() * scale_n[:, None]  # [N, A]
+    eq_c = sp.kron(sp.identity(K, format="csr"), sp.csr_matrix(B), format="csr") if A else sp.csr_matrix((K * N, 0))
+    passive = np.einsum("knj,kj->kn", R, contraction.offset)
+    rhs = ((problem.joint_moments - passive) * scale_n[None, :]).ravel()
+    return Transcription(problem, contraction, objective, objective_data(objective, problem), eq_a, eq_c, rhs, row_scale)

@@ -1,0 +1,36 @@
+"""Shared fixtures: where ../shared is, and skips with a clear reason when it is absent."""
+from __future__ import annotations
+
+import importlib.util
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("PHYSINV_SHARED", REPO.parent / "shared"))
+
+
+def shared_path(*parts: str) -> Path:
+    """Return a path under ../shared, skipping the calling test when it is absent."""
+    p = SHARED.joinpath(*parts)
+    if not p.exists():
+        pytest.skip(f"shared data not available: {p} (set PHYSINV_SHARED or clone beside ../shared)")
+    return p
+
+
+def opensim_available() -> bool:
+    """True when the optional `opensim` package is installed (it is imported only in workers)."""
+    return importlib.util.find_spec("opensim") is not None
+
+
+requires_opensim = pytest.mark.skipif(
+    not opensim_available(), reason="optional dependency 'opensim' not installed (pip install 'physinv[opensim]')"
+)
+
+
+@pytest.fixture
+def shared() -> Path:
+    if not SHARED.exists():
+        pytest.skip(f"shared data not available at {SHARED}")
+    return SHARED
