@@ -28,14 +28,16 @@ from physinv.problem import Problem
 from physinv.transcription import AffineContraction
 
 DEFAULT_SIGNALS = 40
-DEFAULT_DURATION_S = 2.0
-GAIT_BURSTS: dict[str, Any] = {"burst_rate": 2.0, "duration_range": (0.1, 0.5), "amplitude_range": (0.0, 1.0),
-                               "step_probability": 0.0}
-"""Burst design that resembles processed gait EMG: 2 bursts/s of 0.1–0.5 s, peaks uniform in
-[0, 1], no full-range steps. The best linear approximation depends on the input: with frequent
-0→1 steps (which the asymmetric He dynamics follows least linearly) the order-1 validation RMS at
-60 Hz rises from 0.027 to 0.04; on the measured envelopes of the walking trial this design's model
-validates at RMS 0.024 (benchmarks/identification.py)."""
+DEFAULT_DURATION_S = 5.0
+GAIT_BURSTS: dict[str, Any] = {"burst_rate": 2.0, "duration_range": (0.15, 0.6), "amplitude_range": (0.0, 1.0),
+                               "rest_range": (0.02, 0.15), "step_probability": 0.0}
+"""Burst design that resembles processed gait EMG envelopes: rest levels 0.02–0.15 (the walking
+trial's envelopes have 5th percentile 0.03, median 0.18), 2 bursts/s of 0.15–0.6 s with peaks
+uniform in [0, 1], no full-range steps (mean level 0.26 vs 0.28 for the trial's EMG). The best
+linear approximation depends on the input: with rest near 0 and frequent 0→1 steps — where the
+asymmetric He dynamics is least linear — the order-1 validation RMS at 60 Hz rises from 0.019 to
+0.03–0.04. The model identified on this design validates at RMS 0.024 on the trial's 10 measured
+envelopes (``python benchmarks/identification.py``)."""
 
 
 def numerator_order(order: int, scheme: str) -> int:

@@ -55,6 +55,19 @@ def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int,
     return sp.csr_matrix(Da), sp.csr_matrix(Du)
 
 
+def _bounds_implied(model: Any) -> bool:
+    """True when every muscle's model is first order with nonnegative coefficients (and unit DC
+    gain): then a(i+1) = −c1 a(i) + d·u is a convex combination and 0 ≤ u ≤ 1 keeps a in [0, 1]."""
+    models = [model] if isinstance(model, LinearModel) else list(model or [])
+    if not models:
+        return False
+    for m in models:
+        c, d = np.asarray(m.denominator, float), np.asarray(m.numerator, float)
+        if len(c) != 2 or -c[1] < 0 or np.any(d < 0) or abs(d.sum() - (1 + c[1])) > 1e-9:
+            return False
+    return True
+
+
 def _model_dict(model: Any) -> Any:
     if model is None:
         return None
@@ -84,7 +97,7 @@ class Phase1:
     """The compiled convex program of one block."""
 
     def __init__(self, tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *, initial: InitialCondition = "steady",
-                 dynamics: bool = True) -> None:
+                 dynamics: bool = True, elastic: float | None = None) -> None:
         if initial not in INITIAL_CONDITIONS:
             raise PhysinvInputError(f"initial condition must be one of {INITIAL_CONDITIONS}, got {initial!r}")
         t0 = time.perf_counter()
@@ -96,8 +109,18 @@ class Phase1:
         self.c = cp.Variable(K * A, name="c") if A else None
         self.rhs = cp.Parameter(K * tr.N, name="tau", value=tr.eq_rhs)
         eq_lhs = tr.eq_a @ self.a + (tr.eq_c @ self.c if A else 0)
-        cons = [eq_lhs == self.rhs, self.a >= b["a"][0], self.a <= b["a"][1],
-                self.u >= b["u"][0], self.u <= b["u"][1]]
+        # Elastic mode: equilibrium slack (scaled units, fraction of each dof's peak moment) with a
+        # heavy quadratic penalty, so a hot start exists even where the identified linear model
+        # cannot meet the moments (its activation rises more slowly than the He dynamics).
+        self.slack = cp.Variable(K * tr.N, name="slack") if elastic else None
+        if self.slack is not None:
+            eq_lhs = eq_lhs + self.slack
+        cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1]]
+        if dynamics and _bounds_implied(model):
+            # a(i+1) is a convex combination of a(i), u(i+1), u(i): u's bounds bound a after a(0).
+            cons += [self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
+        else:
+            cons += [self.a >= b["a"][0], self.a <= b["a"][1]]
         if A:
             lo, hi = b["c"]
             if np.isfinite(lo).any():
@@ -124,7 +147,10 @@ class Phase1:
             w, force_normalized=off + cp.multiply(slope, self.a), activation=self.a, excitation=self.u,
             actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum,
         )
-        self.problem = cp.Problem(cp.Minimize(sum(self.terms.values())), cons)
+        cost = sum(self.terms.values())
+        if self.slack is not None:
+            cost = cost + float(elastic) * cp.sum_squares(self.slack)
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
         self.build_s = time.perf_counter() - t0
         self._compiled = False
 
@@ -169,6 +195,9 @@ class Phase1:
         u = np.asarray(self.u.value) if ok else np.full(K * J, np.nan)
         c = (np.asarray(self.c.value) if ok else np.full(K * A, np.nan)) if A else np.zeros(0)
         terms = {k: float(v.value) for k, v in self.terms.items()} if ok else {}
+        if ok and self.slack is not None:
+            slack = np.asarray(self.slack.value) / tr.row_scale
+            report.details["elastic_max_slack_Nm"] = float(np.max(np.abs(slack)))
         return Phase1Solution(np.clip(a, 0, 1) if ok else a, u, c, report, terms)
 
 

@@ -13,7 +13,7 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
 * exact Hessian (limited-memory was 12–15× slower), MUMPS (SPRAL 4× slower), IPOPT's METIS
   ordering (``mumps_pivot_order=5``) only above ``METIS_THRESHOLD`` muscle-samples, where it pays;
 * no IPOPT warm-start mode (it needed 154 iterations); the hot start is the primal point only,
-  with a small bound push so the Phase I point (often on bounds) is not moved far inside.
+  with a smaller initial barrier parameter (``HOT_START_OPTIONS``).
 """
 from __future__ import annotations
 
@@ -43,7 +43,9 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
 }
-HOT_START_OPTIONS: dict[str, Any] = {"bound_push": 1e-6, "bound_frac": 1e-6, "mu_init": 1e-4}
+HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3}
+"""From the Phase I optimum a smaller initial barrier parameter saves iterations (walking, right
+leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50)."""
 
 
 def _ca_wsum(w: np.ndarray, x: Any, p: int) -> Any:

@@ -29,6 +29,10 @@ from physinv.settings import Settings, activation_model
 from physinv.status import PhaseReport
 from physinv.transcription import Transcription, transcribe
 
+ELASTIC_PENALTY = 1e4
+"""Weight of the squared equilibrium slack of the elastic Phase I used as a hot start when the
+strict Phase I is infeasible (slack in units of each dof's peak moment)."""
+
 PARALLEL_MIN_MUSCLE_SAMPLES = 6000
 """'auto' parallelism: blocks run in processes when two or more have at least this many J·K."""
 
@@ -92,13 +96,20 @@ def solve_block(block_problem: Problem, settings: Settings, label: str = "block"
         ph1.report.details["identification_s"] = ident_s
         reports["phase1"] = ph1.report
         sols["phase1"] = {"a": ph1.a, "u": ph1.u, "c": ph1.c}
+        hot = ph1
         if ph1.report.status == "infeasible":
             infeasible = diagnose_infeasibility(tr, lin_models, initial=settings.initial)
+            hot = Phase1(tr, lin_models, initial=settings.initial, elastic=ELASTIC_PENALTY).solve(
+                time_limit_s=settings.time_limit_s)
+            ph1.report.details["elastic_hot_start"] = hot.report.status
+            ph1.report.details["elastic_max_slack_Nm"] = hot.report.details.get("elastic_max_slack_Nm")
         if "phase2" in settings.phases:
             ph2_problem = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial,
                                  ipopt_options=settings.ipopt_options)
-            if ph1.report.success:
-                ph2 = ph2_problem.solve(ph1.a, ph1.u, ph1.c, hot=True, time_limit_s=settings.time_limit_s)
+            if hot.report.success:
+                ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=settings.time_limit_s)
+                if hot is not ph1:
+                    ph2.report.details["start"] = "elastic Phase I (strict Phase I infeasible)"
             else:  # no hot start to be had: start mid-bounds and say so
                 lo, hi = ph2_problem.lbx, ph2_problem.ubx
                 mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)

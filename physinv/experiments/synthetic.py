@@ -73,6 +73,7 @@ def make_problem(
     scheme: str = discretization.DEFAULT_SCHEME,
     seed: int = 0,
     reserves: float | None = None,
+    peak_excitation: float = 0.7,
     name: str | None = None,
 ) -> SyntheticProblem:
     """A feasible synthetic problem (see module docstring).
@@ -84,6 +85,9 @@ def make_problem(
             (default He et al. with 11/68 ms).
         scheme: discretization used to simulate them (use the one Phase II uses for exact recovery).
         reserves: add a reserve actuator of this optimal force (N·m) to every dof.
+        peak_excitation: the generating excitations lie in [0.02, peak_excitation] (gait
+            excitations rarely exceed 0.7; near 1 the identified linear model of Phase I, slower
+            to activate than the He dynamics, may not reach the generated forces).
     """
     if square:
         n_muscles = n_dofs
@@ -101,7 +105,7 @@ def make_problem(
     t = np.arange(K) * ts
     model = activation_model if activation_model is not None else HeActivation(0.011, 0.068)
     u = burst_signals(J, K, ts, rng=int(rng.integers(2**31))).T  # [K, J]
-    u = 0.02 + 0.9 * np.clip(u, 0.0, 1.0)
+    u = 0.02 + (peak_excitation - 0.02) * np.clip(u, 0.0, 1.0)
     a = discretization.simulate(model, u, ts, scheme=scheme, a0=u[0])
     params = MuscleParameters(
         max_isometric_force=rng.uniform(300.0, 3000.0, J),

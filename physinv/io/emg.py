@@ -159,8 +159,8 @@ def resample_emg(time: np.ndarray, data: np.ndarray, new_time: np.ndarray, *, to
         raise PhysinvInputError(f"{name}: at least two samples are needed to resample")
     if tn.size and (tn.min() < t[0] - tol or tn.max() > t[-1] + tol):
         raise PhysinvInputError(
-            f"{name}: the grid {tn.min()!r}..{tn.max()!r} s leaves the EMG time range "
-            f"{t[0]!r}..{t[-1]!r} s; cut the time range to the EMG recording")
+            f"{name}: the grid {float(tn.min())!r}..{float(tn.max())!r} s leaves the EMG time range "
+            f"{float(t[0])!r}..{float(t[-1])!r} s; cut the time range to the EMG recording")
     tn = np.clip(tn, t[0], t[-1])
     return np.stack([np.interp(tn, t, X[:, j]) for j in range(X.shape[1])], axis=1) if X.shape[1] else \
         np.zeros((tn.size, 0))

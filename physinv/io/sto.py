@@ -54,6 +54,7 @@ __all__ = [
     "to_radians",
     "detect_degrees_mislabelled",
     "coordinate_name",
+    "atomic_write",
 ]
 
 
@@ -95,6 +96,8 @@ class Table:
     warnings: list[str] = field(default_factory=list)
     path: Path | None = None
     name: str = ""
+    #: rows dropped as duplicates of the previous time stamp (OpenSim refuses such files)
+    n_dropped: int = 0
 
     @property
     def n_rows(self) -> int:
@@ -271,7 +274,7 @@ def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rt
                 j = int(np.nanargmax(np.abs(data[k] - data[k - 1])))
                 raise PhysinvInputError(
                     f"{p}, line {line_no[k]}: time {float(time[k])!r} s repeats the previous row's time with "
-                    f"different values (column {columns[j]!r}: {data[k - 1, j]!r} vs {data[k, j]!r}); "
+                    f"different values (column {columns[j]!r}: {float(data[k - 1, j])!r} vs {float(data[k, j])!r}); "
                     "which one is right is unknown. Remove one of the rows."
                 )
             keep[k] = False
@@ -295,7 +298,7 @@ def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rt
         )
     in_deg = metadata.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
     return Table(time=time, columns=columns, data=data, metadata=metadata, in_degrees=in_deg,
-                 warnings=msgs, path=p, name=name)
+                 warnings=msgs, path=p, name=name, n_dropped=len(rows) - len(time))
 
 
 def _is_number(c: str) -> bool:
@@ -311,6 +314,30 @@ def _int_or_none(s: str) -> int | None:
         return int(s.strip())
     except ValueError:
         return None
+
+
+def _file_mode() -> int:
+    """Permissions of a newly created file under the current umask (mkstemp uses 0600)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def atomic_write(path: Path, write) -> Path:
+    """Create ``path`` atomically: ``write(fileobj)`` into a temporary file beside it, then os.replace."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        os.chmod(tmp, _file_mode())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
 
 
 def write_table(
@@ -347,7 +374,7 @@ def write_table(
         raise PhysinvInputError(f"write_table({p}): column labels may not contain tabs/newlines: {bad}")
     if t.size > 1 and np.any(np.diff(t) <= 0):
         k = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-        raise PhysinvInputError(f"write_table({p}): time must increase; row {k} has t={t[k]!r} s")
+        raise PhysinvInputError(f"write_table({p}): time must increase; row {k} has t={float(t[k])!r} s")
     if not np.all(np.isfinite(t)):
         raise PhysinvInputError(f"write_table({p}): time contains NaN/inf")
     nm = name if name is not None else p.stem
@@ -361,18 +388,13 @@ def write_table(
         head.append(f"{k}={v}")
     head += ["endheader", "\t".join(["time"] + cols)]
     body = np.column_stack([t, X]) if X.size or t.size else np.zeros((0, 1))
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write("\n".join(head) + "\n")
-            for row in body:
-                f.write("\t".join(repr(float(v)) for v in row) + "\n")
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+
+    def write(f):
+        f.write(("\n".join(head) + "\n").encode("utf-8"))
+        for row in body:
+            f.write(("\t".join(repr(float(v)) for v in row) + "\n").encode("utf-8"))
+
+    atomic_write(p, write)
     return p
 
 

@@ -2,9 +2,10 @@
 
 Solves ``f(x) = 0`` elementwise for arrays of independent scalar problems, each with a bracket
 ``[lo, hi]`` on which ``f`` changes sign. Steps are Newton (when a derivative is given) or
-false position (secant through the bracket ends) and fall back to bisection whenever the step
-leaves the bracket or |f| has not halved in the last iteration, so convergence
-is guaranteed (at worst linearly, at bisection's rate) and is normally quadratic/superlinear.
+false position with the Illinois modification (secant through the bracket ends, the value at a
+stagnant end halved) and fall back to bisection whenever the step leaves the bracket (and, for
+Newton, when |f| has not halved in the last iteration), so the bracket is kept, convergence is
+guaranteed and normally quadratic (Newton) or superlinear (Illinois).
 """
 from __future__ import annotations
 
@@ -59,6 +60,7 @@ def bracketed_root(
     fx = np.where(x == lo, flo, np.where(x == hi, fhi, np.nan))
     active = bracketed & ~(np.abs(fx) <= ftol)
     fprev = np.full(lo.shape, np.inf)
+    last = np.zeros(lo.shape)  # side moved in the previous iteration: -1 lo, +1 hi
     for _ in range(maxiter):
         if not active.any():
             break
@@ -73,6 +75,10 @@ def bracketed_root(
         glo = np.where(move_lo, g, glo)
         hi = np.where(move_hi, x, hi)
         ghi = np.where(move_hi, g, ghi)
+        if df is None:  # Illinois: halve the stagnant end's value for the next secant
+            ghi = np.where(move_lo & (last < 0), 0.5 * ghi, ghi)
+            glo = np.where(move_hi & (last > 0), 0.5 * glo, glo)
+            last = np.where(move_lo, -1.0, np.where(move_hi, 1.0, last))
         width = hi - lo
         done |= width <= xtol * np.maximum(1.0, np.abs(x))
         active &= ~done
@@ -86,7 +92,7 @@ def bracketed_root(
             with np.errstate(divide="ignore", invalid="ignore"):
                 cand = lo - glo * (hi - lo) / (ghi - glo)
         mid = 0.5 * (lo + hi)
-        slow = np.abs(f) > 0.5 * fprev
+        slow = (np.abs(f) > 0.5 * fprev) if df is not None else np.zeros(lo.shape, dtype=bool)
         fprev = np.where(active, np.abs(f), fprev)
         bad = ~np.isfinite(cand) | (cand <= lo) | (cand >= hi) | slow
         cand = np.where(bad, mid, cand)

@@ -309,6 +309,8 @@ def _equilibrium_residual(P, a, norm_tendon_force, d_norm_tendon_force, lmt, vmt
 
 # ------------------------------------------------------------------------------------------
 def _check_data(params: MuscleParameters, lmt: Any, vmt: Any, *, need_vmt: bool = True):
+    if not isinstance(params, MuscleParameters):
+        raise PhysinvInputError(f"params must be a MuscleParameters, got {type(params).__name__}")
     if is_symbolic(lmt, vmt):
         return lmt, vmt
     lmt = np.asarray(lmt, dtype=float)

@@ -26,17 +26,22 @@ Why ``DEFAULT_SCHEME = "trapezoidal"``
   demonstrates it). For a locally linear step ``a1 - u = R (a0 - u)`` the trapezoidal factor is
   ``R = (1 - z/2)/(1 + z/2)`` with ``z = ts * c``, which stays in [0, 1) -- no overshoot -- as
   long as ``z <= 2``; He's largest rate constant is 1/tau_act (z = 1.5 at 60 Hz). (With
-  DeGrooteFregly and a steep smoothing b = 10 the largest rate constant is
-  1/(0.5 tau_act) = 133/s, z = 2.2 at 60 Hz: a unit step from a = 0 can then overshoot
-  slightly; use backward Euler or a finer grid if that matters.)
+  DeGrooteFregly and a steep smoothing b = 10 the rate constant at a = 0 is
+  1/(0.5 tau_act) = 133/s, z = 2.2 at 60 Hz, beyond that linear bound; but it falls quickly
+  as a rises, and unit steps 0 -> 1 -> 0 at 60 Hz stay in [0, 1] (peak 0.998 for 15/60 ms,
+  0.99992 for 10/40 ms; checked in the tests). Backward Euler is the fully safe choice.)
 * One stencil for every activation model (exact_zoh exists only for He and linear).
 * It treats u as a continuous (piecewise-linear) signal, like the collocation of MocoInverse,
   rather than as a held (piecewise-constant) one.
 
 All functions take the model (an :class:`~physinv.physiology.activation.ActivationModel`) and
 work on arrays whose *first* axis is time where a history is involved. ``residual`` also works on
-CasADi SX/MX (Phase II: ``residual(model, scheme, a[:-1], a[1:], u[:-1], u[1:], ts)`` on whole
-``(K-1, J)`` matrices; CasADi operands must have equal shapes).
+CasADi SX/MX (Phase II: ``residual(model, scheme, a[:-1, :], a[1:, :], u[:-1, :], u[1:, :], ts)``
+on whole ``(K-1, J)`` matrices; CasADi operands must have equal shapes).
+
+CasADi pitfall: on a CasADi matrix, ``a[:-1]`` (one index) is *linear* (column-major) indexing
+and returns a ``(K*J - 1, 1)`` column, not the first K-1 rows. Always slice rows as
+``a[:-1, :]`` / ``a[1:, :]``.
 """
 from __future__ import annotations
 
@@ -47,6 +52,7 @@ import numpy as np
 from physinv.errors import PhysinvError, PhysinvInputError
 from physinv.physiology._roots import bracketed_root
 from physinv.physiology.activation import ActivationModel
+from physinv.physiology.backend import match_params
 
 __all__ = ["SCHEMES", "DEFAULT_SCHEME", "residual", "step", "simulate", "simulate_reference"]
 
@@ -104,6 +110,7 @@ def residual(model: ActivationModel, scheme: str, a0: Any, a1: Any, u0: Any, u1:
     _check_model(model)
     _check_scheme(scheme)
     ts = _check_ts(ts)
+    match_params((a0, a1, u0, u1))  # CasADi operands: equal shapes (raises otherwise)
     if scheme == "backward_euler":
         return a1 - a0 - ts * model.rate(a1, u1)
     if scheme == "trapezoidal":

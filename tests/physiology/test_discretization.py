@@ -130,6 +130,11 @@ def test_explicit_euler_overshoots_implicit_schemes_do_not():
     for scheme in SCHEMES:
         ai = simulate(model, u, ts, scheme=scheme)
         assert ai.min() >= 0.0 and ai.max() <= 1.0, scheme
+    for dgf in (DeGrooteFreglyActivation(smoothing=10.0), DeGrooteFreglyActivation(0.01, 0.04, smoothing=10.0)):
+        for scheme in ("backward_euler", "trapezoidal"):
+            for a0 in (0.0, 1.0):
+                ai = simulate(dgf, u if a0 == 0.0 else 1.0 - u, ts, scheme=scheme, a0=a0)
+                assert ai.min() >= 0.0 and ai.max() <= 1.0, (dgf, scheme)
 
 
 def test_simulate_shapes_and_defaults():
@@ -169,3 +174,19 @@ def test_input_errors():
         simulate_reference(m, np.ones(3), 0.01, hold="cubic")
     # tiny solver-tolerance violations are clipped, not refused
     assert simulate(m, np.array([-1e-9, 1 + 1e-9]), 0.01).shape == (2,)
+
+
+def test_residual_casadi_shape_guard_and_dm():
+    import casadi as ca
+
+    m = HeActivation(np.full(J, 0.011), 0.068)
+    a = ca.SX.sym("a", 6, J)
+    u = ca.SX.sym("u", 6, J)
+    r = residual(m, "trapezoidal", a[:-1, :], a[1:, :], u[:-1, :], u[1:, :], 1 / 60)
+    assert r.shape == (5, J)
+    with pytest.raises(PhysinvInputError, match="same shape"):  # a[:-1] is linear indexing in CasADi
+        residual(m, "trapezoidal", a[:-1], a[1:, :], u[:-1, :], u[1:, :], 1 / 60)
+    x = RNG.uniform(0, 1, (6, J))
+    y = RNG.uniform(0, 1, (6, J))
+    dm = residual(m, "backward_euler", ca.DM(x[:-1]), ca.DM(x[1:]), ca.DM(y[:-1]), ca.DM(y[1:]), 0.01)
+    np.testing.assert_allclose(np.array(dm), residual(m, "backward_euler", x[:-1], x[1:], y[:-1], y[1:], 0.01), rtol=1e-14)

@@ -36,7 +36,7 @@ import numpy as np
 from physinv.errors import OpenSimUnavailableError, PhysinvInputError
 from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
 from physinv.io.grf import read_external_loads, vertical_grf
-from physinv.io.sto import PhysinvDataWarning, coordinate_name, detect_degrees_mislabelled, read_table
+from physinv.io.sto import PhysinvDataWarning, atomic_write, detect_degrees_mislabelled, read_table, write_table
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
            "save_bundle", "OUTPUT_KEYS"]
@@ -185,9 +185,9 @@ def _make_grid(t_lo: float, t_hi: float, time_range, grid, sample_rate, where: s
         lo, hi = (tr if time_range is not None else (t_lo, t_hi))
         if g[0] < lo - _TOL or g[-1] > hi + _TOL:
             raise PhysinvInputError(
-                f"grid {g[0]!r}..{g[-1]!r} s is outside the "
-                + (f"time_range {lo!r}..{hi!r} s" if time_range is not None else
-                   f"kinematics data {lo!r}..{hi!r} s in {where}"))
+                f"grid {float(g[0])!r}..{float(g[-1])!r} s is outside the "
+                + (f"time_range {float(lo)!r}..{float(hi)!r} s" if time_range is not None else
+                   f"kinematics data {float(lo)!r}..{float(hi)!r} s in {where}"))
         return g
     sr = 100.0 if sample_rate is None else float(sample_rate)
     if not (math.isfinite(sr) and sr > 0):
@@ -203,7 +203,7 @@ def _make_grid(t_lo: float, t_hi: float, time_range, grid, sample_rate, where: s
 def _check_cover(t: np.ndarray, grid: np.ndarray, what: str, where) -> None:
     if grid[0] < t[0] - _TOL or grid[-1] > t[-1] + _TOL:
         raise PhysinvInputError(
-            f"the grid {grid[0]!r}..{grid[-1]!r} s leaves the {what} time range {t[0]!r}..{t[-1]!r} s of "
+            f"the grid {float(grid[0])!r}..{float(grid[-1])!r} s leaves the {what} time range {float(t[0])!r}..{float(t[-1])!r} s of "
             f"{where}; cut time_range to the data")
 
 
@@ -218,22 +218,14 @@ def _tail(path: Path, n: int = 15) -> str:
 def save_bundle(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], *, compressed: bool = True) -> Path:
     """Write arrays to ``path`` (npz) atomically: temporary file in the same folder, then os.replace."""
     p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            (np.savez_compressed if compressed else np.savez)(f, **arrays)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(p, lambda f: (np.savez_compressed if compressed else np.savez)(f, **arrays))
     return p
 
 
-def _warn(msgs: list[str], msg: str) -> None:
+def _warn(msgs: list[str], msg: str, depth: int = 0) -> None:
+    """Record ``msg`` and warn, attributed to import_trial's caller (``depth`` = helper nesting)."""
     msgs.append(msg)
-    warnings.warn(msg, PhysinvDataWarning, stacklevel=3)
+    warnings.warn(msg, PhysinvDataWarning, stacklevel=3 + depth)
 
 
 # ----------------------------------------------------------------------------- main entry
@@ -329,10 +321,6 @@ def import_trial(
     if not float(reserves_optimal_force) > 0:
         raise PhysinvInputError(f"reserves_optimal_force must be > 0, got {reserves_optimal_force!r}")
     specs = [_as_spec(x) for x in (extra_coordinate_actuators or [])]
-    if not opensim_available():
-        raise OpenSimUnavailableError(
-            "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
-            'pip install "physinv[opensim]"')
 
     # ---- kinematics: time range, grid, NaN within the window used
     kin = read_table(coords_p, allow_nonfinite=True)
@@ -381,12 +369,22 @@ def import_trial(
         emg_g, emg_names = np.zeros((g.size, 0)), []
 
     # ---- the OpenSim worker
+    if not opensim_available():
+        raise OpenSimUnavailableError(
+            "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
+            'pip install "physinv[opensim]"')
     own_wd = keep_workdir is None
     wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
     wd.mkdir(parents=True, exist_ok=True)
     try:
+        kin_for_worker = coords_p
+        if kin.n_dropped:
+            # OpenSim refuses repeated time stamps: give it the cleaned table (values written with
+            # 17 digits, so OpenSim parses exactly the numbers of the original file)
+            kin_for_worker = write_table(wd / ("cleaned_" + coords_p.name), kin.time, kin.columns, kin.data,
+                                         name=kin.name or "Coordinates", in_degrees=kin.in_degrees)
         req = dict(
-            model=str(model_p), coordinates=str(coords_p),
+            model=str(model_p), coordinates=str(kin_for_worker),
             external_loads=str(loads_p) if loads_p else None,
             function_based_paths=str(fbp_p) if fbp_p else None,
             model_processing=model_processing, residuals=[float(x) for x in residuals],
@@ -463,6 +461,11 @@ def import_trial(
     from physinv import __version__ as physinv_version
 
     dtg = np.diff(g)
+    uniform = bool(np.allclose(dtg, dtg[0], rtol=0, atol=1e-9))
+    if grid is None:
+        sr_out = 100.0 if sample_rate is None else float(sample_rate)
+    else:
+        sr_out = float(np.round(1.0 / np.median(dtg), 9)) if uniform else None
     prov = dict(
         created_utc=_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         tool="physinv.io.opensim.import_trial", physinv_version=physinv_version,
@@ -471,13 +474,13 @@ def import_trial(
         inputs={k: dict(path=str(v), sha256=_sha256(v), bytes=v.stat().st_size) for k, v in inputs.items()},
         emg_source=None if emg_data is None else str(emg_data.path or "EmgData object"),
         time_range=[float(g[0]), float(g[-1])],
-        grid=dict(n=int(g.size), uniform=bool(np.allclose(dtg, dtg[0], rtol=0, atol=1e-9)),
-                  dt=float(dtg[0]) if np.allclose(dtg, dtg[0], rtol=0, atol=1e-9) else None,
-                  explicit=grid is not None),
+        grid=dict(n=int(g.size), start=float(g[0]), end=float(g[-1]), explicit=grid is not None,
+                  uniform=uniform, sample_rate=sr_out, dt=None if sr_out is None else 1.0 / sr_out),
         settings=dict(model_processing=model_processing, residuals=list(map(float, residuals)),
                       reserves_optimal_force=float(reserves_optimal_force),
                       extra_coordinate_actuators=[s.as_request() for s in specs],
                       lowpass_hz=lowpass_hz, kinematics_window=list(window),
+                      kinematics_cleaned_copy=bool(kin.n_dropped),
                       kinematics_padding=kinematics_padding, emg_map=dict(emg_map or {}), emg_side=emg_side,
                       welded_joints=info.get("welded_joints", []),
                       inverse_dynamics="OpenSim InverseDynamicsTool, actuators excluded, no filter on the "
@@ -503,7 +506,7 @@ def _report_assembly(msgs: list[str], info: dict, res: dict, coords_p: Path) -> 
         if c["dependent"]:
             ind = dep_of.get(n, "the independent coordinates")
             looks_deg = max(abs(c["file_min"]), abs(c["file_max"])) > 7 or (c["file_max"] - c["file_min"]) > 2 * math.pi
-            _warn(msgs, (
+            _warn(msgs, depth=1, msg=(
                 f"{coords_p.name}: column {c['column']!r} (coupled coordinate {n!r}) was replaced by the value "
                 f"recomputed from {ind!r} when assembling the model: max change {d:.4g} (file "
                 f"{c['file_min']:.4g}..{c['file_max']:.4g}, assembled {c['assembled_min']:.4g}.."
@@ -512,7 +515,7 @@ def _report_assembly(msgs: list[str], info: dict, res: dict, coords_p: Path) -> 
                    "moco3dwalking/coordinates.sto); tools that do not assemble get wrong pelvis moments."
                    if looks_deg else ".")))
         else:
-            _warn(msgs, f"{coords_p.name}: assembling the model changed free coordinate {n!r} by up to {d:.3g}: the "
+            _warn(msgs, depth=1, msg=f"{coords_p.name}: assembling the model changed free coordinate {n!r} by up to {d:.3g}: the "
                         "kinematics violate the model's constraints (check the model/IK pairing).")
 
 
@@ -535,6 +538,5 @@ def _report_actuation(msgs: list[str], res: dict, specs: list[CoordinateActuator
         res_k = [k for k, c in enumerate(acoord) if c == n and areserve[k]]
         have = (f"only a reserve actuator of {float(aforce[res_k[0]]):g} {unit}, which would then dominate the "
                 "objective" if res_k else "no actuator, so the problem is infeasible there")
-        _warn(msgs, f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
-                    f"{have}. Add a torque actuator, e.g. extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)] "
-                    "(gait10dof18musc: lumbar_extension).")
+        _warn(msgs, depth=1, msg=f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
+                    f"{have}. Add a torque actuator, e.g. extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)].")

@@ -131,29 +131,21 @@ def _coord_of_label(label: str) -> str:
     return m.group(1) if (m and "/" in label) else label
 
 
-def _precompute_couplers(osim, model, kin, present: dict) -> None:
-    """Initial guess for assembly: dependent = f(independent) for single-input coordinate couplers.
+def _assemble(osim, model, kin, coords_all):
+    """``StatesTrajectory.createFromStatesTable(model, kin, True, True, True)`` -> (t [N], q [N, Ja]).
 
-    The assembler then starts at (nearly) the solution instead of at possibly wrong file values
-    (moco3dwalking: knee_angle_*_beta in degrees), which makes it ~10x faster; it still enforces
-    every constraint afterwards.
+    As MocoInverse and the reference export: each row's coordinates are set and the model is
+    assembled, so dependent (coupled) coordinates are recomputed from the independent ones.
+    (~15 ms per row for the 3-D model. Splitting the rows over processes was tried: it changes q
+    by ~1e-16 because the assembler carries state from row to row, which the quintic splines
+    amplify to ~2e-3 N·m in tau_id; so it stays serial.)
     """
-    cs = model.getConstraintSet()
-    for k in range(cs.getSize()):
-        cc = osim.CoordinateCouplerConstraint.safeDownCast(cs.get(k))
-        if cc is None or not cc.get_isEnforced():
-            continue
-        ind = cc.getIndependentCoordinateNames()
-        if ind.getSize() != 1:
-            continue
-        i_lab, d_lab = present.get(ind.get(0)), present.get(cc.getDependentCoordinateName())
-        if i_lab is None or d_lab is None:
-            continue
-        fn = cc.getFunction()
-        xi = kin.getDependentColumn(i_lab)
-        xd = kin.updDependentColumn(d_lab)
-        for r in range(kin.getNumRows()):
-            xd[r] = fn.calcValue(osim.Vector(1, float(xi[r])))
+    st = osim.StatesTrajectory.createFromStatesTable(model, kin, True, True, True)
+    tab = st.exportToTable(model)
+    t = np.array(tab.getIndependentColumn(), dtype=float)
+    q = np.column_stack([tab.getDependentColumn(c.getAbsolutePathString() + "/value").to_numpy()
+                         for c in coords_all]) if coords_all else np.zeros((t.size, 0))
+    return t, q
 
 
 def run(req: dict) -> dict:
@@ -193,11 +185,7 @@ def run(req: dict) -> dict:
     if missing:
         warns.append(f"{req['coordinates']}: no column for free coordinate(s) {missing}; they are held at "
                      "their default values. Check the column names against the model.")
-    if req.get("precompute_couplers", True):
-        _precompute_couplers(osim, model, kin, present)
-    st_traj = osim.StatesTrajectory.createFromStatesTable(model, kin, True, True, True)
-    tk = np.array([st_traj.get(i).getTime() for i in range(st_traj.getSize())])
-    qk = np.array([[c.getValue(st_traj.get(i)) for c in coords_all] for i in range(st_traj.getSize())])
+    tk, qk = _assemble(osim, model, kin, coords_all)
     timings["assemble"] = time.perf_counter() - tic
     # how much assembly changed each file column (reports mislabelled dependent coordinates)
     tk_file, _, Xk = _table_to_numpy(kin)
@@ -423,7 +411,6 @@ def main(argv: list[str]) -> int:
         tb = traceback.format_exc(limit=4)
         _atomic_json(status, {"ok": False, "error": f"{type(e).__name__}: {e}", "kind": "opensim",
                               "traceback": tb})
-        print(tb, file=sys.stderr)
         return 4
 
 

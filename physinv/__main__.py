@@ -1,0 +1,3 @@
+from physinv.cli import main
+import sys
+sys.exit(main())

@@ -1,0 +1,318 @@
+"""The `physinv` command (also `python -m physinv`).
+
+    physinv demo [--out DIR] [--json]               the whole pipeline on the embedded walking trial
+    physinv run PROBLEM.npz [options]               on a problem file
+    physinv run --model M.osim --coordinates Q.sto [--external-loads GRF.xml] [--emg EMG.sto] [options]
+    physinv import --model ... --coordinates ... --output PROBLEM.npz   OpenSim inputs -> problem file
+    physinv identify --fs 60 [--emg FILE] [--json]  identified linear activation models
+    physinv inspect FILE                            what a problem file contains
+
+Heavy modules (cvxpy, CasADi, OpenSim's worker) are imported only by the commands that need them.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+from physinv.errors import PhysinvError
+
+
+def _progress_printer(quiet: bool):
+    if quiet:
+        return None
+    if sys.stderr.isatty():
+        from rich.console import Console
+
+        console = Console(stderr=True)
+        return lambda msg: console.print(f"[bold cyan]physinv[/] {msg}")
+    return lambda msg: print(f"physinv: {msg}", file=sys.stderr, flush=True)
+
+
+# ----------------------------------------------------------------------------- options
+def _add_solve_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("solve options")
+    g.add_argument("--objective", default="stress2",
+                   choices=["stress2", "stress3", "excitation", "activation", "mocoinverse"],
+                   help="cost: stress2 = Σ(F/Fmax)² [P08 eq. 15] (default); stress3 = Σ(F/Fmax)³; "
+                        "excitation = Σu²; activation = Σa²; mocoinverse = ∫Σu² over excitations and "
+                        "actuator controls, as OpenSim MocoInverse. Actuator controls are always penalized "
+                        "with weight --actuator-weight")
+    g.add_argument("--actuator-weight", type=float, default=None,
+                   help="weight of the squared actuator controls (reserves, residuals, coordinate actuators); default 1")
+    g.add_argument("--emg-weight", type=float, default=0.0,
+                   help="EMG tracking weight on muscles with EMG: adds Σ(u − EMG)² (default 0 = off)")
+    g.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
+                   help="resample the problem to this rate (Hz) before solving (default: the problem's own)")
+    g.add_argument("--t0", type=float, default=None, help="start of the time range (s)")
+    g.add_argument("--t1", type=float, default=None, help="end of the time range (s)")
+    g.add_argument("--activation", default="degroote_fregly", choices=["degroote_fregly", "he", "linear"],
+                   help="activation dynamics of Phase II: degroote_fregly (OpenSim 4.6, default), he "
+                        "(He et al. 1991, as [P08]) or linear")
+    g.add_argument("--time-constants", type=float, nargs=2, default=None, metavar=("TAU_ACT", "TAU_DEACT"),
+                   help="activation and deactivation time constants (s) for every muscle (default: the problem's)")
+    g.add_argument("--smoothing", type=float, default=0.1,
+                   help="tanh smoothing b of the DeGrooteFregly activation dynamics (OpenSim 4.6 default 0.1)")
+    g.add_argument("--scheme", default="trapezoidal", choices=["trapezoidal", "backward_euler", "exact_zoh"],
+                   help="discretization of the activation dynamics, shared by identification and Phase II")
+    g.add_argument("--initial", default="steady", choices=["steady", "free", "periodic"],
+                   help="initial condition: steady a(t0)=u(t0) (as MocoInverse), free, or periodic a(t0)=a(t1)")
+    g.add_argument("--order", type=int, default=1, choices=[1, 2], help="order of Phase I's identified activation model")
+    g.add_argument("--reserves", type=float, default=None, metavar="N_M",
+                   help="add a reserve actuator of this optimal force (N·m) on every muscle-driven dof that lacks one")
+    g.add_argument("--phases", default="phase1,phase2,classical",
+                   help="comma-separated phases to run: phase1, phase2, classical (default all three)")
+    g.add_argument("--time-limit", type=float, default=None, metavar="S", help="wall-time limit per phase and block (s)")
+    g.add_argument("--serial", action="store_true", help="solve blocks one after another (default: parallel when it pays)")
+    o = p.add_argument_group("output")
+    o.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default physinv-runs/<trial>-<UTC time>, never an existing run)")
+    o.add_argument("--json", action="store_true", help="print the run summary as JSON (same as DIR/summary.json)")
+    o.add_argument("--quiet", action="store_true", help="no progress messages")
+
+
+def _add_import_options(p: argparse.ArgumentParser, required: bool) -> None:
+    g = p.add_argument_group("OpenSim inputs (needs pip install 'physinv[opensim]')")
+    g.add_argument("--model", required=required, help="model .osim")
+    g.add_argument("--coordinates", required=required, help="kinematics .sto/.mot (IK or RRA output)")
+    g.add_argument("--external-loads", help="ExternalLoads .xml with its GRF data file")
+    g.add_argument("--emg-file", dest="emg", help="EMG envelopes .sto/.mot/.csv or raw .c3d")
+    g.add_argument("--emg-map", action="append", default=[], metavar="CHANNEL=MUSCLE[+MUSCLE]",
+                   help="map an EMG channel to muscles (repeatable); default: by name")
+    g.add_argument("--function-based-paths", help="FunctionBasedPathSet .xml replacing the muscle paths")
+    g.add_argument("--lowpass", type=float, default=None, metavar="HZ",
+                   help="low-pass the kinematics before inverse dynamics (OpenSim users often use 6 Hz); default none")
+    g.add_argument("--import-rate", type=float, default=100.0, metavar="HZ", help="grid of the imported problem (Hz)")
+    g.add_argument("--model-processing", default="mocoinverse", choices=["mocoinverse", "none"],
+                   help="mocoinverse: rigid tendons, DeGrooteFregly muscles, residuals and 1 N·m reserves as "
+                        "OpenSim's exampleMocoInverse (default); none: the model as it is")
+    g.add_argument("--coordinate-actuator", action="append", default=[], metavar="COORD:FORCE[:MIN:MAX]",
+                   help="add a CoordinateActuator (e.g. lumbar_extension:100:-1:1 for a model without lumbar muscles)")
+
+
+def _settings(args: argparse.Namespace):
+    from physinv.objective import Objective
+    from physinv.settings import Settings
+
+    obj = Objective.preset(args.objective)
+    changes: dict[str, Any] = {}
+    if args.actuator_weight is not None:
+        changes["actuator"] = args.actuator_weight
+        changes["reserve"] = args.actuator_weight
+    if args.emg_weight:
+        changes["emg_tracking"] = args.emg_weight
+    if changes:
+        from dataclasses import replace
+
+        obj = replace(obj, **changes)
+    phases = tuple(s.strip() for s in args.phases.split(",") if s.strip())
+    return Settings(objective=obj, activation=args.activation, smoothing=args.smoothing,
+                    time_constants=tuple(args.time_constants) if args.time_constants else None,
+                    scheme=args.scheme, initial=args.initial, identification_order=args.order, phases=phases,
+                    reserves=args.reserves, time_limit_s=args.time_limit,
+                    parallel=False if args.serial else "auto")
+
+
+def _import_from_args(args: argparse.Namespace, output: str | None = None):
+    from physinv.io.opensim.importer import import_trial
+    from physinv.problem import Problem
+
+    emg_map = {}
+    for item in args.emg_map:
+        if "=" not in item:
+            raise PhysinvError(f"--emg-map {item!r}: expected CHANNEL=MUSCLE[+MUSCLE]")
+        ch, ms = item.split("=", 1)
+        emg_map[ch] = ms.split("+")
+    extra = []
+    for item in args.coordinate_actuator:
+        parts = item.split(":")
+        if len(parts) not in (2, 4):
+            raise PhysinvError(f"--coordinate-actuator {item!r}: expected COORD:FORCE or COORD:FORCE:MIN:MAX")
+        extra.append((parts[0], float(parts[1]), *(float(x) for x in parts[2:])) if len(parts) == 4
+                     else (parts[0], float(parts[1]), -1.0, 1.0))
+    tr = (args.t0, args.t1) if getattr(args, "t0", None) is not None and getattr(args, "t1", None) is not None else None
+    bundle = import_trial(args.model, args.coordinates, external_loads=args.external_loads, emg=args.emg,
+                          emg_map=emg_map or None, function_based_paths=args.function_based_paths,
+                          time_range=tr, sample_rate=args.import_rate, lowpass_hz=args.lowpass,
+                          model_processing=args.model_processing, extra_coordinate_actuators=extra or None)
+    p = Problem.from_bundle(bundle, name=Path(args.coordinates).stem, source=str(args.coordinates))
+    if output:
+        p.save(output)
+    return p
+
+
+def _load_problem(args: argparse.Namespace):
+    from physinv.problem import Problem
+
+    if getattr(args, "problem", None):
+        p = Problem.load(args.problem)
+    else:
+        p = _import_from_args(args)
+    if args.t0 is not None or args.t1 is not None:
+        p = p.time_slice(args.t0, args.t1)
+    if args.sample_rate:
+        p = p.resample(args.sample_rate)
+    return p
+
+
+def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None) -> int:
+    from physinv.io.results import default_output_dir, write_result
+    from physinv.pipeline import solve
+
+    say = _progress_printer(args.quiet)
+    settings = _settings(args)
+    out = Path(args.out) if args.out else default_output_dir(problem.name)
+    if say:
+        say(f"{problem.name}: {problem.n_muscles} muscles, {problem.n_dofs} dofs, {problem.n_samples} samples at "
+            f"{problem.sample_rate:.4g} Hz; phases {', '.join(settings.phases)}")
+    t0 = time.perf_counter()
+    result = solve(problem, settings, progress=say)
+    wall = time.perf_counter() - t0
+    write_result(result, out, extra_summary={"wall_s": wall, "output_dir": str(out), **(extra or {})})
+    summary = json.loads((out / "summary.json").read_text())
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print(result.table())
+        print(f"wrote {out}/ in {wall:.2f} s (status {result.status})")
+    return 0 if result.success else 2
+
+
+# ----------------------------------------------------------------------------- commands
+def cmd_demo(args: argparse.Namespace) -> int:
+    from physinv.datasets import default_trial_path
+    from physinv.problem import Problem
+
+    p = Problem.load(default_trial_path())
+    if args.t0 is not None or args.t1 is not None:
+        p = p.time_slice(args.t0, args.t1)
+    if args.sample_rate:
+        p = p.resample(args.sample_rate)
+    return _run(p, args, {"trial": "embedded default: 3-D walking, 80 muscles (see physinv/datasets/ATTRIBUTION.md)"})
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    if not args.problem and not (args.model and args.coordinates):
+        raise PhysinvError("physinv run needs a problem file, or --model and --coordinates (OpenSim inputs)")
+    return _run(_load_problem(args), args)
+
+
+def cmd_import(args: argparse.Namespace) -> int:
+    p = _import_from_args(args, output=args.output)
+    print(p.describe())
+    print(f"wrote {args.output}")
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    from physinv.blocks import decompose
+    from physinv.problem import Problem
+
+    p = Problem.load(args.file)
+    print(p.describe())
+    blocks, only = decompose(p)
+    for b in blocks:
+        print(f"  block {b.label}: {b.problem.n_muscles} muscles on {', '.join(b.problem.dof_names)}")
+    if only.dof_index.size:
+        print(f"  actuator-only dofs (closed form): {', '.join(p.dof_names[n] for n in only.dof_index)}")
+    for dof, times in only.infeasible.items():
+        print(f"  WARNING: dof {dof} cannot meet its moment at {len(times)} samples (first t = {times[0]:.4g} s)")
+    return 0
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from physinv.linearize import identify_activation
+    from physinv.settings import activation_model
+
+    ta = args.tau_act if args.tau_act is not None else (0.011 if args.activation == "he" else 0.015)
+    td = args.tau_deact if args.tau_deact is not None else (0.068 if args.activation == "he" else 0.060)
+    model = activation_model(args.activation, ta, td, args.smoothing)
+    env, env_fs = None, None
+    if args.emg:
+        from physinv.io.emg import read_emg
+
+        e = read_emg(args.emg)
+        env = np.asarray(e.data, float).T
+        env_fs = 1.0 / float(np.median(np.diff(e.time)))
+    ident = identify_activation(args.fs, env, model, scheme=args.scheme, excitations_fs=env_fs, seed=args.seed)
+    d = ident.to_dict()
+    if args.json:
+        print(json.dumps(d, indent=1))
+        return 0
+    print(f"activation model {type(model).__name__}(tau_act={ta} s, tau_deact={td} s), fs = {args.fs:g} Hz, "
+          f"scheme {args.scheme}, signals: {ident.source}")
+    for m in d["models"]:
+        lm = ident.models[m["order"]]
+        print(f"  order {m['order']}: {lm!r}  poles {np.round(np.real_if_close(lm.poles), 4).tolist()}  "
+              f"DC gain {m['dc_gain']:.12g}  RMS fit {m['rms_fit']:.4f}  RMS validation {m['rms_validation']:.4f}")
+    print(f"  preferred: order {d['preferred_order']} (a higher order must cut the validation RMS by > 10 %)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="physinv",
+        description="Physiological inverse of measured motion: muscle excitations, activations and forces "
+                    "(Phase I convex program hot-starts the exact Phase II; Pipeleers et al. 2008).")
+    from physinv import __version__
+
+    ap.add_argument("--version", action="version", version=f"physinv {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = sub.add_parser("demo", help="run the whole pipeline on the embedded 3-D walking trial (no OpenSim needed)",
+                       description="Runs identification, Phase I, Phase II and the classical inverse on the embedded "
+                                   "80-muscle walking trial and writes the output files.")
+    _add_solve_options(p)
+    p.set_defaults(func=cmd_demo)
+    p = sub.add_parser("run", help="solve a problem file or OpenSim inputs",
+                       description="Solve a problem file (.npz from `physinv import`) or OpenSim inputs directly.")
+    p.add_argument("problem", nargs="?", help="problem file (.npz)")
+    _add_import_options(p, required=False)
+    _add_solve_options(p)
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("import", help="OpenSim model + kinematics (+ GRF, EMG) -> problem file",
+                       description="Runs OpenSim in its own process and writes a problem file.")
+    _add_import_options(p, required=True)
+    p.add_argument("--t0", type=float, default=None, help="start of the time range (s)")
+    p.add_argument("--t1", type=float, default=None, help="end of the time range (s)")
+    p.add_argument("--output", "-o", required=True, help="problem file to write (.npz)")
+    p.set_defaults(func=cmd_import)
+    p = sub.add_parser("identify", help="identify linear activation models at a sample rate",
+                       description="Simulates the nonlinear activation dynamics on gait-like excitations (or the "
+                                   "envelopes in --emg) and fits output-error models of order 1 and 2 with DC gain 1.")
+    p.add_argument("--fs", type=float, required=True, help="sample rate (Hz)")
+    p.add_argument("--emg", default=None, help="EMG envelopes (.sto/.mot/.csv) to use as excitation signals")
+    p.add_argument("--activation", default="he", choices=["he", "degroote_fregly", "linear"],
+                   help="nonlinear activation dynamics (default he, 11/68 ms as in [P08])")
+    p.add_argument("--tau-act", type=float, default=None, help="activation time constant (s)")
+    p.add_argument("--tau-deact", type=float, default=None, help="deactivation time constant (s)")
+    p.add_argument("--smoothing", type=float, default=0.1, help="DeGrooteFregly tanh smoothing b")
+    p.add_argument("--scheme", default="trapezoidal", choices=["trapezoidal", "backward_euler", "exact_zoh"],
+                   help="discretization (the one Phase II uses)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the designed excitation signals")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_identify)
+    p = sub.add_parser("inspect", help="describe a problem file", description="Prints what a problem file contains.")
+    p.add_argument("file")
+    p.set_defaults(func=cmd_inspect)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except PhysinvError as exc:
+        print(f"physinv: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("physinv: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

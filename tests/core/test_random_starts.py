@@ -1,0 +1,27 @@
+"""The hot start against random starts (the paper's §7.3) on a synthetic problem."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from physinv.experiments.random_starts import run_random_starts
+from physinv.experiments.synthetic import make_problem
+from physinv.settings import Settings
+
+
+@pytest.mark.slow
+def test_hot_start_no_worse_than_best_of_ten_random_starts():
+    sp = make_problem(10, 65, 4, 60.0, seed=1)
+    study = run_random_starts(sp.problem, Settings(activation="he"), n_starts=10, seed=0, time_limit_s=30)
+    s = study.summary()
+    assert s["hot_status"] == "optimal"
+    assert s["n_starts"] == 10 and sum(s["exit_classes"].values()) == 10
+    best = s["best_random_objective"]
+    if best is not None:
+        assert s["hot_objective"] <= best * (1 + 1e-6)
+    # seeded: the same start again gives the same point and outcome
+    again = run_random_starts(sp.problem, Settings(activation="he"), n_starts=10, seed=0, time_limit_s=30,
+                              start_indices=[3])
+    assert again.starts[0].status == study.starts[3].status
+    if np.isfinite(study.starts[3].objective):
+        assert again.starts[0].objective == study.starts[3].objective
