@@ -3,7 +3,40 @@
 Measured kinematics + net joint moments + a musculoskeletal model -> muscle excitations,
 activations and forces, by a convex Phase I (globally linearized physiology, cvxpy/Clarabel)
 that hot-starts the exact nonconvex Phase II (CasADi/IPOPT) [Pipeleers et al. 2008].
+
+The public names below are imported lazily, so ``import physinv`` (and ``physinv --help``) stays
+fast; ``from physinv import solve`` loads the solvers.
 """
 from __future__ import annotations
 
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    "Problem": "physinv.problem",
+    "Actuators": "physinv.problem",
+    "EMG": "physinv.problem",
+    "Settings": "physinv.settings",
+    "Objective": "physinv.objective",
+    "solve": "physinv.pipeline",
+    "Result": "physinv.result",
+    "PhysinvError": "physinv.errors",
+    "PhysinvInputError": "physinv.errors",
+    "identify_activation": "physinv.linearize",
+    "linearize_contraction": "physinv.linearize",
+    "run_random_starts": "physinv.experiments.random_starts",
+    "make_problem": "physinv.experiments.synthetic",
+}
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'physinv' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -141,11 +141,8 @@ def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
         act_w[problem.actuators.is_reserve] = objective.reserve
     actuator_weight = (np.repeat(q, A) * np.tile(act_w, K)) if A and act_w.any() else None
     emg_weight, emg_index, emg_target = None, np.zeros(0, int), np.zeros(0)
-    if objective.emg_tracking > 0:
-        if problem.emg is None or not problem.emg.pairs():
-            raise PhysinvInputError(
-                f"EMG tracking weight {objective.emg_tracking} was set but problem {problem.name!r} has no EMG mapped to its muscles"
-            )
+    # A block without EMG-mapped muscles (e.g. the left leg when only right-leg EMG was recorded)
+    # simply has no tracking term; `check_emg_tracking` rejects a whole problem without EMG.
     if objective.emg_tracking > 0 and problem.emg is not None and problem.emg.pairs():
         pairs = problem.emg.pairs()
         cols = np.array([c for c, _ in pairs])
@@ -169,6 +166,15 @@ def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
         emg_target=emg_target,
         force_scale=C,
     )
+
+
+def check_emg_tracking(objective: Objective, problem: Problem) -> None:
+    """Raise when ``objective`` tracks EMG but ``problem`` (the whole problem, before it is split
+    into blocks) has no EMG channel mapped to a muscle."""
+    if objective.emg_tracking > 0 and (problem.emg is None or not problem.emg.pairs()):
+        raise PhysinvInputError(
+            f"EMG tracking weight {objective.emg_tracking} was set but problem {problem.name!r} has no EMG mapped "
+            "to its muscles; import EMG (--emg-file, --emg-map) or set the weight to 0")
 
 
 WeightedSum = Callable[[np.ndarray, Any, int], Any]

@@ -191,6 +191,9 @@ def solve(problem: Problem, settings: Settings | None = None, *,
     """Solve ``problem``: excitations, activations and forces of every muscle (see module docstring)."""
     settings = settings or Settings()
     t_start = time.perf_counter()
+    from physinv.objective import check_emg_tracking
+
+    check_emg_tracking(settings.objective, problem)
     if settings.reserves is not None:
         from physinv.blocks import crossing_matrix
 
@@ -295,4 +298,8 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
         actuator_only={"dofs": [problem.dof_names[n] for n in only.dof_index], "infeasible": only.infeasible,
                        "objective": only_obj},
         identification=[r for o in outcomes if o.result.identified_model for r in o.result.identified_model["runs"]],
+        emg=None if problem.emg is None else {"channels": list(problem.emg.channels), "data": np.asarray(problem.emg.data),
+                                              "muscle_map": {k: list(v) for k, v in problem.emg.muscle_map.items()}},
+        extras={k: np.asarray(v) for k, v in problem.extras.items()},
+        provenance=dict(problem.provenance),
     )

@@ -109,6 +109,9 @@ class Result:
     identification: list[dict[str, Any]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=dict)
+    emg: dict[str, Any] | None = None  # {"channels": [...], "data": [K, C], "muscle_map": {channel: [muscles]}}
+    extras: dict[str, np.ndarray] = field(default_factory=dict)  # problem time series, e.g. grf_vertical [K, 2] N
+    provenance: dict[str, Any] = field(default_factory=dict)  # the problem's (files, body_mass_kg, ...)
 
     # ---------------------------------------------------------------- status
     @property

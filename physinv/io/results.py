@@ -8,8 +8,10 @@ Files (columns keep the OpenSim muscle/actuator names):
   excitations.sto/.csv, activations.sto/.csv, forces.sto/.csv (N)
   actuator_controls.sto/.csv and actuator_forces.sto/.csv (N·m | N; reserves, residuals, coordinate actuators)
   phase1_*.csv and classical_*.csv when those phases ran
+  emg.sto/.csv and emg_map.json (the problem's EMG envelopes and channel → muscle map), extra_*.csv
+  (e.g. vertical ground reaction forces, N)
   identification.json (the identified linear activation models), summary.json (settings, versions,
-  timings, statuses, per-block table)
+  timings, statuses, per-block table, the problem's provenance)
 """
 from __future__ import annotations
 
@@ -108,8 +110,15 @@ def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, An
         cols = a if key == "actuator_control" else m
         if len(cols):
             files += _table(out, f"classical_{key}", t, cols, arr, sto=False)
+    if result.emg is not None:
+        files += _table(out, "emg", t, result.emg["channels"], result.emg["data"], sto=True)
+        files.append(write_json(out / "emg_map.json", result.emg["muscle_map"]))
+    for key, arr in result.extras.items():
+        arr2 = arr.reshape(arr.shape[0], -1)
+        files += _table(out, f"extra_{key}", t, [f"{key}_{i}" for i in range(arr2.shape[1])], arr2, sto=False)
     files.append(write_json(out / "identification.json", {"models": result.identification}))
     summary = result.summary()
+    summary["provenance"] = result.provenance
     summary["files"] = sorted(p.name for p in files) + [COMPLETE_MARKER]
     if extra_summary:
         summary.update(extra_summary)

@@ -1,0 +1,109 @@
+"""The `physinv` command end to end: demo, run, inspect, and its files."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from physinv.cli import main
+from physinv.experiments.synthetic import make_problem
+from physinv.io.results import is_complete
+from physinv.io.sto import read_table
+
+EXPECTED = {"excitations.sto", "activations.sto", "forces.sto", "actuator_controls.sto", "actuator_forces.sto",
+            "excitations.csv", "activations.csv", "forces.csv", "summary.json", "identification.json"}
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo") / "run"
+    assert main(["demo", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_demo_writes_all_files(demo_dir):
+    names = {p.name for p in demo_dir.iterdir()}
+    assert EXPECTED <= names
+    assert is_complete(demo_dir)
+    s = json.loads((demo_dir / "summary.json").read_text())
+    assert s["status"] == "optimal"
+    assert [b["block"] for b in s["blocks"]] == ["right", "left"]
+    for b in s["blocks"]:
+        for key in ("status", "phase1_s", "phase2_s", "phase2_iterations", "objective", "max_reserve", "worst_residual"):
+            assert b[key] is not None, key
+        assert b["worst_residual"] < 1e-6
+    assert s["settings"]["activation"] == "degroote_fregly" and "versions" in s and s["versions"]["casadi"]
+    t = read_table(demo_dir / "activations.sto")
+    assert t.data.shape == (114, 80) and t.columns[0] == "addbrev_r"
+    assert np.all((t.data >= -1e-9) & (t.data <= 1 + 1e-9))
+    # no temporary files left behind
+    assert not [p for p in demo_dir.iterdir() if p.name.endswith(".tmp")]
+
+
+@pytest.mark.slow
+def test_json_equals_summary_file(tmp_path, capsys):
+    p = make_problem(8, 30, 3, 60.0, seed=0).problem.save(tmp_path / "p.npz")
+    out = tmp_path / "o"
+    assert main(["run", str(p), "--out", str(out), "--json", "--quiet", "--activation", "he"]) == 0
+    printed = json.loads(capsys.readouterr().out)
+    assert printed == json.loads((out / "summary.json").read_text())
+
+
+def test_default_output_folder_never_overwrites(tmp_path, monkeypatch):
+    p = make_problem(8, 30, 3, 60.0, seed=0).problem.save(tmp_path / "p.npz")
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        assert main(["run", str(p), "--quiet", "--phases", "phase1,phase2"]) == 0
+    runs = sorted((tmp_path / "physinv-runs").iterdir())
+    assert len(runs) == 2 and all(is_complete(r) for r in runs)
+
+
+def test_missing_problem_file(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "missing.npz"), "--quiet"]) == 1
+    assert "not found" in capsys.readouterr().err
+    assert not (tmp_path / "physinv-runs").exists()
+
+
+def test_read_only_output_folder(tmp_path, capsys):
+    p = make_problem(8, 30, 3, 60.0, seed=0).problem.save(tmp_path / "p.npz")
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    os.chmod(ro, 0o500)
+    try:
+        if os.access(ro, os.W_OK):  # root ignores permissions
+            pytest.skip("running as root: cannot make an unwritable folder")
+        assert main(["run", str(p), "--out", str(ro / "x"), "--quiet"]) == 1
+        assert "not writable" in capsys.readouterr().err
+    finally:
+        os.chmod(ro, 0o700)
+
+
+def test_unwritable_output_is_reported(tmp_path, capsys):
+    p = make_problem(8, 30, 3, 60.0, seed=0).problem.save(tmp_path / "p.npz")
+    blocker = tmp_path / "file"
+    blocker.write_text("a file where a folder should be")
+    assert main(["run", str(p), "--out", str(blocker / "sub"), "--quiet"]) == 1
+    assert "not writable" in capsys.readouterr().err
+
+
+def test_inspect(tmp_path, capsys):
+    p = make_problem(8, 30, 3, 60.0, seed=0, reserves=1.0).problem.save(tmp_path / "p.npz")
+    assert main(["inspect", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert "J=8 muscles" in out and "block" in out
+
+
+def test_python_dash_m_and_help():
+    r = subprocess.run([sys.executable, "-m", "physinv", "--help"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0
+    for cmd in ("demo", "run", "identify", "inspect", "import"):
+        assert cmd in r.stdout
+    r = subprocess.run([sys.executable, "-m", "physinv", "run", "--help"], capture_output=True, text=True, timeout=120)
+    for opt in ("--objective", "--sample-rate", "--activation", "--time-constants", "--t0", "--reserves", "--phases", "--out", "--json"):
+        assert opt in r.stdout
