@@ -61,6 +61,9 @@ def _add_solve_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--initial", default="steady", choices=["steady", "free", "periodic"],
                    help="initial condition: steady a(t0)=u(t0) (as MocoInverse), free, or periodic a(t0)=a(t1)")
     g.add_argument("--order", type=int, default=1, choices=[1, 2], help="order of Phase I's identified activation model")
+    g.add_argument("--contraction", default="affine", choices=["affine", "exact"],
+                   help="Phase II contraction model: affine F = v + w·a (exact for rigid tendons; default, as [P08]) or "
+                        "exact (compliant tendons get the implicit normalized-tendon-force dynamics)")
     g.add_argument("--reserves", type=float, default=None, metavar="N_M",
                    help="add a reserve actuator of this optimal force (N·m) on every muscle-driven dof that lacks one")
     g.add_argument("--phases", default="phase1,phase2,classical",
@@ -112,7 +115,7 @@ def _settings(args: argparse.Namespace):
     return Settings(objective=obj, activation=args.activation, smoothing=args.smoothing,
                     time_constants=tuple(args.time_constants) if args.time_constants else None,
                     scheme=args.scheme, initial=args.initial, identification_order=args.order, phases=phases,
-                    reserves=args.reserves, time_limit_s=args.time_limit,
+                    reserves=args.reserves, time_limit_s=args.time_limit, contraction=args.contraction,
                     parallel=False if args.serial else "auto")
 
 

@@ -28,6 +28,7 @@ from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
 from physinv.phase1 import INITIAL_CONDITIONS, InitialCondition
 from physinv.physiology import discretization
+from physinv.physiology.contraction import compliant_dynamics_residual
 from physinv.status import PhaseReport, from_ipopt
 from physinv.transcription import Transcription
 
@@ -61,28 +62,85 @@ class Phase2Solution:
     c: np.ndarray
     report: PhaseReport
     terms: dict[str, float]
+    F: np.ndarray  # [K*J] musculotendon force, N
+    x: np.ndarray  # the whole solution vector (a, u, c, and F~T, dF~T/dt with exact contraction)
+
+
+FT_BOUNDS = (-0.2, 5.0)
+"""Bounds of the normalized tendon force F~T of compliant muscles (damping may pull slightly)."""
+
+
+def _exact_contraction_matrices(tr: Transcription, cols: np.ndarray):
+    """Equilibrium with compliant columns on F~T: (eq_a without them, eq_f [K*N, K*Jc], rhs,
+    keep mask [K*J] of affine force entries, S [K*J, K*Jc] mapping F~T to F/C)."""
+    import scipy.sparse as sp
+
+    p = tr.problem
+    K, N, J, Jc = tr.K, tr.N, tr.J, cols.size
+    keep = np.ones((K, J))
+    keep[:, cols] = 0.0
+    keep = keep.ravel()
+    eq_a = tr.eq_a @ sp.diags(keep)
+    fmax = np.asarray(p.muscles.max_isometric_force)[cols]
+    scale_n = tr.row_scale[:N]
+    R = np.asarray(p.moment_arms)[:, :, cols] * fmax[None, None, :] * scale_n[None, :, None]
+    k, n, j = np.nonzero(R)
+    eq_f = sp.csr_matrix((R[k, n, j], (k * N + n, k * Jc + j)), shape=(K * N, K * Jc))
+    passive_c = np.einsum("knj,kj->kn", np.asarray(p.moment_arms)[:, :, cols], tr.contraction.offset[:, cols])
+    rhs = tr.eq_rhs + (passive_c * scale_n[None, :]).ravel()
+    C = tr.weights.force_scale[cols]
+    rows = (np.arange(K)[:, None] * J + cols[None, :]).ravel()
+    S = sp.csr_matrix((np.tile(fmax / C, K), (rows, np.arange(K * Jc))), shape=(K * J, K * Jc))
+    return eq_a.tocsr(), eq_f, rhs, keep, S
 
 
 class Phase2:
     """The compiled nonlinear program of one block; ``solve(x0)`` may be called repeatedly."""
 
     def __init__(self, tr: Transcription, activation_model: Any, *, scheme: str = discretization.DEFAULT_SCHEME,
-                 initial: InitialCondition = "steady", ipopt_options: dict[str, Any] | None = None) -> None:
+                 initial: InitialCondition = "steady", ipopt_options: dict[str, Any] | None = None,
+                 contraction: str = "affine") -> None:
         if initial not in INITIAL_CONDITIONS:
             raise PhysinvInputError(f"initial condition must be one of {INITIAL_CONDITIONS}, got {initial!r}")
+        if contraction not in ("affine", "exact"):
+            raise PhysinvInputError(f"contraction must be 'affine' or 'exact', got {contraction!r}")
         t0 = time.perf_counter()
         self.tr, self.model, self.scheme, self.initial = tr, activation_model, scheme, initial
         K, J, A = tr.K, tr.J, tr.A
-        self.nx = 2 * K * J + K * A
+        compliant = ~np.asarray(tr.problem.muscles.ignore_tendon_compliance, bool)
+        # Exact contraction: compliant muscles get their normalized tendon force F~T and its rate
+        # as variables with the implicit fiber–tendon equilibrium of De Groote et al. (2016);
+        # rigid tendons are exactly affine already.
+        self.compliant = np.flatnonzero(compliant) if contraction == "exact" else np.zeros(0, int)
+        Jc = self.compliant.size
+        self.contraction = contraction if Jc else "affine"
+        self.nx = 2 * K * J + K * A + 2 * K * Jc
         x = ca.MX.sym("x", self.nx)
-        a, u, c = x[: K * J], x[K * J: 2 * K * J], x[2 * K * J:]
+        a, u, c = x[: K * J], x[K * J: 2 * K * J], x[2 * K * J: 2 * K * J + K * A]
+        ft, dft = x[2 * K * J + K * A: 2 * K * J + K * A + K * Jc], x[2 * K * J + K * A + K * Jc:]
         # [K, J] views of the flat sample-major vectors: row k = sample k, so per-muscle
         # parameters broadcast along the last axis as in numpy.
         aK, uK = ca.reshape(a, J, K).T, ca.reshape(u, J, K).T
         dyn = discretization.residual(activation_model, scheme, aK[:-1, :], aK[1:, :], uK[:-1, :], uK[1:, :],
                                       tr.problem.sample_period)
         g = [ca.vec(dyn.T)]  # sample-major, like the variables
-        eq = ca.mtimes(ca.DM(tr.eq_a.tocsc()), a) - ca.DM(tr.eq_rhs)
+        off, slope = tr.force_normalized_parts()
+        eq_a, rhs = tr.eq_a, tr.eq_rhs
+        force_n = ca.DM(off) + ca.DM(slope) * a
+        if Jc:
+            eq_a, eq_f, rhs, keep, S = _exact_contraction_matrices(tr, self.compliant)
+            force_n = ca.DM(off * keep) + ca.DM(slope * keep) * a + ca.mtimes(ca.DM(S.tocsc()), ft)
+            cols = self.compliant
+            ftK, dftK = ca.reshape(ft, Jc, K).T, ca.reshape(dft, Jc, K).T
+            p = tr.problem
+            res = compliant_dynamics_residual(p.muscles.subset(cols), aK[:, cols.tolist()], ftK, dftK,
+                                              np.asarray(p.lmt)[:, cols], np.asarray(p.vmt)[:, cols])
+            h = p.sample_period
+            g.append(ca.vec(res.T))
+            g.append(ca.vec((ftK[1:, :] - ftK[:-1, :] - 0.5 * h * (dftK[1:, :] + dftK[:-1, :])).T))
+        eq = ca.mtimes(ca.DM(eq_a.tocsc()), a) - ca.DM(rhs)
+        if Jc:
+            eq = eq + ca.mtimes(ca.DM(eq_f.tocsc()), ft)
         if A:
             eq = eq + ca.mtimes(ca.DM(tr.eq_c.tocsc()), c)
         g.append(eq)
@@ -92,11 +150,10 @@ class Phase2:
             g.append(a[:J] - a[(K - 1) * J:])
         self.n_dyn = (K - 1) * J
         self.n_eq = K * tr.N
-        off, slope = tr.force_normalized_parts()
         w = tr.weights
         emg_res = (u[w.emg_index.tolist()] - ca.DM(w.emg_target)) if w.emg_weight is not None else None
         terms = objective_terms(
-            w, force_normalized=ca.DM(off) + ca.DM(slope) * a, activation=a, excitation=u,
+            w, force_normalized=force_n, activation=a, excitation=u,
             actuator=c if A else None, emg_residual=emg_res, wsum=_ca_wsum,
         )
         f = sum(terms.values())
@@ -111,9 +168,29 @@ class Phase2:
         self._nlp = {"x": x, "f": f, "g": gg}
         self._solvers: dict[tuple, Any] = {}
         b = tr.bounds()
-        self.lbx = np.concatenate([b["a"][0], b["u"][0], b["c"][0]])
-        self.ubx = np.concatenate([b["a"][1], b["u"][1], b["c"][1]])
+        ft_lo, ft_hi = np.full(K * Jc, FT_BOUNDS[0]), np.full(K * Jc, FT_BOUNDS[1])
+        free = np.full(K * Jc, np.inf)
+        self.lbx = np.concatenate([b["a"][0], b["u"][0], b["c"][0], ft_lo, -free])
+        self.ubx = np.concatenate([b["a"][1], b["u"][1], b["c"][1], ft_hi, free])
         self.build_s = time.perf_counter() - t0
+
+    def initial_tendon_force(self, a0: np.ndarray) -> np.ndarray:
+        """Start values of (F~T, dF~T/dt) for the compliant muscles from the affine model at a0."""
+        tr, cols = self.tr, self.compliant
+        F = tr.force(a0)[:, cols] / np.asarray(tr.problem.muscles.max_isometric_force)[cols]
+        dF = np.gradient(F, tr.problem.sample_period, axis=0)
+        return np.concatenate([F.ravel(), dF.ravel()])
+
+    def force(self, x: np.ndarray) -> np.ndarray:
+        """[K, J] musculotendon force (N) at a solution vector."""
+        tr = self.tr
+        K, J, A = tr.K, tr.J, tr.A
+        F = tr.force(x[: K * J])
+        if self.compliant.size:
+            Jc = self.compliant.size
+            ft = x[2 * K * J + K * A: 2 * K * J + K * A + K * Jc].reshape(K, Jc)
+            F[:, self.compliant] = ft * np.asarray(tr.problem.muscles.max_isometric_force)[self.compliant]
+        return F
 
     def _solver(self, extra: dict[str, Any]) -> Any:
         key = tuple(sorted(extra.items()))
@@ -129,7 +206,10 @@ class Phase2:
         tr = self.tr
         K, J, A = tr.K, tr.J, tr.A
         c0 = np.zeros(K * A) if c0 is None else np.asarray(c0, float)
-        x0 = np.clip(np.concatenate([np.ravel(a0), np.ravel(u0), np.ravel(c0)]), self.lbx, self.ubx)
+        parts = [np.ravel(a0), np.ravel(u0), np.ravel(c0)]
+        if self.compliant.size:
+            parts.append(self.initial_tendon_force(np.ravel(a0)))
+        x0 = np.clip(np.concatenate(parts), self.lbx, self.ubx)
         extra: dict[str, Any] = dict(HOT_START_OPTIONS) if hot else {}
         if time_limit_s is not None:
             extra["max_wall_time"] = float(time_limit_s)
@@ -161,10 +241,26 @@ class Phase2:
             wall_s=wall, cpu_s=cpu, build_s=self.build_s + build, n_variables=self.nx, n_constraints=self.ng,
             objective=fval if status in ("optimal", "acceptable") else float("nan"),
             details={"scheme": self.scheme, "initial": self.initial, "hot_start": hot,
-                     "activation_model": type(self.model).__name__},
+                     "activation_model": type(self.model).__name__, "contraction": self.contraction},
         )
-        a, u, c = xs[: K * J], xs[K * J: 2 * K * J], xs[2 * K * J:]
-        return Phase2Solution(a, u, c, report, {})
+        a, u, c = xs[: K * J], xs[K * J: 2 * K * J], xs[2 * K * J: 2 * K * J + K * A]
+        return Phase2Solution(a, u, c, report, {}, self.force(xs).ravel(), xs)
+
+    def contraction_residual(self, x: np.ndarray) -> np.ndarray:
+        """[K, Jc] fiber–tendon equilibrium residual (units of Fmax) and the trapezoidal
+        tendon-force integration residual of the compliant muscles (empty when affine)."""
+        tr, cols = self.tr, self.compliant
+        if not cols.size:
+            return np.zeros((tr.K, 0))
+        K, J, A, Jc = tr.K, tr.J, tr.A, cols.size
+        a = x[: K * J].reshape(K, J)[:, cols]
+        o = 2 * K * J + K * A
+        ft, dft = x[o: o + K * Jc].reshape(K, Jc), x[o + K * Jc:].reshape(K, Jc)
+        p = tr.problem
+        eq = compliant_dynamics_residual(p.muscles.subset(cols), a, ft, dft, np.asarray(p.lmt)[:, cols],
+                                         np.asarray(p.vmt)[:, cols])
+        integ = ft[1:] - ft[:-1] - 0.5 * p.sample_period * (dft[1:] + dft[:-1])
+        return np.vstack([np.asarray(eq), integ])
 
     def dynamics_residual(self, a: np.ndarray, u: np.ndarray) -> np.ndarray:
         """[K−1, J] residual of the exact discretized activation dynamics at a numeric point."""

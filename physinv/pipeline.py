@@ -69,14 +69,58 @@ def identify_block(problem: Problem, settings: Settings) -> tuple[list[Any], lis
     return models, [r.to_dict() for r in runs]
 
 
-def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray) -> dict[str, float]:
-    """The objective terms at a numeric point, with the same formula the solvers used."""
-    off, slope = tr.force_normalized_parts()
+def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: np.ndarray) -> dict[str, float]:
+    """The objective terms at a numeric point (flat arrays, F in N), with the solvers' formula."""
     w = tr.weights
+    C = np.tile(w.force_scale, tr.K)
     return objective_terms(
-        w, force_normalized=off + slope * a, activation=a, excitation=u, actuator=c if tr.A else None,
+        w, force_normalized=np.ravel(F) / C, activation=a, excitation=u, actuator=c if tr.A else None,
         emg_residual=(u[w.emg_index] - w.emg_target) if w.emg_weight is not None else None, wsum=numpy_wsum,
     )
+
+
+def _phase1(tr: Transcription, block_problem: Problem, settings: Settings, sols: dict, reports: dict
+            ) -> tuple[Any, list[dict[str, Any]], dict[str, list[float]], Any]:
+    """Identification + Phase I; returns (hot start, identification runs, infeasible dofs, models)."""
+    t0 = time.perf_counter()
+    lin_models, ident = identify_block(block_problem, settings)
+    ident_s = time.perf_counter() - t0
+    ph1 = Phase1(tr, lin_models, initial=settings.initial).solve(time_limit_s=settings.time_limit_s)
+    ph1.report.details["identification_s"] = ident_s
+    reports["phase1"] = ph1.report
+    sols["phase1"] = {"a": ph1.a, "u": ph1.u, "c": ph1.c, "F": tr.force(ph1.a).ravel()}
+    hot, infeasible = ph1, {}
+    if ph1.report.status == "infeasible":
+        infeasible = diagnose_infeasibility(tr, lin_models, initial=settings.initial)
+        hot = Phase1(tr, lin_models, initial=settings.initial, elastic=ELASTIC_PENALTY).solve(
+            time_limit_s=settings.time_limit_s)
+        ph1.report.details["elastic_hot_start"] = hot.report.status
+        ph1.report.details["elastic_max_slack_Nm"] = hot.report.details.get("elastic_max_slack_Nm")
+    return hot, ident, infeasible, lin_models
+
+
+def _phase2(tr: Transcription, model: Any, hot: Any, settings: Settings, sols: dict, reports: dict) -> Phase2:
+    ph2_problem = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial,
+                         ipopt_options=settings.ipopt_options, contraction=settings.contraction)
+    if hot.report.success:
+        ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=settings.time_limit_s)
+        if hot.report.details.get("elastic_max_slack_Nm") is not None:
+            ph2.report.details["start"] = "elastic Phase I (strict Phase I infeasible)"
+    else:  # no hot start to be had: start mid-bounds and say so
+        lo, hi = ph2_problem.lbx, ph2_problem.ubx
+        mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+        K, J = tr.K, tr.J
+        ph2 = ph2_problem.solve(mid[: K * J], mid[K * J: 2 * K * J], mid[2 * K * J: 2 * K * J + K * tr.A],
+                                hot=False, time_limit_s=settings.time_limit_s)
+        ph2.report.details["start"] = "mid-bounds (Phase I failed)"
+    reports["phase2"] = ph2.report
+    sols["phase2"] = {"a": ph2.a, "u": ph2.u, "c": ph2.c, "F": ph2.F, "x": ph2.x}
+    return ph2_problem
+
+
+def final_phase(phases: Any) -> str:
+    """The phase whose solution is the result: Phase II if it ran, else Phase I, else classical."""
+    return next(p for p in ("phase2", "phase1", "classical") if p in phases)
 
 
 def solve_block(block_problem: Problem, settings: Settings, label: str = "block") -> BlockOutcome:
@@ -87,62 +131,31 @@ def solve_block(block_problem: Problem, settings: Settings, label: str = "block"
     sols: dict[str, dict[str, np.ndarray]] = {}
     ident: list[dict[str, Any]] = []
     infeasible: dict[str, list[float]] = {}
-    lin_models = None
+    ph2_problem = None
     if "phase1" in settings.phases:
-        t0 = time.perf_counter()
-        lin_models, ident = identify_block(block_problem, settings)
-        ident_s = time.perf_counter() - t0
-        ph1 = Phase1(tr, lin_models, initial=settings.initial).solve(time_limit_s=settings.time_limit_s)
-        ph1.report.details["identification_s"] = ident_s
-        reports["phase1"] = ph1.report
-        sols["phase1"] = {"a": ph1.a, "u": ph1.u, "c": ph1.c}
-        hot = ph1
-        if ph1.report.status == "infeasible":
-            infeasible = diagnose_infeasibility(tr, lin_models, initial=settings.initial)
-            hot = Phase1(tr, lin_models, initial=settings.initial, elastic=ELASTIC_PENALTY).solve(
-                time_limit_s=settings.time_limit_s)
-            ph1.report.details["elastic_hot_start"] = hot.report.status
-            ph1.report.details["elastic_max_slack_Nm"] = hot.report.details.get("elastic_max_slack_Nm")
+        hot, ident, infeasible, _ = _phase1(tr, block_problem, settings, sols, reports)
         if "phase2" in settings.phases:
-            ph2_problem = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial,
-                                 ipopt_options=settings.ipopt_options)
-            if hot.report.success:
-                ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=settings.time_limit_s)
-                if hot is not ph1:
-                    ph2.report.details["start"] = "elastic Phase I (strict Phase I infeasible)"
-            else:  # no hot start to be had: start mid-bounds and say so
-                lo, hi = ph2_problem.lbx, ph2_problem.ubx
-                mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
-                ph2 = ph2_problem.solve(mid[: K * J], mid[K * J: 2 * K * J], mid[2 * K * J:], hot=False,
-                                        time_limit_s=settings.time_limit_s)
-                ph2.report.details["start"] = "mid-bounds (Phase I failed)"
-            reports["phase2"] = ph2.report
-            sols["phase2"] = {"a": ph2.a, "u": ph2.u, "c": ph2.c}
-            dyn = ph2_problem.dynamics_residual(ph2.a, ph2.u) if ph2.report.success else np.array([np.nan])
-        else:
-            dyn = np.array([0.0])
+            ph2_problem = _phase2(tr, model, hot, settings, sols, reports)
     if "classical" in settings.phases:
         cl = solve_classical(tr, time_limit_s=settings.time_limit_s)
         reports["classical"] = cl.report
-        sols["classical"] = {"a": cl.a, "u": cl.u, "c": cl.c}
-        if not sols.get("phase1"):
-            dyn = np.array([0.0])
-    final_key = "phase2" if "phase2" in sols else ("phase1" if "phase1" in sols else "classical")
-    fin = sols[final_key]
-    rep = reports[final_key]
-    ok = rep.success
-    terms = evaluate(tr, fin["a"], fin["u"], fin["c"]) if ok else {}
+        sols["classical"] = {"a": cl.a, "u": cl.u, "c": cl.c, "F": tr.force(cl.a).ravel()}
     for key, s in sols.items():
         if reports[key].success:
-            reports[key].details["terms"] = evaluate(tr, s["a"], s["u"], s["c"])
-    eq = tr.equilibrium_residual(fin["a"], fin["c"]) if ok else np.array([[np.nan]])
-    b = tr.bounds()
-    viol = 0.0
-    if ok:
-        for name, x in (("a", fin["a"]), ("u", fin["u"]), ("c", fin["c"])):
-            lo, hi = b[name]
-            if x.size:
-                viol = max(viol, float(np.max(np.maximum(lo - x, 0))), float(np.max(np.maximum(x - hi, 0))))
+            reports[key].details["terms"] = evaluate(tr, s["a"], s["u"], s["c"], s["F"])
+    key = final_phase(sols)
+    fin, ok = sols[key], reports[key].success
+    nan = float("nan")
+    terms = reports[key].details.get("terms", {}) if ok else {}
+    eq = _equilibrium_residual(tr, fin["F"], fin["c"]) if ok else np.array([nan])
+    if not ok:
+        dyn = np.array([nan])
+    elif ph2_problem is not None:
+        dyn = np.concatenate([ph2_problem.dynamics_residual(fin["a"], fin["u"]).ravel(),
+                              ph2_problem.contraction_residual(fin["x"]).ravel()])
+    else:  # Phase I or the classical inverse: their own (linear) dynamics hold by construction
+        dyn = np.array([0.0])
+    viol = _bound_violation(tr, fin) if ok else nan
     res_mask = np.asarray(tr.problem.actuators.is_reserve, bool)
     max_reserve = 0.0
     if ok and A and res_mask.any():
@@ -152,21 +165,36 @@ def solve_block(block_problem: Problem, settings: Settings, label: str = "block"
     if ok:
         aa = fin["a"].reshape(K, J)
         at_upper = [tr.problem.muscle_names[j] for j in np.flatnonzero((aa > 1 - BOUND_TOL).any(axis=0))]
-    names = tr.problem.muscle_names
     result = BlockResult(
-        label=label, muscles=list(names), dofs=list(tr.problem.dof_names), actuators=list(tr.problem.actuators.names),
-        samples=K, phases=reports, objective=float(sum(terms.values())) if ok else float("nan"),
-        objective_terms={k: float(v) for k, v in terms.items()},
-        identified_model=ident[0] if ident else None,
-        max_reserve=max_reserve,
-        max_equilibrium_residual=float(np.nanmax(np.abs(eq))) if ok else float("nan"),
-        max_dynamics_residual=float(np.nanmax(np.abs(dyn))) if ok else float("nan"),
-        max_bound_violation=viol, muscles_at_upper_bound=at_upper,
-        contraction_r2_min=float(lin.model.r2.min()), infeasible=infeasible,
+        label=label, muscles=list(tr.problem.muscle_names), dofs=list(tr.problem.dof_names),
+        actuators=list(tr.problem.actuators.names), samples=K, phases=reports,
+        objective=float(sum(terms.values())) if ok else nan, objective_terms={k: float(v) for k, v in terms.items()},
+        identified_model={"runs": ident, "order_used": settings.identification_order} if ident else None,
+        max_reserve=max_reserve, max_equilibrium_residual=float(np.max(np.abs(eq))) if ok else nan,
+        max_dynamics_residual=float(np.max(np.abs(dyn))) if ok else nan, max_bound_violation=viol,
+        muscles_at_upper_bound=at_upper, contraction_r2_min=float(lin.model.r2.min()), infeasible=infeasible,
     )
-    if ident:
-        result.identified_model = {"runs": ident, "order_used": settings.identification_order}
     return BlockOutcome(result, sols)
+
+
+def _equilibrium_residual(tr: Transcription, F: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """[K, N] Σ R F + B c − τ (N·m or N) from forces in N."""
+    p = tr.problem
+    r = np.einsum("knj,kj->kn", p.moment_arms, np.reshape(F, (tr.K, tr.J))) - p.joint_moments
+    if tr.A:
+        r = r + np.reshape(c, (tr.K, tr.A)) @ p.actuation_matrix().T
+    return r
+
+
+def _bound_violation(tr: Transcription, sol: dict[str, np.ndarray]) -> float:
+    b = tr.bounds()
+    viol = 0.0
+    for name in ("a", "u", "c"):
+        lo, hi = b[name]
+        x = sol[name]
+        if x.size:
+            viol = max(viol, float(np.max(np.maximum(lo - x, 0))), float(np.max(np.maximum(x - hi, 0))))
+    return viol
 
 
 def _solve_block_args(args: tuple[Problem, Settings, str]) -> BlockOutcome:
@@ -236,17 +264,17 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
     """Stitch the blocks' solutions and the closed-form dofs back into whole-problem arrays."""
     K, J, A, N = problem.n_samples, problem.n_muscles, len(problem.actuators), problem.n_dofs
     nan = lambda *s: np.full(s, np.nan)  # noqa: E731
-    arrays = {ph: {"a": nan(K, J), "u": nan(K, J), "c": nan(K, A)} for ph in ("final", "phase1", "classical")}
+    arrays = {ph: {"a": nan(K, J), "u": nan(K, J), "c": nan(K, A), "F": nan(K, J)}
+              for ph in ("final", "phase1", "classical")}
     for blk, out in zip(blocks, outcomes):
         sols = out.solutions
-        final_key = "phase2" if "phase2" in sols else ("phase1" if "phase1" in sols else "classical")
-        for ph, key in (("final", final_key), ("phase1", "phase1"), ("classical", "classical")):
+        for ph, key in (("final", final_phase(sols)), ("phase1", "phase1"), ("classical", "classical")):
             if key not in sols:
                 continue
             s = sols[key]
             Jb, Ab = blk.muscle_index.size, blk.actuator_index.size
-            arrays[ph]["a"][:, blk.muscle_index] = s["a"].reshape(K, Jb)
-            arrays[ph]["u"][:, blk.muscle_index] = s["u"].reshape(K, Jb)
+            for name in ("a", "u", "F"):
+                arrays[ph][name][:, blk.muscle_index] = s[name].reshape(K, Jb)
             if Ab:
                 arrays[ph]["c"][:, blk.actuator_index] = s["c"].reshape(K, Ab)
     for ph in arrays:
@@ -260,12 +288,7 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
     if w.actuator_weight is not None and only.actuator_index.size:
         W = w.actuator_weight.reshape(K, A)[:, only.actuator_index]
         only_obj = float(np.sum(W * only.controls**2))
-    lin = linearize_contraction(problem)
-
-    def forces(a: np.ndarray) -> np.ndarray:
-        return lin.model.offset + lin.model.slope * a
-
-    F = forces(arrays["final"]["a"])
+    F = arrays["final"]["F"]
     c = arrays["final"]["c"]
     R = problem.moment_arms
     muscle_moments = np.einsum("knj,kj->kn", R, np.nan_to_num(F))
@@ -282,10 +305,10 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
     phase1 = {}
     if any("phase1" in o.solutions for o in outcomes):
         phase1 = {"excitation": arrays["phase1"]["u"], "activation": arrays["phase1"]["a"],
-                  "force": forces(arrays["phase1"]["a"])}
+                  "force": arrays["phase1"]["F"]}
     classical = {}
     if any("classical" in o.solutions for o in outcomes):
-        classical = {"activation": arrays["classical"]["a"], "force": forces(arrays["classical"]["a"]),
+        classical = {"activation": arrays["classical"]["a"], "force": arrays["classical"]["F"],
                      "actuator_control": arrays["classical"]["c"]}
     return Result(
         name=problem.name, time=np.asarray(problem.time), muscle_names=list(problem.muscle_names),

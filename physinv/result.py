@@ -49,7 +49,7 @@ class BlockResult:
 
     def summary(self) -> dict[str, Any]:
         """The per-block row of the run summary (JSON-ready)."""
-        p1, p2 = self.phases.get("phase1"), self.phases.get("phase2")
+        p1, p2, cl = self.phases.get("phase1"), self.phases.get("phase2"), self.phases.get("classical")
         return {
             "block": self.label,
             "muscles": len(self.muscles),
@@ -62,6 +62,8 @@ class BlockResult:
             "phase2_s": round(p2.wall_s + p2.build_s, 4) if p2 else None,
             "phase1_iterations": p1.iterations if p1 else None,
             "phase2_iterations": p2.iterations if p2 else None,
+            "classical_status": cl.status if cl else None,
+            "classical_s": round(cl.wall_s + cl.build_s, 4) if cl else None,
             "objective": _num(self.objective),
             "max_reserve": _num(self.max_reserve),
             "worst_residual": _num(max(self.max_equilibrium_residual, self.max_dynamics_residual)),

@@ -36,6 +36,9 @@ class Settings:
         parallel: solve blocks in parallel processes: True, False or "auto" (when it pays).
         ipopt_options: extra IPOPT options for Phase II (validated by IPOPT itself).
         seed: seed of the identification experiment's signals.
+        contraction: Phase II's contraction model: "affine" (the line F = v + w·a, exact for
+            rigid tendons, as [P08]) or "exact" (compliant tendons get the implicit
+            normalized-tendon-force dynamics of De Groote et al. 2016).
     """
 
     objective: Objective = field(default_factory=Objective)
@@ -51,6 +54,7 @@ class Settings:
     parallel: bool | str = "auto"
     ipopt_options: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
+    contraction: str = "affine"
 
     def __post_init__(self) -> None:
         if self.activation not in ACTIVATION_KINDS:
@@ -78,6 +82,8 @@ class Settings:
             raise PhysinvInputError(f"time_limit_s must be positive, got {self.time_limit_s}")
         if self.reserves is not None and not self.reserves > 0:
             raise PhysinvInputError(f"reserves must be a positive optimal force (N·m), got {self.reserves}")
+        if self.contraction not in ("affine", "exact"):
+            raise PhysinvInputError(f"contraction must be 'affine' or 'exact', got {self.contraction!r}")
         if self.parallel not in (True, False, "auto"):
             raise PhysinvInputError(f"parallel must be True, False or 'auto', got {self.parallel!r}")
 

@@ -119,6 +119,9 @@ def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, An
     files.append(write_json(out / "identification.json", {"models": result.identification}))
     summary = result.summary()
     summary["provenance"] = result.provenance
+    summary["actuator_dofs"] = list(result.actuator_dofs)  # the dof each actuator acts on (read_result)
+    summary["block_members"] = {b.label: {"muscles": b.muscles, "dofs": b.dofs, "actuators": b.actuators}
+                                for b in result.blocks}
     summary["files"] = sorted(p.name for p in files) + [COMPLETE_MARKER]
     if extra_summary:
         summary.update(extra_summary)
@@ -134,3 +137,122 @@ def is_complete(out: str | Path) -> bool:
         return True
     except (OSError, json.JSONDecodeError):
         return False
+
+
+def _read_csv_table(path: Path, n_rows: int | None = None) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """(time [K], columns, data [K, C]) of one of write_result's CSV tables."""
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(path)
+    except (OSError, ValueError) as exc:
+        raise PhysinvInputError(f"{path}: cannot read this result table ({exc}); re-run the solve to rewrite it") from None
+    if not len(df.columns) or df.columns[0] != "time":
+        raise PhysinvInputError(f"{path}: the first column must be 'time' (a physinv result table), got {list(df.columns)[:1]}")
+    data = df.iloc[:, 1:].to_numpy(dtype=np.float64)
+    if n_rows is not None and data.shape[0] != n_rows:
+        raise PhysinvInputError(f"{path}: {data.shape[0]} rows but the run has {n_rows} samples; the folder mixes runs, "
+                                "re-run the solve into an empty folder")
+    return df["time"].to_numpy(dtype=np.float64), [str(c) for c in df.columns[1:]], data
+
+
+def _infer_actuator_dof(name: str, dofs: list[str]) -> str:
+    """The longest dof name that ends the actuator name (reserve_jointset_hip_r_hip_flexion_r → hip_flexion_r)."""
+    hits = [d for d in dofs if name == d or name.endswith("_" + d)]
+    return max(hits, key=len) if hits else ""
+
+
+def read_result(out: str | Path) -> Result:
+    """Rebuild a :class:`~physinv.result.Result` from an output folder written by :func:`write_result`.
+
+    Reads the CSV tables, ``emg.csv``/``emg_map.json``, ``extra_*.csv``, ``identification.json``
+    and ``summary.json`` (settings, per-block statuses and timings, provenance). Per-block solver
+    details that the files do not hold (objective terms per block, solver messages) are absent;
+    the equilibrium residual is recomputed as muscle moments + actuator forces − joint moments.
+    """
+    from physinv.result import BlockResult
+    from physinv.status import PhaseReport
+
+    out = Path(out)
+    if not out.is_dir():
+        raise PhysinvInputError(f"{out}: no such output folder (give the folder a physinv run wrote, e.g. with --out)")
+    marker = out / COMPLETE_MARKER
+    try:
+        summary = json.loads(marker.read_text())
+    except OSError:
+        raise PhysinvInputError(f"{out}: no {COMPLETE_MARKER}, so this is not a complete physinv run (it may still be "
+                                "running or was interrupted); re-run the solve with --out pointing here") from None
+    except json.JSONDecodeError as exc:
+        raise PhysinvInputError(f"{marker}: not valid JSON ({exc}); re-run the solve") from None
+    need = ["excitations.csv", "activations.csv", "forces.csv", "joint_moments.csv", "muscle_moments.csv"]
+    missing = [f for f in need if not (out / f).is_file()]
+    if missing:
+        raise PhysinvInputError(f"{out}: missing result file(s) {missing}; re-run the solve with --out pointing here")
+    time, muscles, U = _read_csv_table(out / "excitations.csv")
+    K = time.size
+    _, cols_a, A = _read_csv_table(out / "activations.csv", K)
+    _, cols_f, F = _read_csv_table(out / "forces.csv", K)
+    for f, cols in (("activations.csv", cols_a), ("forces.csv", cols_f)):
+        if cols != muscles:
+            raise PhysinvInputError(f"{out / f}: its muscle columns differ from excitations.csv; re-run the solve")
+    _, dofs, tau = _read_csv_table(out / "joint_moments.csv", K)
+    _, _, mm = _read_csv_table(out / "muscle_moments.csv", K)
+    if (out / "actuator_forces.csv").is_file():
+        _, act_names, act_f = _read_csv_table(out / "actuator_forces.csv", K)
+        _, _, act_c = _read_csv_table(out / "actuator_controls.csv", K)
+    else:
+        act_names, act_f, act_c = [], np.zeros((K, 0)), np.zeros((K, 0))
+    act_dofs = list(summary.get("actuator_dofs") or [_infer_actuator_dof(a, dofs) for a in act_names])
+    if len(act_dofs) != len(act_names):
+        raise PhysinvInputError(f"{marker}: {len(act_dofs)} actuator dofs for {len(act_names)} actuators; re-run the solve")
+    resid = np.nan_to_num(mm) - tau
+    for i, d in enumerate(act_dofs):
+        if d in dofs:
+            resid[:, dofs.index(d)] += np.nan_to_num(act_f[:, i])
+    phase1 = {k: _read_csv_table(out / f"phase1_{k}.csv", K)[2] for k in ("excitation", "activation", "force")
+              if (out / f"phase1_{k}.csv").is_file()}
+    classical = {k: _read_csv_table(out / f"classical_{k}.csv", K)[2] for k in ("activation", "force", "actuator_control")
+                 if (out / f"classical_{k}.csv").is_file()}
+    emg = None
+    if (out / "emg.csv").is_file():
+        _, chans, E = _read_csv_table(out / "emg.csv", K)
+        mmap = json.loads((out / "emg_map.json").read_text()) if (out / "emg_map.json").is_file() else {}
+        emg = {"channels": chans, "data": E, "muscle_map": {c: list(mmap.get(c, [])) for c in chans}}
+    extras = {p.stem[len("extra_"):]: _read_csv_table(p, K)[2] for p in sorted(out.glob("extra_*.csv"))}
+    ident_path = out / "identification.json"
+    identification = json.loads(ident_path.read_text()).get("models", []) if ident_path.is_file() else []
+    members = summary.get("block_members") or {}
+    blocks = []
+    for row in summary.get("blocks", []):
+        phases = {}
+        for ph in ("phase1", "phase2", "classical"):
+            st = row.get(f"{ph}_status")
+            if st:
+                phases[ph] = PhaseReport(ph, st, wall_s=float(row.get(f"{ph}_s") or 0.0),
+                                         iterations=int(row.get(f"{ph}_iterations") or 0))
+        nan = float("nan")
+        num = lambda key: nan if row.get(key) is None else float(row[key])  # noqa: E731
+        mem = members.get(row["block"], {})
+        blocks.append(BlockResult(
+            label=row["block"], muscles=list(mem.get("muscles", [])), dofs=list(mem.get("dofs", [])),
+            actuators=list(mem.get("actuators", [])), samples=int(row.get("samples") or K), phases=phases,
+            objective=num("objective"), objective_terms={}, identified_model=None, max_reserve=num("max_reserve"),
+            max_equilibrium_residual=num("max_equilibrium_residual_Nm"), max_dynamics_residual=num("max_dynamics_residual"),
+            max_bound_violation=nan, muscles_at_upper_bound=list(row.get("muscles_at_upper_bound") or []),
+            contraction_r2_min=nan, infeasible=dict(row.get("infeasible") or {})))
+    only = summary.get("actuator_only_dofs") or {}
+    objective = summary.get("objective")
+    return Result(
+        name=str(summary.get("name", out.name)), time=time, muscle_names=muscles, dof_names=dofs,
+        actuator_names=act_names, actuator_dofs=act_dofs, excitation=U, activation=A, force=F,
+        actuator_control=act_c, actuator_force=act_f, equilibrium_residual=resid, joint_moments=tau,
+        muscle_moments=mm, blocks=blocks, settings=dict(summary.get("settings") or {}),
+        objective=float("nan") if objective is None else float(objective),
+        objective_terms={k: (float("nan") if v is None else float(v)) for k, v in (summary.get("objective_terms") or {}).items()},
+        phase1=phase1, classical=classical,
+        actuator_only={"dofs": list(only.get("dofs", [])), "infeasible": dict(only.get("infeasible") or {}),
+                       "objective": float("nan") if only.get("objective") is None else float(only["objective"])},
+        identification=list(identification), timings={k: float(v) for k, v in (summary.get("timings_s") or {}).items()},
+        versions=dict(summary.get("versions") or {}), emg=emg, extras=extras,
+        provenance=dict(summary.get("provenance") or {}),
+    )

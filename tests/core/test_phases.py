@@ -186,3 +186,30 @@ def test_blocks_solved_in_parallel_equal_serial():
     assert serial.objective == pytest.approx(
         solve(a.problem, Settings(activation="he")).objective + solve(b.problem, Settings(activation="he")).objective,
         rel=1e-9)
+
+
+@pytest.mark.slow
+def test_exact_compliant_contraction_in_phase2():
+    """Compliant plantarflexors on the real walking trial: Phase II with the implicit
+    normalized-tendon-force model satisfies it, equilibrium and dynamics to tight tolerances."""
+    import dataclasses
+
+    from physinv.problem import Problem
+    from tests.conftest import shared_path
+
+    p = Problem.from_bundle(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
+    right = decompose(p)[0][0].problem
+    flags = np.array(right.muscles.ignore_tendon_compliance)
+    for j, name in enumerate(right.muscle_names):
+        if name.startswith(("soleus", "gasmed", "gaslat")):
+            flags[j] = False
+    right = right.replace(muscles=dataclasses.replace(right.muscles, ignore_tendon_compliance=flags))
+    r = solve(right, Settings(contraction="exact", parallel=False))
+    assert r.status == "optimal"
+    b = r.blocks[0]
+    assert b.phases["phase2"].details["contraction"] == "exact"
+    assert b.max_dynamics_residual < 1e-6 and b.max_equilibrium_residual < 1e-6
+    affine = solve(right, Settings(contraction="affine", parallel=False))
+    j = right.muscle_index("soleus_r")
+    # the exact and linearized compliant models give close but different soleus forces
+    assert 0 < np.max(np.abs(r.force[:, j] - affine.force[:, j])) < 0.5 * np.max(affine.force[:, j])

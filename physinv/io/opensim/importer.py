@@ -414,7 +414,9 @@ def import_trial(
         if Path(req["status"]).is_file():
             status = json.loads(Path(req["status"]).read_text())
         if rc != 0 or not status.get("ok"):
-            err = status.get("error") or f"the worker exited with code {rc} without a message"
+            err = status.get("error") or (
+                f"the worker was killed by signal {-rc} (out of memory?)" if rc < 0 else
+                f"the worker exited with code {rc} without a message")
             raise PhysinvInputError(
                 f"OpenSim could not import the trial (model {model_p.name}, coordinates {coords_p.name}): {err}\n"
                 f"--- last lines of the OpenSim log ({log if not own_wd else 'worker.log'}):\n{_tail(log)}")

@@ -148,6 +148,35 @@ def _assemble(osim, model, kin, coords_all):
     return t, q
 
 
+def _uniform(osim, kin, where: str, warns: list):
+    """The table on a uniform grid (median step, linear interpolation) if it is not uniform.
+
+    OpenSim's low-pass filter resamples a non-uniform table at its *smallest* step: RRA output
+    (gait10dof18musc) has integrator stamps 2e-5 s apart, which would make ~10^5 rows per second.
+    """
+    t = np.array(kin.getIndependentColumn(), dtype=float)
+    d = np.diff(t)
+    if d.size == 0 or (d.max() - d.min()) <= 1e-9 * max(1.0, abs(t[-1])):
+        return kin
+    dt = float(np.median(d))
+    n = int(np.floor((t[-1] - t[0]) / dt + 1e-6)) + 1
+    tu = t[0] + dt * np.arange(n)
+    labels = list(kin.getColumnLabels())
+    out = osim.TimeSeriesTable(osim.StdVectorDouble([float(x) for x in tu]))
+    for lab in labels:
+        x = kin.getDependentColumn(lab).to_numpy()
+        out.appendColumn(lab, osim.Vector([float(v) for v in np.interp(tu, t, x)]))
+    for key in kin.getTableMetaDataKeys():
+        try:
+            out.addTableMetaDataString(key, kin.getTableMetaDataAsString(key))
+        except Exception:  # non-string metadata is not needed downstream
+            pass
+    warns.append(f"{where}: time stamps are not uniform (steps {d.min():.3g}..{d.max():.3g} s); resampled "
+                 f"linearly to a uniform {dt:.6g} s step before low-pass filtering (OpenSim's filter would "
+                 "resample at the smallest step).")
+    return out
+
+
 def run(req: dict) -> dict:
     import opensim as osim
 
@@ -162,10 +191,11 @@ def run(req: dict) -> dict:
 
     # ---------------- kinematics: processed + assembled, as MocoInverse / export_bundle.py
     tic = time.perf_counter()
-    tp = osim.TableProcessor(req["coordinates"])
+    kin = osim.TableProcessor(req["coordinates"]).processAndConvertToRadians(model)
     if req.get("lowpass_hz"):
-        tp.append(osim.TabOpLowPassFilter(float(req["lowpass_hz"])))
-    kin = tp.processAndConvertToRadians(model)
+        kin = _uniform(osim, kin, req["coordinates"], warns)
+        # = TabOpLowPassFilter: padded, 4th-order zero-phase IIR (Storage::lowpassIIR)
+        osim.TableUtilities.filterLowpass(kin, float(req["lowpass_hz"]), True)
     if req.get("kinematics_window"):
         # assemble/spline only the rows within the window (long trials); the default is the
         # whole file, as MocoInverse and the reference export do

@@ -1,0 +1,130 @@
+"""OpenSim Moco MocoInverse on a shared walking trial (run in its own, clean process).
+
+    python benchmarks/opensim_runners/run_mocoinverse.py --trial 3dwalking --out DIR [--mesh 0.02]
+
+Settings are those of the project's reference peer runs (shared/reference/scripts/run_mocoinverse.py,
+which is exampleMocoInverse.py of opensim-core 4.6), re-stated here:
+* 3dwalking: subject_walk_scaled.osim (80 muscles) + grf_walk.xml, mtp joints welded, residuals
+  (250 N·m, 50 N, bound ±1), rigid tendons, DeGrooteFregly2016 muscles, passive fiber force
+  ignored, active force-length width ×1.5, FunctionBasedPaths, 1-N·m reserves; coordinates.sto;
+  t = 0.48–1.61 s.
+* gait10dof: gait10dof18musc subject01.osim (18 muscles) + subject01_walk_grf.xml, same muscle
+  processing (GeometryPath), a lumbar_ext CoordinateActuator (100 N·m, ±1) before the 1-N·m
+  reserves; RRA kinematics subject_adjusted_Kinematics_q_dedup.sto; t = 0.6–1.9 s.
+* mesh interval 0.02 s, MocoInverse defaults otherwise (Hermite–Simpson, tolerances 1e-3,
+  cost ∫Σu² over all controls, a(t0) = u(t0)).
+
+Writes into DIR: stats.json (objective, iterations, status, timings, own CPU time and peak RSS,
+versions), controls_excitations.csv (all controls), activations.csv, muscle_forces.csv
+(tendon forces), solution.sto. IPOPT's own log goes to stdout.
+"""
+import argparse
+import os
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _osimutil import TRIALS, Timer, dump_json, table_to_csv, table_to_numpy, usage, versions, write_csv  # noqa: E402
+
+ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("--trial", choices=TRIALS, default="3dwalking")
+ap.add_argument("--shared", required=True, help="the shared/ folder (data/opensim/...)")
+ap.add_argument("--out", required=True, help="output folder")
+ap.add_argument("--mesh", type=float, default=0.02, help="mesh interval, s (default 0.02)")
+ap.add_argument("--maxiter", type=int, default=None, help="IPOPT iteration limit (default: Moco's)")
+args = ap.parse_args()
+
+t_import = time.perf_counter()
+import numpy as np  # noqa: E402
+import opensim as osim  # noqa: E402
+t_import = time.perf_counter() - t_import
+
+out = os.path.abspath(args.out)
+os.makedirs(out, exist_ok=True)
+osim.Logger.addFileSink(os.path.join(out, "opensim.log"))
+T = Timer()
+DATA = os.path.join(args.shared, "data", "opensim")
+info = dict(trial=args.trial, mesh_interval=args.mesh, versions=versions(osim), import_opensim_s=t_import)
+
+inverse = osim.MocoInverse()
+inverse.setName("mocoinverse_" + args.trial)
+if args.trial == "3dwalking":
+    D = os.path.join(DATA, "moco3dwalking")
+    mp = osim.ModelProcessor(os.path.join(D, "subject_walk_scaled.osim"))
+    mp.append(osim.ModOpAddExternalLoads(os.path.join(D, "grf_walk.xml")))
+    weld = osim.StdVectorString()
+    weld.append("mtp_r")
+    weld.append("mtp_l")
+    mp.append(osim.ModOpReplaceJointsWithWelds(weld))
+    mp.append(osim.ModOpAddResiduals(250.0, 50.0, 1.0))
+    mp.append(osim.ModOpIgnoreTendonCompliance())
+    mp.append(osim.ModOpReplaceMusclesWithDeGrooteFregly2016())
+    mp.append(osim.ModOpIgnorePassiveFiberForcesDGF())
+    mp.append(osim.ModOpScaleActiveFiberForceCurveWidthDGF(1.5))
+    mp.append(osim.ModOpReplacePathsWithFunctionBasedPaths(
+        os.path.join(D, "subject_walk_scaled_FunctionBasedPathSet.xml")))
+    mp.append(osim.ModOpAddReserves(1.0))
+    kin = os.path.join(D, "coordinates.sto")
+    t0, t1 = 0.48, 1.61
+else:
+    D = os.path.join(DATA, "gait10dof18musc")
+    mp = osim.ModelProcessor(os.path.join(D, "subject01.osim"))
+    mp.append(osim.ModOpAddExternalLoads(os.path.join(D, "subject01_walk_grf.xml")))
+    mp.append(osim.ModOpAddResiduals(250.0, 50.0, 1.0))
+    mp.append(osim.ModOpIgnoreTendonCompliance())
+    mp.append(osim.ModOpReplaceMusclesWithDeGrooteFregly2016())
+    mp.append(osim.ModOpIgnorePassiveFiberForcesDGF())
+    mp.append(osim.ModOpScaleActiveFiberForceCurveWidthDGF(1.5))
+    m0 = mp.process()
+    m0.initSystem()
+    ca = osim.CoordinateActuator("lumbar_extension")
+    ca.setName("lumbar_ext")
+    ca.setOptimalForce(100.0)
+    ca.setMinControl(-1.0)
+    ca.setMaxControl(1.0)
+    m0.addForce(ca)
+    m0.finalizeConnections()
+    mp = osim.ModelProcessor(m0)
+    mp.append(osim.ModOpAddReserves(1.0))
+    kin = os.path.join(D, "subject_adjusted_Kinematics_q_dedup.sto")
+    t0, t1 = 0.6, 1.9
+inverse.setModel(mp)
+inverse.setKinematics(osim.TableProcessor(kin))
+inverse.set_initial_time(t0)
+inverse.set_final_time(t1)
+inverse.set_mesh_interval(args.mesh)
+inverse.set_kinematics_allow_extra_columns(True)
+if args.maxiter:
+    inverse.set_max_iterations(args.maxiter)
+inverse.append_output_paths(".*\\|tendon_force")
+inverse.printToXML(os.path.join(out, "MocoInverse_setup.xml"))
+
+with T("model_process"):
+    model = mp.process()
+    model.initSystem()
+info["num_muscles"] = model.getMuscles().getSize()
+info["time_range"] = [t0, t1]
+
+cpu0 = time.process_time()
+with T("solve_total"):
+    isol = inverse.solve()
+info["cpu_s_solve_process"] = time.process_time() - cpu0
+sol = isol.getMocoSolution()
+info.update(success=bool(sol.success()), status=sol.getStatus(), objective=sol.getObjective(),
+            iterations=sol.getNumIterations(), solver_duration_s=sol.getSolverDuration(),
+            num_times=sol.getNumTimes(), num_states=sol.getNumStates(), num_controls=sol.getNumControls(),
+            num_multipliers=sol.getNumMultipliers())
+if sol.isSealed():
+    sol.unseal()
+sol.write(os.path.join(out, "solution.sto"))
+table_to_csv(sol.exportToControlsTable(), os.path.join(out, "controls_excitations.csv"))
+t, labs, X = table_to_numpy(sol.exportToStatesTable())
+ia = [i for i, lab in enumerate(labs) if lab.endswith("/activation")]
+write_csv(os.path.join(out, "activations.csv"), t, [labs[i] for i in ia], X[:, ia])
+tt, ol, OX = table_to_numpy(isol.getOutputs())
+itf = [i for i, lab in enumerate(ol) if lab.endswith("|tendon_force")]
+write_csv(os.path.join(out, "muscle_forces.csv"), tt, [ol[i] for i in itf], OX[:, itf])
+info["timings_s"] = T.t
+info.update(usage())
+dump_json(os.path.join(out, "stats.json"), info)
+print("objective", info["objective"], "iterations", info["iterations"], "solve_total_s", T.t["solve_total"])

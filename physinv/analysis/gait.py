@@ -1,0 +1,292 @@
+"""Gait events from the vertical ground reaction force, and the gait-cycle time axis.
+
+Heel strike (HS) and toe off (TO) of each foot are the instants its vertical GRF crosses a
+threshold (default 20 N) upwards and downwards. A hysteresis band (default 10 N) keeps noise
+near the threshold from producing extra events: contact starts when the force exceeds the
+threshold and ends only when it falls below ``threshold − hysteresis``; the reported event time is
+the linearly interpolated crossing of the threshold itself. Contact or swing phases shorter than
+``min_phase_s`` (default 50 ms) are merged into their neighbours.
+
+A gait cycle runs from one heel strike of the chosen side to its next one (0–100 %); stance is
+0 % to that side's toe off. :class:`GaitTimeline` is the x-axis every gait plot uses: % of gait
+cycle when the data hold a full cycle of the chosen side, else time (s) with the events marked
+(a partial cycle, like the embedded trial, 0.48–1.61 s, where the right foot is already in stance
+at the start).
+
+>>> import numpy as np
+>>> t = np.arange(0.0, 2.5, 0.01)
+>>> f = np.where((t % 1.0) < 0.6, 800.0, 0.0)       # stance 0–0.6 s of every 1 s cycle
+>>> ev = detect_gait_events(t, f, body="calcn_r")
+>>> [round(x, 3) for x in ev.heel_strikes], [round(x, 3) for x in ev.toe_offs]
+([1.0, 2.0], [0.6, 1.6])
+>>> tl = GaitTimeline.build(t, {"r": ev}, side="r")
+>>> tl.is_cycle, tl.cycle.stance_percent
+(True, 60.0)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from physinv.errors import PhysinvInputError
+
+__all__ = ["GaitEvents", "GaitCycle", "GaitTimeline", "detect_gait_events", "events_from_grf", "side_of",
+           "DEFAULT_THRESHOLD_N", "DEFAULT_HYSTERESIS_N"]
+
+DEFAULT_THRESHOLD_N = 20.0
+DEFAULT_HYSTERESIS_N = 10.0
+DEFAULT_MIN_PHASE_S = 0.05
+
+
+@dataclass(frozen=True)
+class GaitEvents:
+    """Events of one foot: heel strikes and toe offs (s), and the contact state per sample."""
+
+    side: str
+    body: str
+    heel_strikes: tuple[float, ...]
+    toe_offs: tuple[float, ...]
+    contact: np.ndarray = field(repr=False)  # [K] bool
+    threshold_n: float = DEFAULT_THRESHOLD_N
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"side": self.side, "body": self.body, "heel_strikes": list(self.heel_strikes),
+                "toe_offs": list(self.toe_offs), "threshold_n": self.threshold_n}
+
+
+@dataclass(frozen=True)
+class GaitCycle:
+    """One full gait cycle of ``side``: heel strike ``start`` to the next heel strike ``end`` (s)."""
+
+    side: str
+    start: float
+    end: float
+    toe_off: float | None
+
+    @property
+    def duration(self) -> float:
+        return self.end - self.start
+
+    @property
+    def stance_percent(self) -> float | None:
+        """Toe off in % of the cycle (≈ 60 % in normal walking), None without a toe off inside."""
+        return None if self.toe_off is None else round(100.0 * (self.toe_off - self.start) / self.duration, 6)
+
+    def percent(self, t: np.ndarray | float) -> np.ndarray:
+        """Time (s) → % of this cycle (0 at ``start``, 100 at ``end``; values outside are kept)."""
+        return 100.0 * (np.asarray(t, float) - self.start) / self.duration
+
+
+def side_of(body: str) -> str:
+    """'r' or 'l' from an OpenSim body name ending in _r/_l (calcn_r → 'r'); else the name itself."""
+    low = body.lower()
+    for s in ("r", "l"):
+        if low.endswith("_" + s):
+            return s
+    return body
+
+
+def _crossing(t: np.ndarray, f: np.ndarray, k0: int, k1: int, level: float) -> float:
+    """Interpolated time where f crosses ``level`` between samples k0 and k1 = k0 + 1."""
+    f0, f1 = f[k0], f[k1]
+    if f1 == f0:
+        return float(t[k1])
+    w = (level - f0) / (f1 - f0)
+    return float(t[k0] + np.clip(w, 0.0, 1.0) * (t[k1] - t[k0]))
+
+
+def detect_gait_events(time: np.ndarray, force: np.ndarray, *, body: str = "foot",
+                       threshold_n: float = DEFAULT_THRESHOLD_N, hysteresis_n: float = DEFAULT_HYSTERESIS_N,
+                       min_phase_s: float = DEFAULT_MIN_PHASE_S) -> GaitEvents:
+    """Heel strikes and toe offs of one foot from its vertical GRF ``force`` [K] (N) at ``time`` [K] (s)."""
+    t = np.asarray(time, float).reshape(-1)
+    f = np.asarray(force, float).reshape(-1)
+    if t.size != f.size:
+        raise PhysinvInputError(f"vertical GRF of {body!r}: {f.size} samples for {t.size} time stamps")
+    if not np.all(np.isfinite(f)):
+        k = int(np.flatnonzero(~np.isfinite(f))[0])
+        raise PhysinvInputError(f"vertical GRF of {body!r} is NaN/inf at t = {t[k]:.6g} s; fill the gap first")
+    if not (threshold_n > 0 and 0 <= hysteresis_n < threshold_n):
+        raise PhysinvInputError(f"gait events: need threshold_n > 0 and 0 <= hysteresis_n < threshold_n, got "
+                                f"{threshold_n}, {hysteresis_n}")
+    if t.size < 2:
+        raise PhysinvInputError(f"vertical GRF of {body!r}: at least two samples are needed")
+    off_level = threshold_n - hysteresis_n
+    state = bool(f[0] > threshold_n)
+    contact = np.zeros(t.size, bool)
+    changes: list[tuple[int, bool, float]] = []  # (sample index where the new state starts, new state, time)
+    last_above = 0 if f[0] >= threshold_n else -1
+    for k in range(t.size):
+        if f[k] >= threshold_n:
+            last_above = k
+        if not state and f[k] > threshold_n:
+            state = True
+            changes.append((k, True, _crossing(t, f, k - 1, k, threshold_n) if k > 0 else float(t[0])))
+        elif state and f[k] < off_level:
+            state = False
+            j = max(last_above, 0)
+            changes.append((k, False, _crossing(t, f, j, min(j + 1, t.size - 1), threshold_n)))
+        contact[k] = state
+    # merge phases shorter than min_phase_s (a blip in contact or in swing)
+    merged = True
+    while merged and len(changes) >= 2:
+        merged = False
+        for i in range(len(changes) - 1):
+            if changes[i + 1][2] - changes[i][2] < min_phase_s:
+                k0, k1 = changes[i][0], changes[i + 1][0]
+                contact[k0:k1] = not changes[i][1]
+                del changes[i: i + 2]
+                merged = True
+                break
+    hs = tuple(c[2] for c in changes if c[1])
+    to = tuple(c[2] for c in changes if not c[1])
+    return GaitEvents(side_of(body), body, hs, to, contact, float(threshold_n))
+
+
+def events_from_grf(time: np.ndarray, grf_vertical: np.ndarray, body_names: Sequence[str], *,
+                    threshold_n: float = DEFAULT_THRESHOLD_N, hysteresis_n: float = DEFAULT_HYSTERESIS_N,
+                    min_phase_s: float = DEFAULT_MIN_PHASE_S) -> dict[str, GaitEvents]:
+    """Events of every foot of ``grf_vertical`` [K, B] (N), keyed by side ('r', 'l') or body name."""
+    F = np.asarray(grf_vertical, float)
+    if F.ndim == 1:
+        F = F[:, None]
+    names = list(body_names)
+    if len(names) != F.shape[1]:
+        raise PhysinvInputError(f"vertical GRF has {F.shape[1]} columns but {len(names)} body names {names}; "
+                                "provenance['grf_body_names'] must name one foot body per column")
+    out: dict[str, GaitEvents] = {}
+    for b, name in enumerate(names):
+        ev = detect_gait_events(time, F[:, b], body=name, threshold_n=threshold_n, hysteresis_n=hysteresis_n,
+                                min_phase_s=min_phase_s)
+        out[ev.side] = ev
+    return out
+
+
+@dataclass(frozen=True)
+class GaitTimeline:
+    """The x-axis of gait plots: % of a full gait cycle of ``side`` when there is one, else time.
+
+    Attributes:
+        time: [K] sample times (s).
+        x: [K] the samples on the plot axis (% of cycle or s).
+        mask: [K] samples inside the plotted window (the cycle, or all).
+        side: the reference side ('r', 'l', a body name) or None without GRF.
+        events: all feet's events.
+        cycle: the full cycle used, or None (time axis).
+        note: one sentence for captions and reports (which axis and why).
+    """
+
+    time: np.ndarray
+    x: np.ndarray
+    mask: np.ndarray
+    side: str | None
+    events: Mapping[str, GaitEvents]
+    cycle: GaitCycle | None
+    note: str
+
+    @property
+    def is_cycle(self) -> bool:
+        return self.cycle is not None
+
+    @property
+    def xlabel(self) -> str:
+        return f"% of gait cycle ({self.side_label})" if self.is_cycle else "time (s)"
+
+    @property
+    def side_label(self) -> str:
+        return {"r": "right", "l": "left"}.get(self.side or "", self.side or "")
+
+    @property
+    def xlim(self) -> tuple[float, float]:
+        if self.is_cycle:
+            return 0.0, 100.0
+        return float(self.time[0]), float(self.time[-1])
+
+    def to_x(self, t: float | np.ndarray) -> np.ndarray:
+        """Time (s) → plot axis."""
+        return self.cycle.percent(t) if self.cycle is not None else np.asarray(t, float)
+
+    def stance_spans(self) -> list[tuple[float, float]]:
+        """Stance intervals of the reference side on the plot axis, clipped to the window."""
+        if self.side is None or self.side not in self.events:
+            return []
+        ev = self.events[self.side]
+        t = self.time
+        spans: list[tuple[float, float]] = []
+        starts = sorted(ev.heel_strikes)
+        ends = sorted(ev.toe_offs)
+        edges = [(s, True) for s in starts] + [(e, False) for e in ends]
+        edges.sort()
+        cur = float(t[0]) if ev.contact[0] else None
+        for time_s, is_hs in edges:
+            if is_hs and cur is None:
+                cur = time_s
+            elif not is_hs and cur is not None:
+                spans.append((cur, time_s))
+                cur = None
+        if cur is not None:
+            spans.append((cur, float(t[-1])))
+        lo, hi = self.xlim
+        out = []
+        for a, b in spans:
+            xa, xb = float(self.to_x(a)), float(self.to_x(b))
+            xa, xb = max(xa, lo), min(xb, hi)
+            if xb > xa:
+                out.append((xa, xb))
+        return out
+
+    def event_marks(self) -> list[tuple[float, str, str]]:
+        """(x, label, side) of every event inside the window, e.g. (61.2, "TO", "r")."""
+        lo, hi = self.xlim
+        marks = []
+        for side, ev in self.events.items():
+            for name, times in (("HS", ev.heel_strikes), ("TO", ev.toe_offs)):
+                for s in times:
+                    x = float(self.to_x(s))
+                    if lo - 1e-9 <= x <= hi + 1e-9:
+                        marks.append((x, name, side))
+        return sorted(marks)
+
+    def resample(self, values: np.ndarray, n: int = 101) -> tuple[np.ndarray, np.ndarray]:
+        """``values`` [K, ...] on ``n`` equidistant points of the window → (x [n], values [n, ...])."""
+        V = np.asarray(values, float)
+        lo, hi = self.xlim
+        xs = np.linspace(lo, hi, n)
+        flat = V.reshape(V.shape[0], -1)
+        out = np.stack([np.interp(xs, self.x, flat[:, j]) for j in range(flat.shape[1])], axis=1)
+        return xs, out.reshape((n,) + V.shape[1:])
+
+    @staticmethod
+    def build(time: np.ndarray, events: Mapping[str, GaitEvents] | None, side: str | None = None,
+              cycle: int = 0) -> "GaitTimeline":
+        """The timeline for ``side`` (default: 'r' if present, else the first foot); ``cycle`` picks
+        which full cycle (0 = the first) when there are several."""
+        t = np.asarray(time, float).reshape(-1)
+        events = dict(events or {})
+        if not events:
+            return GaitTimeline(t, t.copy(), np.ones(t.size, bool), None, {}, None,
+                                "no ground reaction forces in this run: plots use time (s), without gait events")
+        if side is None:
+            side = "r" if "r" in events else next(iter(events))
+        if side not in events:
+            raise PhysinvInputError(f"no gait events for side {side!r}; the GRF has feet {sorted(events)}")
+        ev = events[side]
+        hs = sorted(ev.heel_strikes)
+        cycles = [GaitCycle(side, a, b, next((x for x in sorted(ev.toe_offs) if a < x < b), None))
+                  for a, b in zip(hs[:-1], hs[1:])]
+        name = {"r": "right", "l": "left"}.get(side, side)
+        if not cycles:
+            note = (f"the trial ({t[0]:.2f}–{t[-1]:.2f} s) holds no full {name} gait cycle "
+                    f"({len(hs)} {name} heel strike{'s' if len(hs) != 1 else ''}): plots use time (s) with the "
+                    f"gait events marked; shaded = {name} stance")
+            return GaitTimeline(t, t.copy(), np.ones(t.size, bool), side, events, None, note)
+        if not 0 <= cycle < len(cycles):
+            raise PhysinvInputError(f"cycle {cycle} out of range: the {name} side has {len(cycles)} full cycle(s)")
+        c = cycles[cycle]
+        x = c.percent(t)
+        mask = (x >= -1e-9) & (x <= 100 + 1e-9)
+        note = (f"{name} gait cycle {cycle + 1} of {len(cycles)}: heel strike {c.start:.3f} s to {c.end:.3f} s "
+                f"(0–100 %); shaded = {name} stance" + (f" (toe off at {c.stance_percent:.1f} %)" if c.toe_off else ""))
+        return GaitTimeline(t, x, mask, side, events, c, note)

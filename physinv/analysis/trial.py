@@ -1,0 +1,128 @@
+"""Everything the report says about one run, computed once: gait timeline, EMG agreement,
+reserve check, peak forces, warnings.
+
+>>> from physinv.analysis import analyze_result        # doctest: +SKIP
+>>> a = analyze_result(result)                         # doctest: +SKIP
+>>> a.emg.summary()["median_r"], a.reserves_pass       # doctest: +SKIP
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from physinv.analysis.diagnostics import (
+    RESERVE_GUIDELINE,
+    PeakForceRow,
+    ReserveRow,
+    import_notes,
+    inactive_muscles,
+    peak_forces,
+    reserve_check,
+    run_warnings,
+)
+from physinv.analysis.emg_agreement import DEFAULT_MAX_LAG_S, DEFAULT_ONSET_FRACTION, EmgAgreement, compare_emg
+from physinv.analysis.gait import DEFAULT_HYSTERESIS_N, DEFAULT_THRESHOLD_N, GaitTimeline, events_from_grf
+from physinv.errors import PhysinvInputError
+from physinv.result import Result
+
+__all__ = ["TrialAnalysis", "analyze_result", "gait_timeline", "emg_side"]
+
+
+def emg_side(result: Result) -> str | None:
+    """'r' or 'l' when every EMG-mapped muscle ends in _r (or _l), else None."""
+    if result.emg is None:
+        return None
+    muscles = [m for ms in result.emg["muscle_map"].values() for m in ms]
+    for s in ("r", "l"):
+        if muscles and all(m.endswith("_" + s) for m in muscles):
+            return s
+    return None
+
+
+def gait_timeline(result: Result, side: str | None = None, *, threshold_n: float = DEFAULT_THRESHOLD_N,
+                  hysteresis_n: float = DEFAULT_HYSTERESIS_N, cycle: int = 0) -> GaitTimeline:
+    """The gait-plot x-axis of ``result`` from ``extras["grf_vertical"]`` and
+    ``provenance["grf_body_names"]``; side defaults to the EMG's side, else right."""
+    grf = result.extras.get("grf_vertical") if result.extras else None
+    if grf is None:
+        return GaitTimeline.build(result.time, None)
+    grf = np.asarray(grf, float)
+    grf = grf.reshape(grf.shape[0], -1)
+    bodies = list((result.provenance or {}).get("grf_body_names") or [])
+    if not bodies:
+        bodies = ["calcn_r", "calcn_l"][: grf.shape[1]] if grf.shape[1] <= 2 else [f"foot{i}" for i in range(grf.shape[1])]
+    events = events_from_grf(result.time, grf, bodies, threshold_n=threshold_n, hysteresis_n=hysteresis_n)
+    if side is None:
+        side = emg_side(result)
+        if side not in events:
+            side = None
+    return GaitTimeline.build(result.time, events, side, cycle)
+
+
+@dataclass(frozen=True)
+class TrialAnalysis:
+    """The computed post-processing of one Result (see the module docstring)."""
+
+    timeline: GaitTimeline
+    emg: EmgAgreement | None
+    emg_phase1: EmgAgreement | None
+    reserves: list[ReserveRow]
+    peaks: list[PeakForceRow]
+    warnings: list[str]
+    inactive: list[str]
+    body_mass_kg: float | None
+    import_notes: list[str]
+
+    @property
+    def reserves_pass(self) -> bool:
+        """True when every muscle-driven dof's reserve is within the guideline."""
+        return all(r.passes for r in self.reserves)
+
+    @property
+    def worst_reserve(self) -> ReserveRow | None:
+        return max(self.reserves, key=lambda r: r.ratio, default=None)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready key numbers (for batch pages and notebooks)."""
+        w = self.worst_reserve
+        return {
+            "axis": "gait cycle" if self.timeline.is_cycle else "time",
+            "timeline": self.timeline.note,
+            "events": {s: e.to_dict() for s, e in self.timeline.events.items()},
+            "emg": self.emg.summary() if self.emg else None,
+            "emg_r": {c.channel: c.r for c in self.emg.channels} if self.emg else {},
+            "reserve_guideline": RESERVE_GUIDELINE,
+            "reserves_pass": self.reserves_pass,
+            "worst_reserve": w.to_dict() if w else None,
+            "warnings": list(self.warnings),
+        }
+
+
+def _agreement(result: Result, excitation: np.ndarray, window: np.ndarray, max_lag_s: float,
+               onset_fraction: float) -> EmgAgreement | None:
+    if result.emg is None or not any(result.emg["muscle_map"].values()):
+        return None
+    return compare_emg(result.time, excitation, result.muscle_names, np.asarray(result.emg["data"], float),
+                       result.emg["channels"], result.emg["muscle_map"], window=window, max_lag_s=max_lag_s,
+                       onset_fraction=onset_fraction)
+
+
+def analyze_result(result: Result, side: str | None = None, *, max_lag_s: float = DEFAULT_MAX_LAG_S,
+                   onset_fraction: float = DEFAULT_ONSET_FRACTION, threshold_n: float = DEFAULT_THRESHOLD_N) -> TrialAnalysis:
+    """Gait timeline, EMG agreement (Phase II and Phase I), reserves, peak forces and warnings,
+    over the plotted window (the gait cycle when there is a full one, else the whole trial)."""
+    tl = gait_timeline(result, side, threshold_n=threshold_n)
+    window = tl.mask
+    if np.all(~np.isfinite(result.excitation)):
+        raise PhysinvInputError(f"result {result.name!r} has no excitations (every block failed); nothing to analyze")
+    emg = _agreement(result, result.excitation, window, max_lag_s, onset_fraction)
+    p1 = result.phase1.get("excitation") if result.phase1 else None
+    emg1 = None
+    if p1 is not None and np.all(np.isfinite(p1)):
+        emg1 = _agreement(result, p1, window, max_lag_s, onset_fraction)
+    reserves = reserve_check(result, window=window)
+    mass = (result.provenance or {}).get("body_mass_kg")
+    return TrialAnalysis(tl, emg, emg1, reserves, peak_forces(result, window=window), run_warnings(result, reserves),
+                         inactive_muscles(result), float(mass) if mass else None, import_notes(result))
