@@ -15,7 +15,6 @@ import dataclasses
 import hashlib
 import json
 import os
-import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from physinv.errors import PhysinvInputError
+from physinv.io.sto import atomic_write
+from physinv.jsonable import to_jsonable
 from physinv.physiology.contraction import MuscleParameters
 
 SCHEMA = "physinv.problem"
@@ -544,7 +545,7 @@ class Problem:
             "emg_channels": list(self.emg.channels) if self.emg is not None else None,
             "emg_muscle_map": {k: list(v) for k, v in self.emg.muscle_map.items()} if self.emg is not None else None,
             "extras": sorted(self.extras),
-            "provenance": _jsonable(dict(self.provenance)),
+            "provenance": to_jsonable(dict(self.provenance)),
         }
         arrays["header"] = np.array(json.dumps(header))
         return arrays
@@ -569,16 +570,8 @@ class Problem:
         path = Path(path)
         if path.suffix != ".npz":
             raise PhysinvInputError(f"problem files end in .npz, got {path}")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez_compressed(f, **self.to_arrays())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        arrays = self.to_arrays()
+        atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
         return path
 
     @staticmethod
@@ -726,7 +719,7 @@ class Problem:
             lines.append(f"  EMG: {len(self.emg.channels)} channels -> " + ", ".join(
                 f"{c}->{'/'.join(ms) or '(none)'}" for c, ms in ((c, self.emg.muscle_map.get(c, ())) for c in self.emg.channels)))
         if self.provenance:
-            lines.append(f"  provenance: {json.dumps(_jsonable(dict(self.provenance)))[:300]}")
+            lines.append(f"  provenance: {json.dumps(to_jsonable(dict(self.provenance)))[:300]}")
         return "\n".join(lines)
 
 
@@ -740,15 +733,3 @@ def _unique(kind: str, names: Sequence[str]) -> None:
         if n in seen:
             raise PhysinvInputError(f"{kind} name {n!r} appears more than once; names must be unique")
         seen.add(n)
-
-
-def _jsonable(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, (np.floating, np.integer, np.bool_)):
-        return x.item()
-    return x

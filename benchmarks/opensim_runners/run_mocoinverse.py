@@ -32,6 +32,9 @@ ap.add_argument("--shared", required=True, help="the shared/ folder (data/opensi
 ap.add_argument("--out", required=True, help="output folder")
 ap.add_argument("--mesh", type=float, default=0.02, help="mesh interval, s (default 0.02)")
 ap.add_argument("--maxiter", type=int, default=None, help="IPOPT iteration limit (default: Moco's)")
+ap.add_argument("--tolerance", type=float, default=None,
+                help="convergence and constraint tolerance (default: MocoInverse's 1e-3); used by the "
+                     "benchmark's objective-gap study only")
 args = ap.parse_args()
 
 t_import = time.perf_counter()
@@ -96,6 +99,10 @@ inverse.set_mesh_interval(args.mesh)
 inverse.set_kinematics_allow_extra_columns(True)
 if args.maxiter:
     inverse.set_max_iterations(args.maxiter)
+if args.tolerance:
+    inverse.set_convergence_tolerance(args.tolerance)
+    inverse.set_constraint_tolerance(args.tolerance)
+info["tolerance"] = args.tolerance or 1e-3
 inverse.append_output_paths(".*\\|tendon_force")
 inverse.printToXML(os.path.join(out, "MocoInverse_setup.xml"))
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from physinv.errors import PhysinvInputError
 from physinv.io.sto import atomic_write, write_table
+from physinv.jsonable import to_jsonable
 from physinv.result import Result
 
 COMPLETE_MARKER = "summary.json"
@@ -44,25 +45,8 @@ def default_output_dir(name: str, root: str | Path = "physinv-runs") -> Path:
 
 def write_json(path: Path, obj: Any) -> Path:
     """JSON written atomically (NaN/inf become null)."""
-    text = json.dumps(_clean(obj), indent=1)
+    text = json.dumps(to_jsonable(obj), indent=1)
     return atomic_write(Path(path), lambda f: f.write(text.encode("utf-8")))
-
-
-def _clean(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {str(k): _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        v = float(x)
-        return v if np.isfinite(v) else None
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
 
 
 def _csv(path: Path, time: np.ndarray, columns: list[str], data: np.ndarray) -> Path:

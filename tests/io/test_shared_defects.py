@@ -49,7 +49,7 @@ def test_defect4_lumbar_without_muscles_is_reported():
         b = {k: z[k] for k in z.files}
     # the reference added a 100 N·m lumbar actuator: no warning
     msgs: list[str] = []
-    _report_actuation(msgs, b, [])
+    _report_actuation(msgs, b, ["pelvis_tilt", "pelvis_tx", "pelvis_ty"])
     assert msgs == []
     # without it, lumbar has only a 1 N·m reserve (what ModOpAddReserves gives): warn, naming the dof
     keep = b["act_names"] != "lumbar_ext"
@@ -61,7 +61,7 @@ def test_defect4_lumbar_without_muscles_is_reported():
     nb["act_optimal_force"] = np.append(nb["act_optimal_force"], 1.0)
     nb["act_is_reserve"] = np.append(nb["act_is_reserve"], True)
     with pytest.warns(PhysinvDataWarning, match="coordinate 'lumbar_extension': no muscle crosses it.*reserve"):
-        _report_actuation(msgs, nb, [])
+        _report_actuation(msgs, nb, ["pelvis_tilt", "pelvis_tx", "pelvis_ty"])
     assert len(msgs) == 1 and "extra_coordinate_actuators" in msgs[0]
     # and with no actuator at all
     nb2 = dict(nb)
@@ -69,4 +69,4 @@ def test_defect4_lumbar_without_muscles_is_reported():
         nb2[k] = nb[k][:-1]
     msgs2: list[str] = []
     with pytest.warns(PhysinvDataWarning, match="no actuator"):
-        _report_actuation(msgs2, nb2, [])
+        _report_actuation(msgs2, nb2, ["pelvis_tilt", "pelvis_tx", "pelvis_ty"])

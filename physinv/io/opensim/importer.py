@@ -438,7 +438,7 @@ def import_trial(
     if bad:
         _warn(msgs, f"{coords_p}: inDegrees=no but free rotational column(s) {bad} are implausible as radians "
                     "(|q| > 7 or range > 2π); they are probably in degrees and were NOT corrected. Fix the file.")
-    _report_actuation(msgs, res, specs)
+    _report_actuation(msgs, res, info.get("root_coordinates", []))
 
     # ---- EMG mapping
     muscles = res["muscle_names"].tolist()
@@ -521,8 +521,12 @@ def _report_assembly(msgs: list[str], info: dict, res: dict, coords_p: Path) -> 
                         "kinematics violate the model's constraints (check the model/IK pairing).")
 
 
-def _report_actuation(msgs: list[str], res: dict, specs: list[CoordinateActuatorSpec]) -> None:
-    """Warn about dofs with net moments that no muscle crosses and no real actuator drives."""
+def _report_actuation(msgs: list[str], res: dict, root_coordinates: Sequence[str] = ()) -> None:
+    """Warn about dofs with net moments that no muscle crosses and no real actuator drives.
+
+    ``root_coordinates`` (the dofs of joints to ground, e.g. the pelvis) need residual actuators
+    rather than a torque actuator.
+    """
     R, tau = res["moment_arm"], res["tau_id"]
     names, types = res["coord_names"].tolist(), res["coord_types"].tolist()
     acoord, areserve = res["act_coordinate"].tolist(), res["act_is_reserve"].tolist()
@@ -540,5 +544,8 @@ def _report_actuation(msgs: list[str], res: dict, specs: list[CoordinateActuator
         res_k = [k for k, c in enumerate(acoord) if c == n and areserve[k]]
         have = (f"only a reserve actuator of {float(aforce[res_k[0]]):g} {unit}, which would then dominate the "
                 "objective" if res_k else "no actuator, so the problem is infeasible there")
+        fix = ("It is a root (ground) dof: add residual actuators (model_processing='mocoinverse' adds them, "
+               "see residuals=)." if n in root_coordinates else
+               f"Add a torque actuator, e.g. extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)].")
         _warn(msgs, depth=1, msg=f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
-                    f"{have}. Add a torque actuator, e.g. extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)].")
+                                 f"{have}. {fix}")

@@ -278,8 +278,13 @@ def run(req: dict) -> dict:
     not_dgf = [(mnames[i], muscles.get(i).getConcreteClassName()) for i in range(M) if dgf[i] is None]
     if not_dgf:
         warns.append(f"{len(not_dgf)} muscle(s) are not DeGrooteFregly2016Muscle (e.g. {not_dgf[:3]}): their "
-                     "DGF-only parameters are NaN and the fiber quantities come from the model's own muscle "
-                     "model at the default state. Use model_processing='mocoinverse' for the reference model.")
+                     "DGF-only parameters and the fiber quantities (norm_fiber_length ... f_passive_tendon) are "
+                     "NaN; lengths, speeds and moment arms are valid. model_processing='mocoinverse' converts "
+                     "them to DeGrooteFregly2016 with a rigid tendon.")
+    compliant = [mnames[i] for i in range(M) if dgf[i] is not None and not dgf[i].get_ignore_tendon_compliance()]
+    if compliant:
+        warns.append(f"{len(compliant)} DeGrooteFregly2016 muscle(s) have a compliant tendon (e.g. {compliant[:3]}): "
+                     "the fiber quantities assume the default normalized tendon force, not equilibrium.")
     par = {k: np.full(M, np.nan) for k in PARAMS}
     flags = {k: np.zeros(M, bool) for k in FLAGS}
     for i in range(M):
@@ -309,7 +314,6 @@ def run(req: dict) -> dict:
     for i in range(M):
         if dgf[i] is not None:
             dgf[i].setActivation(state, 1.0)
-    fiber_src = [dgf[i] if dgf[i] is not None else muscles.get(i) for i in range(M)]
     for it, t in enumerate(grid):
         state.setTime(float(t))
         for j, c in enumerate(coords_all):
@@ -324,13 +328,19 @@ def run(req: dict) -> dict:
                 R[it, i, jj] = mu.computeMomentArm(state, coords_all[j])
         model.realizeDynamics(state)
         for i in range(M):
-            d = fiber_src[i]
+            d = dgf[i]
+            if d is None:  # other muscle models: their fiber state is not defined by q alone
+                continue
             LMN[it, i] = d.getNormalizedFiberLength(state)
             VMN[it, i] = d.getNormalizedFiberVelocity(state)
             COSA[it, i] = d.getCosPennationAngle(state)
             FL[it, i] = d.getActiveForceLengthMultiplier(state)
             FV[it, i] = d.getForceVelocityMultiplier(state)
             FP[it, i] = d.getPassiveForceMultiplier(state)
+    for i in range(M):
+        if dgf[i] is None:
+            for X in (LMN, VMN, COSA, FL, FV, FP):
+                X[:, i] = np.nan
     F0 = par["max_isometric_force"][None, :]
     FMAX_EFF = F0 * FL * FV * COSA
     damping = np.nan_to_num(par["fiber_damping"], nan=0.0)[None, :]
@@ -391,7 +401,12 @@ def run(req: dict) -> dict:
     for c in couplers:
         TAU[:, coord_names.index(c["independent"])] += TAU_ALL[:, all_names.index(c["dependent"])] * c["ddep_dind"]
     timings["inverse_dynamics"] = time.perf_counter() - tic
-    info.update(have_external_loads=bool(req.get("external_loads")), opensim_version=osim.__version__,
+    roots = []
+    for k in range(model.getJointSet().getSize()):
+        jnt = model.getJointSet().get(k)
+        if jnt.getParentFrame().findBaseFrame().getName() == model.getGround().getName():
+            roots += [jnt.get_coordinates(i).getName() for i in range(jnt.numCoordinates())]
+    info.update(root_coordinates=roots, have_external_loads=bool(req.get("external_loads")), opensim_version=osim.__version__,
                 opensim_build=osim.GetVersionAndDate(), body_mass=float(model.getTotalMass(state)),
                 kinematics_time=[float(tk[0]), float(tk[-1]), int(tk.size)], timings_s=timings,
                 all_coord_types=[mtype[j] for j in range(len(coords_all))], actuators=acts,
