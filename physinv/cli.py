@@ -6,6 +6,9 @@
     physinv import --model ... --coordinates ... --output PROBLEM.npz   OpenSim inputs -> problem file
     physinv identify --fs 60 [--emg FILE] [--json]  identified linear activation models
     physinv inspect FILE                            what a problem file contains
+    physinv report OUTDIR [OUTDIR ...] [--batch-out FILE]   OUTDIR/report.html (+ a batch page for several)
+    physinv batch MANIFEST --out DIR [--scheduler ADDRESS] [--workers N] [--time-limit S] [--report]
+    physinv random-starts PROBLEM --starts N --chunk C --out DIR [--scheduler ADDRESS]
 
 Heavy modules (cvxpy, CasADi, OpenSim's worker) are imported only by the commands that need them.
 """
@@ -33,7 +36,7 @@ def _progress_printer(quiet: bool):
 
 
 # ----------------------------------------------------------------------------- options
-def _add_solve_options(p: argparse.ArgumentParser) -> None:
+def _add_solve_options(p: argparse.ArgumentParser, report: bool = False) -> None:
     g = p.add_argument_group("solve options")
     g.add_argument("--objective", default="stress2",
                    choices=["stress2", "stress3", "excitation", "activation", "mocoinverse"],
@@ -75,6 +78,10 @@ def _add_solve_options(p: argparse.ArgumentParser) -> None:
                    help="output folder (default physinv-runs/<trial>-<UTC time>, never an existing run)")
     o.add_argument("--json", action="store_true", help="print the run summary as JSON (same as DIR/summary.json)")
     o.add_argument("--quiet", action="store_true", help="no progress messages")
+    if report:
+        o.add_argument("--report", action="store_true",
+                       help="also write DIR/report.html: a self-contained clinical-style report (EMG agreement, gait "
+                            "events, forces, reserves, solver statuses; same as `physinv report DIR`)")
 
 
 def _add_import_options(p: argparse.ArgumentParser, required: bool) -> None:
@@ -181,7 +188,28 @@ def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None)
     else:
         print(result.table())
         print(f"wrote {out}/ in {wall:.2f} s (status {result.status})")
+    if getattr(args, "report", False):
+        path = _write_reports([out], quiet=args.quiet)[0]
+        if not args.json:
+            print(f"wrote {path}")
     return 0 if result.success else 2
+
+
+def _write_reports(dirs: Sequence[Path], quiet: bool = True) -> list[Path]:
+    """report.html for each run folder (matplotlib on its Agg backend, imported only here)."""
+    import matplotlib
+
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
+    from physinv.report import write_report
+
+    say = _progress_printer(quiet)
+    paths = []
+    for d in dirs:
+        if say:
+            say(f"report for {d}")
+        paths.append(write_report(d))
+    return paths
 
 
 # ----------------------------------------------------------------------------- commands
@@ -207,6 +235,18 @@ def cmd_import(args: argparse.Namespace) -> int:
     p = _import_from_args(args, output=args.output)
     print(p.describe())
     print(f"wrote {args.output}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from physinv.report.batch import default_batch_path, expand_run_dirs, write_batch_report
+
+    dirs = expand_run_dirs(args.dirs)
+    for path in _write_reports(dirs, quiet=args.quiet):
+        print(f"wrote {path}")
+    if args.batch_out or len(dirs) > 1:
+        target = Path(args.batch_out) if args.batch_out else default_batch_path(args.dirs)
+        print(f"wrote {write_batch_report(dirs, target)}")
     return 0
 
 
@@ -257,6 +297,52 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_batch_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run on this Dask scheduler (tcp://host:8786; inputs and DIR must be visible to every "
+                        "worker), or 'local' for a Dask LocalCluster; default: local processes")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes (default one per core, fewer when memory is short)")
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    from physinv.batch.runner import run_batch
+
+    run = run_batch(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers,
+                    time_limit_s=args.time_limit, retry_failed=args.retry_failed, force=args.force,
+                    memory_per_trial_gb=args.memory_per_trial, progress=True, report=args.report)
+    if args.report:
+        print((Path(args.out) / "report.md").read_text(), end="")
+    ok = sum(bool(r.get("success")) for r in run.rows)
+    reused = sum(bool(r.get("skipped")) for r in run.rows)
+    print(f"{len(run.rows)} trials: {ok} succeeded, {len(run.rows) - ok} failed, {reused} reused from an earlier run"
+          f"{' (interrupted: rerun to finish)' if run.interrupted else ''}; summary {Path(args.out) / 'summary.csv'}")
+    return run.exit_code
+
+
+def cmd_random_starts(args: argparse.Namespace) -> int:
+    from physinv.batch.chunks import run_chunked_random_starts
+
+    if not args.out:
+        raise PhysinvError("physinv random-starts needs --out DIR (the study's folder, reused by reruns)")
+    block: str | int = int(args.block) if args.block.isdigit() else args.block
+    transforms = {k: v for k, v in (("t0", args.t0), ("t1", args.t1), ("sample_rate", args.sample_rate)) if v is not None}
+    run = run_chunked_random_starts(args.problem, args.out, starts=args.starts, chunk=args.chunk,
+                                    settings=_settings(args), block=block, seed=args.seed,
+                                    time_limit_s=args.time_limit or 60.0, transforms=transforms,
+                                    scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
+    doc = run.summary
+    if args.json:
+        print(json.dumps(doc, indent=1, default=str))
+    else:
+        s, c = doc["summary"] or {}, doc["chunks"]
+        print(f"{s.get('n_starts', 0)} random starts in {c['done']}/{c['total']} chunks ({c['reused']} reused, "
+              f"{len(c['failed'])} failed) in {doc['wall_s']:.1f} s; exit classes {s.get('exit_classes')}; "
+              f"hot objective {s.get('hot_objective')}, best random {s.get('best_random_objective')}, "
+              f"at the hot optimum {s.get('at_hot_optimum_fraction')}; summary {Path(args.out) / 'summary.json'}")
+    return run.exit_code
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="physinv",
@@ -269,13 +355,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="run the whole pipeline on the embedded 3-D walking trial (no OpenSim needed)",
                        description="Runs identification, Phase I, Phase II and the classical inverse on the embedded "
                                    "80-muscle walking trial and writes the output files.")
-    _add_solve_options(p)
+    _add_solve_options(p, report=True)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("run", help="solve a problem file or OpenSim inputs",
                        description="Solve a problem file (.npz from `physinv import`) or OpenSim inputs directly.")
     p.add_argument("problem", nargs="?", help="problem file (.npz)")
     _add_import_options(p, required=False)
-    _add_solve_options(p)
+    _add_solve_options(p, report=True)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("import", help="OpenSim model + kinematics (+ GRF, EMG) -> problem file",
                        description="Runs OpenSim in its own process and writes a problem file.")
@@ -302,6 +388,45 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("inspect", help="describe a problem file", description="Prints what a problem file contains.")
     p.add_argument("file")
     p.set_defaults(func=cmd_inspect)
+    p = sub.add_parser("report", help="write a self-contained HTML report for run folders",
+                       description="Writes OUTDIR/report.html for each run folder (from its files alone: tables, EMG "
+                                   "agreement, gait events, forces, reserves vs the 5 %% guideline, solver statuses, "
+                                   "figures embedded) and, for several folders, a batch summary page. A `physinv batch` "
+                                   "folder stands for all its trials.")
+    p.add_argument("dirs", nargs="+", metavar="OUTDIR", help="output folder(s) of physinv demo/run/batch")
+    p.add_argument("--batch-out", default=None, metavar="FILE",
+                   help="batch summary page (default with several folders: batch_report.html in their common parent)")
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
+    p.set_defaults(func=cmd_report)
+    p = sub.add_parser("batch", help="solve every trial of a manifest (CSV/YAML), resumable, locally or on Dask",
+                       description="Runs every trial of MANIFEST (one trial per row: id, problem file or OpenSim "
+                                   "inputs, settings; see docs/batch.md) into DIR/trials/, with DIR/summary.csv and "
+                                   "DIR/summary.json. A rerun reuses complete outputs of the same inputs and settings. "
+                                   "Exit code 0: all trials succeeded, 2: some failed, 1: usage error, 130: interrupted.")
+    p.add_argument("manifest", help="manifest .csv or .yaml")
+    p.add_argument("--out", required=True, metavar="DIR", help="batch output folder")
+    _add_batch_options(p)
+    p.add_argument("--time-limit", type=float, default=None, metavar="S",
+                   help="per-trial limit (s): each solver phase gets S, the whole trial is stopped at 1.1·S + 15 s")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="also redo trials whose earlier outputs are complete but did not succeed")
+    p.add_argument("--force", action="store_true", help="redo every trial, even with complete outputs")
+    p.add_argument("--memory-per-trial", type=float, default=None, metavar="GB",
+                   help="memory one trial needs (default: estimated from its size); caps the local workers")
+    p.add_argument("--report", action="store_true", help="write DIR/report.md and print it")
+    p.set_defaults(func=cmd_batch)
+    p = sub.add_parser("random-starts", help="Phase II from N random starts vs the hot start, in resumable chunks",
+                       description="Splits N random starts of Phase II on one block into chunks (one task each, "
+                                   "DIR/chunks/chunk_XXXX.json), on local processes or Dask; a rerun computes only "
+                                   "missing chunks; DIR/summary.json and DIR/starts.csv hold the merged study.")
+    p.add_argument("problem", help="problem file (.npz)")
+    p.add_argument("--starts", type=int, default=100, help="number of random starts N (default 100)")
+    p.add_argument("--chunk", type=int, default=50, help="starts per chunk (default 50)")
+    p.add_argument("--block", default="0", help="block label (right, left, ...) or index (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="start i uses seed SEED + i (default 0)")
+    _add_batch_options(p)
+    _add_solve_options(p)
+    p.set_defaults(func=cmd_random_starts)
     return ap
 
 

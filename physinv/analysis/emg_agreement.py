@@ -11,7 +11,9 @@ For every EMG channel and the muscles it maps to (``muscle_map``), on a common t
   Onsets/offsets are the interpolated up/down crossings; each EMG onset (offset) is paired with
   the nearest computed one within ``match_window_s`` and the difference computed − EMG is
   reported (> 0: the computed excitation switches later). ``agreement_pct`` is the % of samples
-  where both signals are on or both are off.
+  where both signals are on or both are off. On-bursts and off-gaps shorter than
+  ``min_duration_s`` (default 40 ms) are ignored, so a jittery excitation does not produce a
+  cluster of onsets.
 
 A channel that maps to several muscles (gluteus_maximus → glmax1_r, glmax2_r, glmax3_r) is
 compared with the mean of their excitations (``channel`` rows) and with each muscle (``muscle``
@@ -33,6 +35,7 @@ __all__ = ["OnOff", "EmgComparison", "EmgAgreement", "on_off", "pearson", "best_
 DEFAULT_MAX_LAG_S = 0.1
 DEFAULT_ONSET_FRACTION = 0.2
 DEFAULT_MATCH_WINDOW_S = 0.2
+DEFAULT_MIN_DURATION_S = 0.04
 
 
 @dataclass(frozen=True)
@@ -45,8 +48,29 @@ class OnOff:
     offsets: tuple[float, ...]
 
 
-def on_off(time: np.ndarray, x: np.ndarray, fraction: float = DEFAULT_ONSET_FRACTION) -> OnOff:
-    """On where ``x > min + fraction·(max − min)``; onsets/offsets at the interpolated crossings."""
+def _runs(on: np.ndarray) -> list[tuple[int, int, bool]]:
+    """(start, stop, state) of the constant runs of ``on`` (stop exclusive)."""
+    edges = np.flatnonzero(np.diff(on.astype(int)) != 0) + 1
+    bounds = [0, *edges.tolist(), on.size]
+    return [(a, b, bool(on[a])) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def _drop_short(on: np.ndarray, min_samples: int) -> np.ndarray:
+    """Fill off-gaps, then remove on-bursts, shorter than ``min_samples`` (runs touching the
+    window's ends are kept: they may continue outside it)."""
+    out = on.copy()
+    for state in (False, True):
+        for a, b, st in _runs(out):
+            if st == state and 0 < a and b < out.size and b - a < min_samples:
+                out[a:b] = not state
+    return out
+
+
+def on_off(time: np.ndarray, x: np.ndarray, fraction: float = DEFAULT_ONSET_FRACTION,
+           min_duration_s: float = DEFAULT_MIN_DURATION_S) -> OnOff:
+    """On where ``x > min + fraction·(max − min)``, ignoring on-bursts and off-gaps shorter than
+    ``min_duration_s`` (so a jittery signal does not produce a cluster of onsets); onsets/offsets
+    at the interpolated threshold crossings."""
     t = np.asarray(time, float)
     v = np.asarray(x, float)
     if not 0 < fraction < 1:
@@ -54,10 +78,13 @@ def on_off(time: np.ndarray, x: np.ndarray, fraction: float = DEFAULT_ONSET_FRAC
     lo, hi = float(np.min(v)), float(np.max(v))
     thr = lo + fraction * (hi - lo)
     on = v > thr if hi > lo else np.zeros(v.size, bool)
+    if min_duration_s > 0 and t.size > 1:
+        on = _drop_short(on, int(np.ceil(min_duration_s / float(np.median(np.diff(t))) - 1e-9)))
     onsets, offsets = [], []
     for k in np.flatnonzero(np.diff(on.astype(int)) != 0):
-        w = (thr - v[k]) / (v[k + 1] - v[k])
-        tc = float(t[k] + w * (t[k + 1] - t[k]))
+        dv = v[k + 1] - v[k]
+        w = (thr - v[k]) / dv if dv != 0 else 0.5
+        tc = float(t[k] + np.clip(w, 0.0, 1.0) * (t[k + 1] - t[k]))
         (onsets if on[k + 1] else offsets).append(tc)
     return OnOff(thr, on, tuple(onsets), tuple(offsets))
 

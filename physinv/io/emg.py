@@ -48,8 +48,12 @@ class EmgData:
     warnings: list[str] = field(default_factory=list)
 
 
-def read_emg(path: str | os.PathLike) -> EmgData:
-    """Read EMG from ``.sto``/``.mot``, ``.c3d`` or ``.csv`` (chosen by the file extension)."""
+def read_emg(path: str | os.PathLike, *, check_envelope: bool = True) -> EmgData:
+    """Read EMG from ``.sto``/``.mot``, ``.c3d`` or ``.csv`` (chosen by the file extension).
+
+    ``check_envelope``: warn when the signal looks like raw EMG (negative values below -5 % of the
+    maximum) rather than a processed envelope; pass False when reading raw EMG on purpose.
+    """
     p = Path(path)
     if not p.is_file():
         raise PhysinvInputError(f"{p}: EMG file not found")
@@ -63,7 +67,7 @@ def read_emg(path: str | os.PathLike) -> EmgData:
         e = _read_csv(p)
     else:
         raise PhysinvInputError(f"{p}: unknown EMG file type {ext!r}; use .sto, .mot, .c3d or .csv")
-    _check(e)
+    _check(e, check_envelope)
     return e
 
 
@@ -74,7 +78,7 @@ def _rate(t: np.ndarray) -> float | None:
     return float(1.0 / np.median(dt)) if np.all(dt > 0) else None
 
 
-def _check(e: EmgData) -> None:
+def _check(e: EmgData, check_envelope: bool = True) -> None:
     where = str(e.path) if e.path else "<emg>"
     if e.data.ndim != 2 or e.data.shape != (e.time.size, len(e.channel_names)):
         raise PhysinvInputError(f"{where}: EMG data shape {e.data.shape} does not match "
@@ -89,7 +93,7 @@ def _check(e: EmgData) -> None:
     if e.time.size > 1 and np.any(np.diff(e.time) <= 0):
         k = int(np.flatnonzero(np.diff(e.time) <= 0)[0]) + 1
         raise PhysinvInputError(f"{where}: EMG time does not increase at sample {k} (t={float(e.time[k])!r} s)")
-    if e.data.size:
+    if check_envelope and e.data.size:
         lo, hi = float(e.data.min()), float(e.data.max())
         if hi > 0 and lo < -0.05 * hi:
             msg = (f"{where}: EMG has negative values down to {lo:.3g} (max {hi:.3g}): it looks like raw "

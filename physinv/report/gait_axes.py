@@ -48,9 +48,9 @@ def decorate(ax: Any, tl: GaitTimeline, *, labels: bool = True, xlabel: bool = T
         ax.axvline(x, color=EVENT_COLOR if ref else "0.6", lw=0.9 if ref else 0.7,
                    ls="-" if name == "HS" else ("--" if ref else ":"), zorder=1)
         if labels:
-            ax.text(x, 1.0 if ref else 0.02, f"{name} {SIDE_NAMES.get(side, side)}", transform=trans, rotation=90,
-                    ha="right", va="top" if ref else "bottom", fontsize=6.5, color=EVENT_COLOR if ref else "0.5",
-                    clip_on=False)
+            ax.text(x, 0.985 if ref else 0.015, f"{name} {SIDE_NAMES.get(side, side)}", transform=trans, rotation=90,
+                    ha="center", va="top" if ref else "bottom", fontsize=6.5, color=EVENT_COLOR if ref else "0.45",
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8}, zorder=6)
     ax.set_xlim(*tl.xlim)
     if xlabel:
         ax.set_xlabel(tl.xlabel)

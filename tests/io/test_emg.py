@@ -1,6 +1,7 @@
 """EMG reading, resampling and channel mapping (fast, no OpenSim)."""
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +69,9 @@ def test_raw_emg_warning(tmp_path):
     p = write_table(tmp_path / "raw.sto", [0, 0.1, 0.2], ["a"], [[0.5], [-0.5], [0.4]])
     with pytest.warns(PhysinvDataWarning, match="looks like raw EMG"):
         read_emg(p)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert read_emg(p, check_envelope=False).data.shape == (3, 1)
 
 
 def test_resample_linear_and_range_errors():

@@ -171,6 +171,7 @@ def test_gait10dof_lumbar_needs_actuator_warning():
     assert out["time"].size == 11
 
 
+@pytest.mark.filterwarnings("ignore::physinv.io.sto.PhysinvDataWarning")
 def test_worker_failure_is_a_clear_error(tmp_path):
     d = shared_path("data", "opensim", "gait10dof18musc")
     bad = tmp_path / "broken.osim"
@@ -183,3 +184,28 @@ def test_worker_failure_is_a_clear_error(tmp_path):
     assert "last lines of the OpenSim log" in msg
     assert "Traceback (most recent call last)" not in msg
     assert not out.exists()
+
+
+def test_gait10dof_processing_none_and_lowpass():
+    d = shared_path("data", "opensim", "gait10dof18musc")
+    ref = np.load(shared_path("reference", "export", "gait10dof_dt0.01", "bundle.npz"))
+    common = dict(external_loads=d / "subject01_walk_grf.xml", time_range=(0.6, 0.7), sample_rate=100.0,
+                  kinematics_padding=0.3)
+    with pytest.warns(PhysinvDataWarning) as rec:
+        raw = import_trial(d / "subject01.osim", d / "subject_adjusted_Kinematics_q_dedup.sto",
+                           model_processing="none", **common)
+    msgs = [str(w.message) for w in rec]
+    assert any("not DeGrooteFregly2016Muscle" in m for m in msgs)
+    assert any("'pelvis_tilt'" in m and "root (ground) dof" in m for m in msgs)
+    assert raw["act_names"].size == 0 and np.all(np.isnan(raw["fl_active"])) and np.all(np.isnan(raw["param_fiber_damping"]))
+    # the paths are the same GeometryPaths: lengths and moment arms equal the reference's first samples
+    np.testing.assert_allclose(raw["lmt"], ref["lmt"][:11], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(raw["moment_arm"], ref["moment_arm"][:11], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(raw["tau_id"], ref["tau_id"][:11], rtol=0, atol=1e-4)
+    with pytest.warns(PhysinvDataWarning, match="not uniform .* resampled linearly"):
+        filt = import_trial(d / "subject01.osim", d / "subject_adjusted_Kinematics_q_dedup.sto", lowpass_hz=6.0,
+                            extra_coordinate_actuators=[("lumbar_extension", 100.0)], **common)
+    assert np.all(np.isfinite(filt["tau_id"])) and "lumbar_extension_actuator" in filt["act_names"].tolist()
+    dq = np.abs(filt["q"] - ref["q"][:11]).max()
+    assert 1e-6 < dq < 0.02  # 6 Hz smooths RRA kinematics a little
+    assert json.loads(str(filt["provenance"]))["settings"]["lowpass_hz"] == 6.0

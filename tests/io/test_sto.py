@@ -215,8 +215,9 @@ def test_written_file_loads_in_opensim(tmp_path):
         "    deg=tab.getTableMetaDataAsString('inDegrees'), sto_rows=sto.getSize(),\n"
         "    sto_cols=sto.getColumnLabels().getSize())))\n"
     )
+    # cwd=tmp_path: `import opensim` writes opensim.log into the working directory
     r = subprocess.run([sys.executable, "-c", script, str(p)], capture_output=True, text=True,
-                       env=clean_environment(), timeout=120)
+                       env=clean_environment(), cwd=str(tmp_path), timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
     got = json.loads(r.stdout.strip().splitlines()[-1])
     assert got["cols"] == cols and got["deg"] == "no"

@@ -271,7 +271,9 @@ def import_trial(
     lowpass_hz : low-pass the kinematics (OpenSim's ``TabOpLowPassFilter``, padded IIR) before
         assembly, splines and inverse dynamics. Default None = no filter, like the reference and
         MocoInverse. Many OpenSim users filter IK at 6 Hz (``lowpass_hz=6.0``); RRA output such as
-        the shared trials is smooth already.
+        the shared trials is smooth already. A non-uniformly sampled file (RRA integrator stamps) is
+        first resampled linearly at its median step (reported), since OpenSim's filter would
+        resample it at the smallest step.
     model_processing : ``"mocoinverse"`` = exampleMocoInverse's operators (weld mtp_r/mtp_l if present,
         residuals, rigid tendon, DeGrooteFregly2016, no passive fiber force, active force width x1.5,
         function-based paths if given, reserves) or ``"none"`` (the model as is, plus the optional

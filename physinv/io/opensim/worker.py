@@ -218,7 +218,7 @@ def run(req: dict) -> dict:
     tk, qk = _assemble(osim, model, kin, coords_all)
     timings["assemble"] = time.perf_counter() - tic
     # how much assembly changed each file column (reports mislabelled dependent coordinates)
-    tk_file, _, Xk = _table_to_numpy(kin)
+    _, _, Xk = _table_to_numpy(kin)
     changed = []
     for j, (n, c) in enumerate(zip(all_names, coords_all)):
         if n not in present:

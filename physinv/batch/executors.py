@@ -1,0 +1,243 @@
+"""Where tasks run: local processes (``concurrent.futures``) or a ``dask.distributed`` cluster.
+
+Both executors offer the same few operations to :mod:`physinv.batch.supervise`: submit a task,
+wait for some to finish, read an outcome, abandon a running task that overran its wall-clock
+limit, and close. Neither schedules anything itself: ``ProcessPoolExecutor`` and the Dask
+scheduler do.
+
+Local processes are started with ``spawn`` (no state inherited from the parent), ignore SIGINT
+(the parent handles Ctrl-C and stops them), import the solver libraries once at start, and exit
+by themselves when the parent process dies (SIGKILL included), so no orphan keeps computing.
+Abandoning a task kills its worker process (and that process's children, e.g. an OpenSim import);
+``ProcessPoolExecutor`` then fails every task of that pool with ``BrokenProcessPool``, the pool is
+replaced, and the supervisor resubmits the innocent ones.
+
+On Dask, abandoning cancels the task and restarts the worker running it (when the cluster has
+nannies, as LocalCluster and dask-worker do); otherwise the task runs on until it ends and its
+result is ignored. Input files and the output folder must be visible at the same paths on every
+worker (one machine, or a shared filesystem).
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import importlib
+import os
+import signal
+import threading
+import time
+from typing import Any, Callable, Iterable, Sequence
+
+ORPHAN_POLL_S = 1.0
+
+
+class Outcome:
+    """What became of a finished future: a value, an error message, or lost (worker gone)."""
+
+    __slots__ = ("value", "error", "lost")
+
+    def __init__(self, value: Any = None, error: str | None = None, lost: bool = False) -> None:
+        self.value, self.error, self.lost = value, error, lost
+
+
+def preload_modules(modules: Sequence[str]) -> None:
+    """Import ``modules`` (solver libraries) so the first task does not pay for it."""
+    for m in modules:
+        importlib.import_module(m)
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while True:
+        time.sleep(ORPHAN_POLL_S)
+        if os.getppid() != parent_pid:
+            os._exit(3)  # the batch process died (e.g. SIGKILL): stop computing for nobody
+
+
+def _init_local_worker(modules: Sequence[str], parent_pid: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True, name="physinv-orphan-watch").start()
+    preload_modules(modules)
+
+
+def kill_process_tree(pid: int) -> bool:
+    """SIGKILL ``pid`` and its descendants; False when it was already gone."""
+    import psutil
+
+    try:
+        proc = psutil.Process(pid)
+        procs = proc.children(recursive=True) + [proc]
+    except psutil.Error:
+        return False
+    for p in procs:
+        try:
+            p.kill()
+        except psutil.Error:
+            pass
+    psutil.wait_procs(procs, timeout=5)
+    return True
+
+
+class LocalExecutor:
+    """Trials in ``workers`` local processes (``concurrent.futures.ProcessPoolExecutor``, spawn)."""
+
+    name = "local"
+
+    def __init__(self, workers: int, preload: Sequence[str] = ()) -> None:
+        self.workers = max(1, int(workers))
+        self.preload = tuple(preload)
+        self.generation = 0
+        self._dirty = False
+        self._pool = self._new_pool()
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        import multiprocessing as mp
+
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                      initializer=_init_local_worker, initargs=(self.preload, os.getpid()))
+
+    @property
+    def slots(self) -> int:
+        """Tasks that run at once."""
+        return self.workers
+
+    def describe(self) -> str:
+        return f"{self.workers} local process(es)"
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
+        if self._dirty:
+            self.recover()
+        try:
+            return self._pool.submit(fn, *args)
+        except cf.process.BrokenProcessPool:
+            self.recover()
+            return self._pool.submit(fn, *args)
+
+    def recover(self) -> None:
+        """Replace a broken pool (its futures all fail with BrokenProcessPool and are resubmitted)."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        self._pool = self._new_pool()
+        self.generation += 1
+        self._dirty = False
+
+    def wait(self, futures: Iterable[cf.Future], timeout: float) -> set[cf.Future]:
+        futures = list(futures)
+        if not futures:
+            return set()
+        return set(cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED).done)
+
+    def outcome(self, future: cf.Future) -> Outcome:
+        try:
+            return Outcome(value=future.result())
+        except (cf.process.BrokenProcessPool, cf.CancelledError):
+            self._dirty = True
+            return Outcome(lost=True)
+        except Exception as exc:  # noqa: BLE001 - e.g. an argument that does not pickle
+            return Outcome(error=f"{type(exc).__name__}: {exc}")
+
+    def abandon(self, future: cf.Future, marker: dict[str, Any] | None) -> str:
+        """Kill the worker process running ``future`` (its pid is in the task's start marker)."""
+        future.cancel()
+        pid = (marker or {}).get("pid")
+        if pid and kill_process_tree(int(pid)):
+            self._dirty = True
+            return f"worker process {pid} killed"
+        return "task abandoned"
+
+    def close(self, kill: bool = False) -> None:
+        """Stop the workers (``kill``: at once, abandoning running tasks)."""
+        if kill:
+            for p in list(getattr(self._pool, "_processes", {}).values()):
+                if p.pid:
+                    kill_process_tree(p.pid)
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor:
+    """Tasks on a ``dask.distributed`` cluster: an existing one (``address``) or a LocalCluster.
+
+    ``address="local"`` starts ``LocalCluster(n_workers=workers, threads_per_worker=1,
+    processes=True)`` for this run and closes it at the end.
+    """
+
+    name = "dask"
+
+    def __init__(self, address: str, workers: int | None = None, preload: Sequence[str] = (),
+                 connect_timeout_s: float = 30.0) -> None:
+        import dask
+        from distributed import Client, LocalCluster
+
+        from physinv.errors import PhysinvInputError
+
+        self.generation = 0
+        self._cluster = None
+        self._slots_cache: tuple[float, int] | None = None
+        try:
+            if address == "local":
+                self._cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                                             processes=True, dashboard_address=None, death_timeout=30)
+                self.client = Client(self._cluster)
+            else:
+                with dask.config.set({"distributed.comm.timeouts.connect": f"{connect_timeout_s}s"}):
+                    self.client = Client(address, timeout=connect_timeout_s)
+        except (OSError, TimeoutError) as exc:
+            raise PhysinvInputError(f"cannot connect to the Dask scheduler at {address!r}: {exc}; start one "
+                                    "(dask scheduler / dask worker) or leave out --scheduler") from None
+        self.address = self.client.scheduler.address
+        if preload:
+            self.client.run(preload_modules, list(preload))
+
+    @property
+    def slots(self) -> int:
+        """Worker threads of the cluster now (refreshed every 5 s; at least 1)."""
+        now = time.monotonic()
+        if self._slots_cache is None or now - self._slots_cache[0] > 5.0:
+            self._slots_cache = (now, max(1, sum(self.client.nthreads().values())))
+        return self._slots_cache[1]
+
+    def describe(self) -> str:
+        return f"Dask cluster {self.address} ({self.slots} worker thread(s))"
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return self.client.submit(fn, *args, pure=False, retries=0)
+
+    def wait(self, futures: Iterable[Any], timeout: float) -> set[Any]:
+        futures = list(futures)
+        if not futures:
+            return set()
+        from distributed import wait
+
+        try:
+            return set(wait(futures, timeout=timeout, return_when="FIRST_COMPLETED").done)
+        except TimeoutError:
+            return {f for f in futures if f.done()}
+
+    def outcome(self, future: Any) -> Outcome:
+        from distributed import KilledWorker
+
+        try:
+            return Outcome(value=future.result())
+        except KilledWorker as exc:
+            return Outcome(error=f"the Dask worker running it died repeatedly (out of memory, or a crash in a solver "
+                                 f"library?): {exc}")
+        except cf.CancelledError:
+            return Outcome(lost=True)
+        except Exception as exc:  # noqa: BLE001 - errors raised on the worker outside the task's own handling
+            return Outcome(error=f"{type(exc).__name__}: {exc}")
+
+    def abandon(self, future: Any, marker: dict[str, Any] | None) -> str:
+        """Cancel the task and restart the worker running it (needs a nanny)."""
+        self.client.cancel(future, force=True)
+        worker = (marker or {}).get("worker")
+        if not worker:
+            return "task cancelled"
+        try:
+            self.client.restart_workers([worker], timeout=60)
+            return f"Dask worker {worker} restarted"
+        except Exception as exc:  # noqa: BLE001 - no nanny, or the worker left
+            return f"task cancelled; worker {worker} could not be restarted ({type(exc).__name__}), it runs on"
+
+    def close(self, kill: bool = False) -> None:
+        try:
+            self.client.close(timeout=10)
+        finally:
+            if self._cluster is not None:
+                self._cluster.close(timeout=10)

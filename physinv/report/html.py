@@ -1,0 +1,66 @@
+"""One self-contained HTML report per trial, from the output folder's files alone.
+
+``write_report(out_dir)`` reads the folder (:func:`physinv.io.results.read_result` and
+``summary.json``), analyzes it (:func:`physinv.analysis.analyze_result`: gait events, EMG
+agreement, reserves, peak forces, warnings), draws the figures and writes
+``out_dir/report.html``: settings, solver statuses and timings, summary tables and figures, with
+every image embedded (base64 PNG) so the file opens offline, anywhere. A ``random_starts.json``
+(``RandomStartStudy.to_dict()``) or ``joint_reactions.csv`` in the folder adds its section.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from pathlib import Path
+from typing import Any
+
+from physinv.analysis.trial import analyze_result
+from physinv.errors import PhysinvInputError
+from physinv.io.results import read_result
+from physinv.io.sto import atomic_write
+from physinv.report.markup import esc, page
+from physinv.report.sections import RANDOM_STARTS_FILE, SECTIONS, ReportContext
+from physinv.result import Result
+
+__all__ = ["REPORT_FILE", "render_report", "write_report"]
+
+REPORT_FILE = "report.html"
+
+
+def render_report(result: Result, *, summary: dict[str, Any] | None = None, out_dir: str | Path | None = None,
+                  side: str | None = None, random_starts: dict[str, Any] | None = None) -> str:
+    """The report of ``result`` as an HTML string (``summary`` defaults to ``result.summary()``)."""
+    analysis = analyze_result(result, side)
+    ctx = ReportContext(result, analysis, dict(summary) if summary is not None else result.summary(),
+                        Path(out_dir) if out_dir is not None else None, random_starts)
+    from physinv import __version__
+
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    body = "\n".join(s(ctx) for s in SECTIONS)
+    body += (f"<footer class='muted'><p>Written by physinv {esc(__version__)} on {esc(stamp)}. Method: Pipeleers et al. "
+             "(2008), physiological inverse of measured motion (convex Phase I hot-starts the exact Phase II).</p></footer>")
+    return page(f"physinv report — {result.name}", body)
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise PhysinvInputError(f"{path}: not valid JSON ({exc}); delete or rewrite it") from None
+
+
+def write_report(out_dir: str | Path, *, path: str | Path | None = None, side: str | None = None) -> Path:
+    """Write ``out_dir/report.html`` (or ``path``) for the run in ``out_dir``; returns the path.
+
+    ``side`` ('r' or 'l') chooses the reference foot of the gait axis (default: the EMG's side,
+    else right).
+    """
+    out = Path(out_dir)
+    result = read_result(out)
+    summary = _read_json(out / "summary.json") or {}
+    studies = _read_json(out / RANDOM_STARTS_FILE)
+    text = render_report(result, summary=summary, out_dir=out, side=side, random_starts=studies)
+    target = Path(path) if path is not None else out / REPORT_FILE
+    return atomic_write(target, lambda f: f.write(text.encode("utf-8")))

@@ -1,0 +1,409 @@
+"""The report's figures (matplotlib), each usable from Python on a Result.
+
+Every function returns the matplotlib Figure. ``fig`` (a ``matplotlib.figure.Figure``) draws into
+that figure; without it a pyplot figure is made (notebooks). Single-panel functions also take
+``ax``. Gait plots share the :class:`~physinv.analysis.gait.GaitTimeline` x-axis with stance
+shading and event lines (``timeline=None`` derives it from the result's vertical GRF).
+
+* :func:`plot_excitation_vs_emg` — computed excitations (Phase II, Phase I) vs EMG envelopes scaled
+  to the computed peak ([P08] Fig. 3);
+* :func:`plot_classical_vs_physiological` — forces of the physiological vs the classical inverse
+  ([P08] Fig. 4: soleus, gastrocnemius, tibialis anterior);
+* :func:`plot_random_starts` — random starts vs the hot start ([P08] Fig. 5) from
+  ``RandomStartStudy.to_dict()``;
+* :func:`plot_joint_moments` — muscle moments vs inverse dynamics, with reserves and the 5 % band;
+* :func:`plot_activation_heatmap` — activation over muscles × gait cycle;
+* :func:`plot_identification` — nonlinear vs identified linear activation response;
+* :func:`plot_gait_events` — vertical GRF with the detected events;
+* :func:`plot_quantity` — excitation/activation/force histories of chosen muscles.
+"""
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from physinv.analysis.diagnostics import RESERVE_GUIDELINE, is_reserve, muscle_driven_dofs
+from physinv.analysis.emg_agreement import EmgAgreement, pearson
+from physinv.analysis.gait import GaitTimeline
+from physinv.analysis.trial import gait_timeline
+from physinv.errors import PhysinvInputError
+from physinv.report.gait_axes import STANCE_COLOR, decorate, grid, masked, new_figure
+from physinv.result import Result
+
+__all__ = ["plot_excitation_vs_emg", "plot_classical_vs_physiological", "plot_random_starts", "plot_joint_moments",
+           "plot_activation_heatmap", "plot_identification", "plot_gait_events", "plot_quantity", "default_fig4_muscles",
+           "side_muscles", "PHASE2_COLOR", "PHASE1_COLOR", "CLASSICAL_COLOR"]
+
+PHASE2_COLOR = "k"
+PHASE1_COLOR = "tab:blue"
+CLASSICAL_COLOR = "tab:red"
+EMG_COLOR = "tab:orange"
+QUANTITY_UNITS = {"excitation": "excitation", "activation": "activation", "force": "force (N)"}
+
+
+def _timeline(result: Result, timeline: GaitTimeline | None) -> GaitTimeline:
+    return timeline if timeline is not None else gait_timeline(result)
+
+
+def _one_panel(ax: Any, n: int, what: str) -> None:
+    if ax is not None and n != 1:
+        raise PhysinvInputError(f"ax= draws one panel but {n} {what} were selected; pass a single one "
+                                f"(e.g. muscles=['soleus_r']) or leave ax=None for a grid")
+
+
+def side_muscles(result: Result, side: str | None) -> list[str]:
+    """The muscles of one side (names ending _r or _l), or all when side is None or matches none."""
+    if side in ("r", "l"):
+        ms = [m for m in result.muscle_names if m.endswith("_" + side)]
+        if ms:
+            return ms
+    return list(result.muscle_names)
+
+
+def default_fig4_muscles(result: Result, side: str | None) -> list[str]:
+    """Soleus, gastrocnemius (both heads) and tibialis anterior of ``side`` when the model has them."""
+    s = side if side in ("r", "l") else "r"
+    wanted = [f"soleus_{s}", f"gasmed_{s}", f"gaslat_{s}", f"tibant_{s}"]
+    have = [m for m in wanted if m in result.muscle_names]
+    return have or list(result.muscle_names[:3])
+
+
+# ----------------------------------------------------------------------------- Fig. 3
+def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None, *,
+                           timeline: GaitTimeline | None = None, agreement: EmgAgreement | None = None,
+                           ncols: int = 2, fig: Any = None, ax: Any = None) -> Any:
+    """Computed excitations (Phase II solid, Phase I dashed) vs each EMG channel's envelope
+    (filled, scaled to the Phase II peak in the window); r in each panel title.
+
+    A channel mapped to several muscles is compared with their mean excitation.
+    """
+    if result.emg is None:
+        raise PhysinvInputError(f"result {result.name!r} has no EMG; import EMG with the trial (--emg-file) to compare")
+    tl = _timeline(result, timeline)
+    mmap = result.emg["muscle_map"]
+    chans = [c for c in result.emg["channels"] if mmap.get(c)] if channels is None else list(channels)
+    unknown = [c for c in chans if c not in result.emg["channels"]]
+    if unknown:
+        raise PhysinvInputError(f"unknown EMG channel(s) {unknown}; channels: {result.emg['channels']}")
+    if not chans:
+        raise PhysinvInputError("no EMG channel is mapped to a muscle; nothing to compare")
+    _one_panel(ax, len(chans), "EMG channels")
+    if ax is not None:
+        fig, axes = ax.figure, [ax]
+    else:
+        ncols = max(1, min(ncols, len(chans)))
+        nrows = int(np.ceil(len(chans) / ncols))
+        fig = new_figure(fig, (5.2 * ncols, 1.9 * nrows + 0.9))
+        axes = grid(fig, len(chans), ncols)
+    E = np.asarray(result.emg["data"], float)
+    p1 = result.phase1.get("excitation") if result.phase1 else None
+    for i, (a, ch) in enumerate(zip(axes, chans)):
+        ms = list(mmap.get(ch, []))
+        cols = [result._muscle(m) for m in ms]
+        x, u2 = masked(tl, result.excitation[:, cols].mean(axis=1))
+        _, e = masked(tl, E[:, result.emg["channels"].index(ch)])
+        scale = float(np.nanmax(u2)) / float(np.max(e)) if np.max(e) > 0 else 1.0
+        a.fill_between(x, 0, e * scale, color=EMG_COLOR, alpha=0.35, lw=0, label="EMG (scaled to computed peak)")
+        if p1 is not None:
+            _, u1 = masked(tl, np.asarray(p1)[:, cols].mean(axis=1))
+            a.plot(x, u1, ls="--", color=PHASE1_COLOR, lw=1.2, label="Phase I excitation")
+        a.plot(x, u2, color=PHASE2_COLOR, lw=1.5, label="Phase II excitation")
+        r = agreement.channel(ch).r if agreement is not None else pearson(u2, e)
+        who = ms[0] if len(ms) == 1 else f"mean of {', '.join(ms)}"
+        a.set_title(f"{ch.replace('_', ' ')} — {who}   r = {r:.2f}", fontsize=8.5, loc="left")
+        a.set_ylim(bottom=0)
+        row, col = divmod(i, max(1, len(axes) if ax is not None else ncols))
+        decorate(a, tl, labels=row == 0, xlabel=i >= len(chans) - ncols or ax is not None)
+        if col == 0:
+            a.set_ylabel("excitation")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if ax is None:
+        fig.legend(handles, labels, loc="outside upper center", ncols=3, fontsize=8, frameon=False)
+    else:
+        ax.legend(fontsize=7, loc="upper right")
+    return fig
+
+
+# ----------------------------------------------------------------------------- Fig. 4
+def plot_classical_vs_physiological(result: Result, muscles: Sequence[str] | None = None, *,
+                                    timeline: GaitTimeline | None = None, show_phase1: bool = True,
+                                    fig: Any = None, ax: Any = None) -> Any:
+    """Muscle forces of the physiological inverse (Phase II, and Phase I) vs the classical inverse
+    (static optimization) for ``muscles`` (default soleus, gastrocnemii, tibialis anterior)."""
+    if not result.classical:
+        raise PhysinvInputError(f"result {result.name!r} has no classical-inverse forces; run with --phases "
+                                "phase1,phase2,classical")
+    tl = _timeline(result, timeline)
+    ms = list(muscles) if muscles is not None else default_fig4_muscles(result, tl.side)
+    _one_panel(ax, len(ms), "muscles")
+    if ax is not None:
+        fig, axes = ax.figure, [ax]
+    else:
+        ncols = min(len(ms), 4)
+        fig = new_figure(fig, (3.4 * ncols, 2.9 * int(np.ceil(len(ms) / ncols)) + 0.5))
+        axes = grid(fig, len(ms), ncols)
+    for i, (a, m) in enumerate(zip(axes, ms)):
+        j = result._muscle(m)
+        x, f2 = masked(tl, result.force[:, j])
+        _, fc = masked(tl, result.classical["force"][:, j])
+        a.plot(x, fc, color=CLASSICAL_COLOR, ls="--", lw=1.4, label="classical inverse (static optimization)")
+        if show_phase1 and result.phase1.get("force") is not None:
+            _, f1 = masked(tl, result.phase1["force"][:, j])
+            a.plot(x, f1, color=PHASE1_COLOR, ls=":", lw=1.3, label="physiological, Phase I")
+        a.plot(x, f2, color=PHASE2_COLOR, lw=1.6, label="physiological, Phase II")
+        a.set_title(m, fontsize=9)
+        a.set_ylim(bottom=0)
+        decorate(a, tl, labels=True)
+        if i == 0:
+            a.set_ylabel("force (N)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if ax is None:
+        fig.legend(handles, labels, loc="outside upper center", ncols=3, fontsize=8, frameon=False)
+    else:
+        ax.legend(fontsize=7)
+    return fig
+
+
+# ----------------------------------------------------------------------------- Fig. 5
+def plot_random_starts(study: Mapping[str, Any], *, fig: Any = None) -> Any:
+    """Phase II from random starts vs the hot start, from ``RandomStartStudy.to_dict()``:
+    objective relative to the hot start vs time relative to it (converged starts), and the
+    exit-class counts of all starts."""
+    try:
+        summ, hot, starts = study["summary"], study["hot"], list(study["starts"])
+    except (KeyError, TypeError):
+        raise PhysinvInputError("plot_random_starts expects RandomStartStudy.to_dict(): keys 'summary', 'hot', 'starts'") from None
+    fig = new_figure(fig, (10.0, 3.6))
+    a1, a2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
+    f_hot, t_hot = hot["objective"], hot["wall_s"]
+    conv = [s for s in starts if s["status"] in ("optimal", "acceptable") and f_hot and t_hot]
+    if conv:
+        rel = np.array([100.0 * (s["objective"] - f_hot) / abs(f_hot) for s in conv])
+        ratio = np.array([s["wall_s"] / t_hot for s in conv])
+        a1.scatter(ratio, rel, s=28, color="tab:gray", edgecolor="k", lw=0.5, label=f"random starts ({len(conv)} converged)")
+    else:
+        a1.text(0.5, 0.5, "no random start converged", transform=a1.transAxes, ha="center")
+    a1.scatter([1.0], [0.0], marker="*", s=180, color="tab:red", edgecolor="k", lw=0.6, zorder=5,
+               label=f"hot start (f = {f_hot:.4g}, {t_hot:.2g} s)")
+    a1.axhline(0, color="0.6", lw=0.8)
+    a1.set_xscale("log")
+    a1.set_xlabel("wall time relative to the hot start (×, log scale)")
+    a1.set_ylabel("objective above the hot start (%)")
+    a1.legend(fontsize=8, loc="best")
+    classes = summ.get("exit_classes", {})
+    names = [c for c, n in classes.items() if n] or list(classes)
+    colors = {"optimal": "tab:green", "acceptable": "yellowgreen", "iteration_limit": "tab:orange",
+              "time_limit": "goldenrod", "infeasible": "tab:red", "error": "tab:purple", "skipped": "0.6"}
+    counts = [classes[c] for c in names]
+    bars = a2.bar(range(len(names)), counts, color=[colors.get(c, "0.5") for c in names])
+    a2.bar_label(bars, fontsize=8)
+    a2.set_xticks(range(len(names)), [c.replace("_", "\n") for c in names], fontsize=8)
+    a2.set_ylabel("random starts")
+    a2.set_ylim(0, max(counts + [1]) * 1.2)
+    n = summ.get("n_starts", len(starts))
+    fig.suptitle(f"Phase II from {n} random starts vs the hot start — block {summ.get('block', '?')}, "
+                 f"{summ.get('muscles', '?')} muscles × {summ.get('samples', '?')} samples", fontsize=10)
+    return fig
+
+
+# ----------------------------------------------------------------------------- moments
+def plot_joint_moments(result: Result, dofs: Sequence[str] | None = None, *, timeline: GaitTimeline | None = None,
+                       guideline: float = RESERVE_GUIDELINE, ncols: int = 3, fig: Any = None, ax: Any = None) -> Any:
+    """Net joint moments from inverse dynamics vs the muscles' moments Σ R·F, with the reserve
+    moments and the ±``guideline``·peak band (default the muscle-driven dofs of the reference side)."""
+    tl = _timeline(result, timeline)
+    driven = muscle_driven_dofs(result)
+    if dofs is None:
+        side = [d for d in driven if tl.side in ("r", "l") and d.endswith("_" + tl.side)]
+        dofs = side or driven
+    unknown = [d for d in dofs if d not in result.dof_names]
+    if unknown:
+        raise PhysinvInputError(f"unknown dof(s) {unknown}; muscle-driven dofs: {driven}")
+    _one_panel(ax, len(dofs), "dofs")
+    if ax is not None:
+        fig, axes = ax.figure, [ax]
+    else:
+        ncols = max(1, min(ncols, len(dofs)))
+        fig = new_figure(fig, (3.6 * ncols, 2.6 * int(np.ceil(len(dofs) / ncols)) + 0.6))
+        axes = grid(fig, len(dofs), ncols)
+    for i, (a, d) in enumerate(zip(axes, dofs)):
+        n = result.dof_names.index(d)
+        x, tau = masked(tl, result.joint_moments[:, n])
+        _, mm = masked(tl, result.muscle_moments[:, n])
+        idx = [k for k, (nm, ad) in enumerate(zip(result.actuator_names, result.actuator_dofs)) if ad == d and is_reserve(nm)]
+        res = np.nan_to_num(result.actuator_force[:, idx]).sum(axis=1) if idx else np.zeros(result.time.size)
+        _, res = masked(tl, res)
+        peak = float(np.max(np.abs(tau))) if tau.size else 0.0
+        a.axhspan(-guideline * peak, guideline * peak, color="tab:red", alpha=0.12, lw=0,
+                  label=f"±{100 * guideline:.0f} % of peak moment (reserve guideline)")
+        a.plot(x, tau, color="k", lw=1.8, label="inverse dynamics")
+        a.plot(x, mm, color=PHASE1_COLOR, ls="--", lw=1.4, label="muscles Σ R·F")
+        a.plot(x, res, color=CLASSICAL_COLOR, lw=1.2, label="reserve")
+        pr = float(np.max(np.abs(res))) if res.size else 0.0
+        a.set_title(f"{d}\nreserve peak {pr:.2g} N·m ({100 * pr / peak if peak else 0:.2g} % of peak)", fontsize=8.5)
+        decorate(a, tl, labels=i < ncols)
+        if i % ncols == 0:
+            a.set_ylabel("moment (N·m)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    if ax is None:
+        fig.legend(handles, labels, loc="outside upper center", ncols=4, fontsize=8, frameon=False)
+    else:
+        ax.legend(fontsize=7)
+    return fig
+
+
+# ----------------------------------------------------------------------------- heat map
+def plot_activation_heatmap(result: Result, muscles: Sequence[str] | None = None, *,
+                            timeline: GaitTimeline | None = None, quantity: str = "activation",
+                            fig: Any = None) -> Any:
+    """Activation (or excitation) over muscles × % of gait cycle (or time), with a stance/swing
+    strip on top (default: the muscles of the reference side)."""
+    if quantity not in ("activation", "excitation"):
+        raise PhysinvInputError(f"heat map quantity must be 'activation' or 'excitation', got {quantity!r}")
+    tl = _timeline(result, timeline)
+    ms = list(muscles) if muscles is not None else side_muscles(result, tl.side)
+    cols = [result._muscle(m) for m in ms]
+    xs, V = tl.resample(np.nan_to_num(getattr(result, quantity)[:, cols]), n=201)
+    fig = new_figure(fig, (9.0, 0.15 * len(ms) + 1.8))
+    strip, hm = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [0.35, max(4.0, 0.15 * len(ms) * 4)]})
+    dx = (xs[1] - xs[0]) / 2
+    im = hm.imshow(V.T, aspect="auto", origin="upper", cmap="viridis", vmin=0, vmax=1, interpolation="nearest",
+                   extent=(xs[0] - dx, xs[-1] + dx, len(ms) - 0.5, -0.5))
+    hm.set_yticks(range(len(ms)), ms, fontsize=6.5 if len(ms) > 30 else 8)
+    for x, name, side in tl.event_marks():
+        if side == tl.side:
+            hm.axvline(x, color="w", lw=1.0, ls="-" if name == "HS" else "--")
+    hm.set_xlim(*tl.xlim)
+    hm.set_xlabel(tl.xlabel)
+    fig.colorbar(im, ax=[strip, hm], label=quantity, shrink=0.6, pad=0.01)
+    strip.set_yticks([])
+    for sp in strip.spines.values():
+        sp.set_visible(False)
+    spans = tl.stance_spans()
+    for a, b in spans:
+        strip.axvspan(a, b, color=STANCE_COLOR, lw=0)
+    lo, hi = tl.xlim
+    edges = [lo] + [v for s in spans for v in s] + [hi]
+    for a, b in zip(edges[:-1], edges[1:]):
+        if b - a <= 0:
+            continue
+        inside = any(abs(a - s0) < 1e-9 and abs(b - s1) < 1e-9 for s0, s1 in spans)
+        if (b - a) > 0.06 * (hi - lo):
+            strip.text((a + b) / 2, 0.5, f"{tl.side_label} stance" if inside else "swing", ha="center", va="center",
+                       fontsize=8, transform=strip.get_xaxis_transform())
+    strip.tick_params(labelbottom=False, bottom=False)
+    strip.set_title(f"{quantity} of {len(ms)} muscles", fontsize=10, loc="left")
+    return fig
+
+
+# ----------------------------------------------------------------------------- identification
+def _identification_object(ident: Any, duration_s: float = 3.0) -> Any:
+    """An ActivationIdentification (its own, or rebuilt from identification.json's dict: the
+    identified models simulated against the nonlinear model on one designed gait-like signal)."""
+    from physinv.linearize import ActivationIdentification
+
+    if isinstance(ident, ActivationIdentification):
+        return ident
+    from identification import LinearModel
+    from identification.design import burst_signals
+    from physinv.linearize import GAIT_BURSTS
+    from physinv.physiology import activation_model_from_dict, discretization
+
+    try:
+        fs, scheme = float(ident["fs"]), str(ident["scheme"])
+        model = activation_model_from_dict(ident["activation_model"])
+        cands = list(ident["models"])
+    except (KeyError, TypeError):
+        raise PhysinvInputError("identification entry must be an ActivationIdentification or a dict of "
+                                "identification.json ('fs', 'scheme', 'activation_model', 'models')") from None
+    ts = 1.0 / fs
+    u = burst_signals(1, max(int(duration_s * fs), 8), ts, rng=12345, **GAIT_BURSTS)
+    a = discretization.simulate(model, u.T, ts, scheme=scheme).T
+    models = {int(c["order"]): LinearModel(c["numerator"], c["denominator"], ts) for c in cands}
+    return ActivationIdentification(fs, scheme, dict(ident["activation_model"]), cands,
+                                    int(ident.get("preferred_order", min(models))), models, u, a,
+                                    str(ident.get("source", "?")))
+
+
+def plot_identification(ident: Any, *, fig: Any = None, ax: Any = None) -> Any:
+    """Nonlinear vs identified linear activation response (`ActivationIdentification.plot`), from
+    an ActivationIdentification or an entry of identification.json / ``Result.identification``."""
+    obj = _identification_object(ident)
+    err_ax = None
+    if ax is None:
+        fig = new_figure(fig, (8.5, 4.2))
+        ax, err_ax = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+    obj.plot(ax=ax)
+    rms = ", ".join(f"order {c['order']} {c['rms_validation']:.4f}" for c in obj.candidates)
+    am = obj.activation_model
+    ax.set_title("")
+    ax.set_title(f"activation identification at {obj.fs:g} Hz, {obj.scheme} ({am.get('model')}, "
+                 f"τ_act {am.get('tau_act')} s, τ_deact {am.get('tau_deact')} s)\nvalidation RMS: {rms}; "
+                 f"preferred order {obj.preferred_order}", fontsize=8.5, loc="left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    if err_ax is not None:
+        ax.set_xlabel("")
+        t = np.arange(obj.u_validation.shape[1]) / obj.fs
+        for order, m in sorted(obj.models.items()):
+            err_ax.plot(t, m.simulate(obj.u_validation[0]) - obj.a_validation[0], lw=1.2, ls="--",
+                        label=f"order {order}")
+        err_ax.axhline(0, color="0.6", lw=0.8)
+        err_ax.set_ylabel("linear −\nnonlinear")
+        err_ax.set_xlabel("time (s)")
+        err_ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return ax.figure
+
+
+# ----------------------------------------------------------------------------- GRF / events
+def plot_gait_events(result: Result, *, timeline: GaitTimeline | None = None, fig: Any = None, ax: Any = None) -> Any:
+    """Vertical ground reaction force of each foot (% body weight when the mass is known, else N)
+    with the detection threshold and the detected events."""
+    grf = result.extras.get("grf_vertical") if result.extras else None
+    if grf is None:
+        raise PhysinvInputError(f"result {result.name!r} has no vertical GRF (extras['grf_vertical']); import the "
+                                "trial with --external-loads to detect gait events")
+    tl = _timeline(result, timeline)
+    G = np.asarray(grf, float).reshape(result.time.size, -1)
+    mass = (result.provenance or {}).get("body_mass_kg")
+    scale, unit = (100.0 / (9.80665 * float(mass)), "% body weight") if mass else (1.0, "N")
+    if ax is None:
+        fig = new_figure(fig, (8.0, 2.8))
+        ax = fig.subplots()
+    bodies = list((result.provenance or {}).get("grf_body_names") or [f"foot {i}" for i in range(G.shape[1])])
+    for b in range(G.shape[1]):
+        x, g = masked(tl, G[:, b])
+        ax.plot(x, g * scale, lw=1.5, label=f"vertical GRF {bodies[b] if b < len(bodies) else b}")
+    thr = next(iter(tl.events.values())).threshold_n if tl.events else 20.0
+    ax.axhline(thr * scale, color="tab:red", lw=0.8, ls=":", label=f"threshold {thr:g} N")
+    decorate(ax, tl, labels=True)
+    ax.set_ylabel(f"force ({unit})")
+    ax.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=3, frameon=False)
+    ax.set_ylim(bottom=0, top=float(np.max(G)) * scale * 1.25 if np.max(G) > 0 else None)
+    return ax.figure
+
+
+# ----------------------------------------------------------------------------- generic
+def plot_quantity(result: Result, quantity: str = "activation", muscles: Sequence[str] | None = None, *,
+                  timeline: GaitTimeline | None = None, fig: Any = None, ax: Any = None) -> Any:
+    """Excitation, activation or force histories of ``muscles`` (default: the 6 muscles of the
+    reference side with the largest peak force) on the gait axis."""
+    if quantity not in QUANTITY_UNITS:
+        raise PhysinvInputError(f"quantity must be one of {sorted(QUANTITY_UNITS)}, got {quantity!r}")
+    tl = _timeline(result, timeline)
+    if muscles is None:
+        pool = side_muscles(result, tl.side)
+        peak = np.nan_to_num(result.force[:, [result._muscle(m) for m in pool]]).max(axis=0)
+        muscles = [pool[j] for j in np.argsort(-peak)[:6]]
+    if ax is None:
+        fig = new_figure(fig, (8.0, 3.4))
+        ax = fig.subplots()
+    arr = getattr(result, quantity)
+    for m in muscles:
+        x, v = masked(tl, arr[:, result._muscle(m)])
+        ax.plot(x, v, lw=1.4, label=m)
+    decorate(ax, tl, labels=True)
+    ax.set_ylabel(QUANTITY_UNITS[quantity])
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return ax.figure

@@ -1,0 +1,36 @@
+"""`physinv run` gives the same results from OpenSim inputs directly, from the problem file that
+`physinv import` writes, and from the embedded default trial (slow: OpenSim runs twice)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from physinv.cli import main
+from physinv.io.sto import read_table
+from tests.conftest import requires_opensim, shared_path
+
+
+@pytest.mark.slow
+@pytest.mark.opensim
+@requires_opensim
+def test_same_results_from_opensim_inputs_problem_file_and_demo(tmp_path):
+    d = shared_path("data", "opensim", "moco3dwalking")
+    inputs = ["--model", str(d / "subject_walk_scaled.osim"), "--coordinates", str(d / "coordinates.sto"),
+              "--external-loads", str(d / "grf_walk.xml"),
+              "--function-based-paths", str(d / "subject_walk_scaled_FunctionBasedPathSet.xml"),
+              "--import-rate", "100", "--t0", "0.48", "--t1", "1.61"]
+    common = ["--quiet", "--phases", "phase1,phase2"]
+    problem_file = tmp_path / "walk.npz"
+    assert main(["import", *inputs, "--output", str(problem_file)]) == 0
+    assert main(["run", str(problem_file), "--out", str(tmp_path / "from_file"), *common]) == 0
+    assert main(["run", *inputs, "--out", str(tmp_path / "direct"), *common]) == 0
+    assert main(["demo", "--out", str(tmp_path / "demo"), *common]) == 0
+    runs = {k: json.loads((tmp_path / k / "summary.json").read_text()) for k in ("from_file", "direct", "demo")}
+    acts = {k: read_table(tmp_path / k / "activations.sto").data for k in runs}
+    for k in ("direct", "demo"):
+        assert runs[k]["objective"] == pytest.approx(runs["from_file"]["objective"], rel=1e-6), k
+        np.testing.assert_allclose(acts[k], acts["from_file"], atol=1e-5, err_msg=k)
+    assert runs["direct"]["provenance"]["inputs"]["coordinates"]["sha256"] == \
+        runs["from_file"]["provenance"]["inputs"]["coordinates"]["sha256"]
