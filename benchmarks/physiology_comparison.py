@@ -69,10 +69,10 @@ def rates_of(spec: str) -> list[tuple[str, float | None]]:
     return out
 
 
-def fastest_change(model: Any, a: np.ndarray, ts: float, u: float, substeps: int = 20) -> np.ndarray:
-    """Activation after one sample from each a[k] with constant excitation u (RK4 of the exact ODE)."""
+def fastest_change(model: Any, a: np.ndarray, ts: float, u: np.ndarray, substeps: int = 20) -> np.ndarray:
+    """Activation after one sample from each a[k] with constant excitation u [J] (RK4 of the exact ODE)."""
     x = np.array(a, float)
-    uu = np.full_like(x, u)
+    uu = np.broadcast_to(np.asarray(u, float), x.shape)
     h = ts / substeps
     for _ in range(substeps):
         k1 = model.rate(x, uu)
@@ -86,26 +86,13 @@ def fastest_change(model: Any, a: np.ndarray, ts: float, u: float, substeps: int
 def feasibility(model: Any, a: np.ndarray, ts: float, u_min: np.ndarray) -> dict[str, Any]:
     """Where an activation history [K, J] changes faster than the dynamics allow over one sample."""
     a0, a1 = a[:-1], a[1:]
-    lo = fastest_change(model, a0, ts, 0.0) if np.all(u_min == 0) else fastest_change_vec(model, a0, ts, u_min)
-    hi = fastest_change(model, a0, ts, 1.0)
+    lo = fastest_change(model, a0, ts, u_min)
+    hi = fastest_change(model, a0, ts, np.ones_like(u_min))
     too_fast_fall = a1 < lo - 1e-6
     too_fast_rise = a1 > hi + 1e-6
     return {"fraction_samples_falling_too_fast": too_fast_fall.mean(axis=0),
             "fraction_samples_rising_too_fast": too_fast_rise.mean(axis=0),
             "max_fall_excess": np.maximum(lo - a1, 0).max(axis=0), "max_rise_excess": np.maximum(a1 - hi, 0).max(axis=0)}
-
-
-def fastest_change_vec(model: Any, a0: np.ndarray, ts: float, u_min: np.ndarray, substeps: int = 20) -> np.ndarray:
-    x = np.array(a0, float)
-    uu = np.broadcast_to(u_min, x.shape).astype(float)
-    h = ts / substeps
-    for _ in range(substeps):
-        k1 = model.rate(x, uu)
-        k2 = model.rate(x + 0.5 * h * k1, uu)
-        k3 = model.rate(x + 0.5 * h * k2, uu)
-        k4 = model.rate(x + h * k3, uu)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
 
 
 def fall_time(t: np.ndarray, F: np.ndarray, frac: float = 0.2) -> float:

@@ -175,6 +175,33 @@ class ContractionLinearization:
 
     model: AffineContraction
     rigid: np.ndarray  # [J] bool
+    problem: Problem = field(repr=False, default=None)  # type: ignore[assignment]
+    n_points: int = 11
+
+    def plot(self, muscle: str | int = 0, sample: int | None = None, ax: Any = None) -> Any:
+        """Nonlinear force F(a) (compliant static equilibrium) vs the fitted line at one sample,
+        and the R² over time of that muscle (matplotlib Axes pair)."""
+        import matplotlib.pyplot as plt
+
+        p = self.problem
+        j = p.muscle_index(muscle) if isinstance(muscle, str) else int(muscle)
+        r2 = self.model.r2[:, j]
+        k = int(np.argmin(r2)) if sample is None else int(sample)
+        if ax is None:
+            _, ax = plt.subplots(1, 2, figsize=(9, 3))
+        x = np.linspace(0.0, 1.0, 41)
+        sub = p.muscles.subset([j])
+        curve = compliant_static_force_curve(sub, p.lmt[k:k + 1, [j]], p.vmt[k:k + 1, [j]], n_points=x.size)
+        ax[0].plot(x, curve[0, 0], "k", lw=2, label="compliant equilibrium")
+        ax[0].plot(x, self.model.offset[k, j] + self.model.slope[k, j] * x, "--", label=f"line (R² {r2[k]:.4f})")
+        ax[0].set_xlabel("activation a")
+        ax[0].set_ylabel("tendon force (N)")
+        ax[0].set_title(f"{p.muscle_names[j]} at t = {p.time[k]:.3f} s")
+        ax[0].legend(fontsize=8)
+        ax[1].plot(p.time, r2, "k")
+        ax[1].set_xlabel("time (s)")
+        ax[1].set_ylabel("R² of the line")
+        return ax
 
     def r2_summary(self) -> dict[str, float]:
         """R² over the compliant muscles' (sample, muscle) lines (rigid ones are exact)."""
@@ -206,4 +233,4 @@ def linearize_contraction(problem: Problem, *, n_points: int = 11, compliant: bo
         curve = compliant_static_force_curve(sub, problem.lmt[:, cols], problem.vmt[:, cols], n_points=n_points)
         fit = fit_lines(x, curve)
         v[:, cols], w[:, cols], r2[:, cols] = fit.v, fit.w, fit.r2
-    return ContractionLinearization(AffineContraction(v, w, r2), rigid)
+    return ContractionLinearization(AffineContraction(v, w, r2), rigid, problem, n_points)

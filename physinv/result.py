@@ -8,7 +8,7 @@ from __future__ import annotations
 import html
 import json
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -195,6 +195,21 @@ class Result:
                 "<table><tr><th>block</th><th>muscles</th><th>samples</th><th>status</th><th>Phase I s</th>"
                 "<th>Phase II s</th><th>iterations</th><th>objective</th><th>max reserve</th><th>worst residual</th></tr>"
                 f"{rows}</table></div>")
+
+    # ---------------------------------------------------------------- plots
+    def plot(self, kind: str = "activation", muscles: Sequence[str] | None = None, ax: Any = None) -> Any:
+        """One matplotlib figure of this result, on the gait axis (% of cycle, or time with the
+        gait events for partial cycles), with stance shaded. Returns the Figure.
+
+        ``kind``: "excitation", "activation", "force" (histories of ``muscles``, default the 6
+        strongest of the EMG's side), "emg" (excitations vs EMG, [P08] Fig. 3; ``muscles`` = EMG
+        channels), "classical" (physiological vs classical forces, Fig. 4), "moments" (joint
+        moments with reserves; ``muscles`` = dofs), "heatmap", "identification", "gait" (GRF
+        and events). ``ax`` draws one panel into an existing Axes. See physinv.report.plots.
+        """
+        from physinv.report.plots import plot_result
+
+        return plot_result(self, kind, muscles, ax)
 
     # ---------------------------------------------------------------- conversions
     def to_dataframe(self, quantity: str = "activation"):

@@ -86,6 +86,8 @@ class LocalExecutor:
         self.preload = tuple(preload)
         self.generation = 0
         self._dirty = False
+        self._closed = False
+        self._known: dict[int, Any] = {}  # pid -> multiprocessing.Process of every pool so far
         self._pool = self._new_pool()
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
@@ -106,10 +108,33 @@ class LocalExecutor:
         if self._dirty:
             self.recover()
         try:
-            return self._pool.submit(fn, *args)
+            fut = self._pool.submit(fn, *args)
         except cf.process.BrokenProcessPool:
             self.recover()
-            return self._pool.submit(fn, *args)
+            fut = self._pool.submit(fn, *args)
+        self._remember_processes()
+        return fut
+
+    def _remember_processes(self) -> None:
+        # ProcessPoolExecutor keeps its processes in the private ``_processes``; without it every
+        # lost task is a crash suspect (see ``crashed``).
+        self._known.update(getattr(self._pool, "_processes", None) or {})
+
+    def crashed(self, pid: int | None, timeout_s: float = 5.0) -> bool | None:
+        """Did worker ``pid`` die by itself (True) or was it stopped because another one did (False)?
+
+        When a worker dies, ProcessPoolExecutor terminates the others (SIGTERM); the one that
+        died first exited otherwise (segfault, out-of-memory SIGKILL, os._exit). None: unknown.
+        """
+        proc = self._known.get(int(pid)) if pid else None
+        if proc is None:
+            return None
+        end = time.monotonic() + timeout_s
+        while proc.exitcode is None and time.monotonic() < end:
+            time.sleep(0.05)
+        if proc.exitcode is None:
+            return None
+        return proc.exitcode != -signal.SIGTERM
 
     def recover(self) -> None:
         """Replace a broken pool (its futures all fail with BrokenProcessPool and are resubmitted)."""
@@ -122,7 +147,9 @@ class LocalExecutor:
         futures = list(futures)
         if not futures:
             return set()
-        return set(cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED).done)
+        done = set(cf.wait(futures, timeout=timeout, return_when=cf.FIRST_COMPLETED).done)
+        self._remember_processes()
+        return done
 
     def outcome(self, future: cf.Future) -> Outcome:
         try:
@@ -143,10 +170,14 @@ class LocalExecutor:
         return "task abandoned"
 
     def close(self, kill: bool = False) -> None:
-        """Stop the workers (``kill``: at once, abandoning running tasks)."""
+        """Stop the workers (``kill``: at once, abandoning running tasks); idempotent."""
+        if self._closed:
+            return
+        self._closed = True
         if kill:
-            for p in list(getattr(self._pool, "_processes", {}).values()):
-                if p.pid:
+            self._remember_processes()
+            for p in list(self._known.values()):
+                if p.pid and p.exitcode is None:
                     kill_process_tree(p.pid)
         self._pool.shutdown(wait=True, cancel_futures=True)
 
@@ -182,6 +213,7 @@ class DaskExecutor:
             raise PhysinvInputError(f"cannot connect to the Dask scheduler at {address!r}: {exc}; start one "
                                     "(dask scheduler / dask worker) or leave out --scheduler") from None
         self.address = self.client.scheduler.address
+        self._closed = False
         if preload:
             self.client.run(preload_modules, list(preload))
 
@@ -235,7 +267,15 @@ class DaskExecutor:
         except Exception as exc:  # noqa: BLE001 - no nanny, or the worker left
             return f"task cancelled; worker {worker} could not be restarted ({type(exc).__name__}), it runs on"
 
+    def crashed(self, pid: int | None, timeout_s: float = 5.0) -> bool | None:
+        """Unknown on Dask (the scheduler retries tasks of dead workers itself)."""
+        return None
+
     def close(self, kill: bool = False) -> None:
+        """Disconnect (the scheduler drops this client's queued tasks); close our LocalCluster; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
         try:
             self.client.close(timeout=10)
         finally:

@@ -165,7 +165,8 @@ def supervise(tasks: list[Task], executor: Any, *, on_done: Callable[[TaskOutcom
                                          "any task (cannot start? out of memory?)", r.attempts + 1, None, r.marker))
                     lost = []
             for r in lost:
-                victim = r.generation in killed_generations
+                victim = r.generation in killed_generations or \
+                    executor.crashed((r.marker or {}).get("pid")) is False
                 if r.started is None or victim:
                     pending.appendleft((r.task, r.attempts))
                 elif r.attempts + 1 < MAX_ATTEMPTS:

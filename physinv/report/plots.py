@@ -33,7 +33,7 @@ from physinv.result import Result
 
 __all__ = ["plot_excitation_vs_emg", "plot_classical_vs_physiological", "plot_random_starts", "plot_joint_moments",
            "plot_activation_heatmap", "plot_identification", "plot_gait_events", "plot_quantity", "default_fig4_muscles",
-           "side_muscles", "PHASE2_COLOR", "PHASE1_COLOR", "CLASSICAL_COLOR"]
+           "side_muscles", "plot_result", "PLOT_KINDS", "PHASE2_COLOR", "PHASE1_COLOR", "CLASSICAL_COLOR"]
 
 PHASE2_COLOR = "k"
 PHASE1_COLOR = "tab:blue"
@@ -407,3 +407,30 @@ def plot_quantity(result: Result, quantity: str = "activation", muscles: Sequenc
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     return ax.figure
+
+
+PLOT_KINDS = ("excitation", "activation", "force", "emg", "classical", "moments", "heatmap", "identification", "gait")
+
+
+def plot_result(result: Result, kind: str = "activation", muscles: Sequence[str] | None = None, ax: Any = None) -> Any:
+    """``Result.plot``: one figure of ``kind`` (see :data:`PLOT_KINDS`); ``muscles`` selects the
+    muscles (the EMG channels for "emg", the dofs for "moments"); ``ax`` draws a single panel."""
+    if kind in QUANTITY_UNITS:
+        return plot_quantity(result, kind, muscles, ax=ax)
+    if kind == "emg":
+        return plot_excitation_vs_emg(result, muscles, ax=ax)
+    if kind == "classical":
+        return plot_classical_vs_physiological(result, muscles, ax=ax)
+    if kind == "moments":
+        return plot_joint_moments(result, muscles, ax=ax)
+    if kind == "heatmap":
+        if ax is not None:
+            raise PhysinvInputError("kind 'heatmap' draws its own two panels (stance strip and map); leave ax=None")
+        return plot_activation_heatmap(result, muscles)
+    if kind == "identification":
+        if not result.identification:
+            raise PhysinvInputError(f"result {result.name!r} has no identification (Phase I did not run)")
+        return plot_identification(result.identification[0], ax=ax)
+    if kind == "gait":
+        return plot_gait_events(result, ax=ax)
+    raise PhysinvInputError(f"unknown plot kind {kind!r}; choose one of {list(PLOT_KINDS)}")
