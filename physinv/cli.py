@@ -7,6 +7,7 @@
     physinv identify --fs 60 [--emg FILE] [--json]  identified linear activation models
     physinv inspect FILE                            what a problem file contains
     physinv report OUTDIR [OUTDIR ...] [--batch-out FILE]   OUTDIR/report.html (+ a batch page for several)
+    physinv joint-loads OUTDIR [--shared DIR | --model M.osim --coordinates Q.sto ...]   joint reaction forces (OpenSim)
     physinv batch MANIFEST --out DIR [--scheduler ADDRESS] [--workers N] [--time-limit S] [--report]
     physinv random-starts PROBLEM --starts N --chunk C --out DIR [--scheduler ADDRESS]
 
@@ -47,7 +48,9 @@ def _add_solve_options(p: argparse.ArgumentParser, report: bool = False) -> None
     g.add_argument("--actuator-weight", type=float, default=None,
                    help="weight of the squared actuator controls (reserves, residuals, coordinate actuators); default 1")
     g.add_argument("--emg-weight", type=float, default=0.0,
-                   help="EMG tracking weight on muscles with EMG: adds Σ(u − EMG)² (default 0 = off)")
+                   help="EMG tracking weight on muscles with EMG: adds Σ(u − EMG)² (default 0 = off). On the "
+                        "embedded trial 1 raises the median EMG correlation from 0.61 to 0.76 with reserves < 0.2 %% of "
+                        "peak moments; 3 and more drive muscles to full activation")
     g.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
                    help="resample the problem to this rate (Hz) before solving (default: the problem's own)")
     g.add_argument("--t0", type=float, default=None, help="start of the time range (s)")
@@ -188,11 +191,59 @@ def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None)
     else:
         print(result.table())
         print(f"wrote {out}/ in {wall:.2f} s (status {result.status})")
+    if getattr(args, "joint_loads", False):
+        _joint_loads(out, args)
     if getattr(args, "report", False):
         path = _write_reports([out], quiet=args.quiet)[0]
         if not args.json:
             print(f"wrote {path}")
     return 0 if result.success else 2
+
+
+def _add_joint_load_options(p: argparse.ArgumentParser, flag: bool) -> None:
+    """--joint-loads (run/demo) or the joint-loads command's options; --shared for both."""
+    g = p.add_argument_group("joint loads (needs pip install 'physinv[opensim]')")
+    if flag:
+        g.add_argument("--joint-loads", action="store_true",
+                       help="also compute hip, knee and ankle joint reaction forces with OpenSim's JointReaction "
+                            "(physiological and classical inverse): DIR/joint_reactions.csv/.json/.png, same as "
+                            "`physinv joint-loads DIR`")
+    g.add_argument("--shared", default=None, metavar="DIR",
+                   help="folder holding data/opensim/... for inputs recorded as shared/... (the embedded demo trial); "
+                        "default: $PHYSINV_SHARED, ../shared, ./shared")
+
+
+def _joint_loads(out: Path, args: argparse.Namespace) -> None:
+    """joint_reactions.csv/.json/.png in the run folder ``out`` (OpenSim worker; inputs from the provenance
+    unless --model/--coordinates/... are given)."""
+    from physinv.io.opensim.joint_reactions import DEFAULT_JOINTS, joint_reactions_for_run
+
+    say = _progress_printer(getattr(args, "quiet", False))
+    if say:
+        say(f"joint reaction forces for {out} (OpenSim AnalyzeTool + JointReaction)")
+    joints = getattr(args, "joints", None)
+    joint_list = tuple(j.strip() for j in joints.split(",") if j.strip()) if joints else DEFAULT_JOINTS
+    res = joint_reactions_for_run(
+        out, shared=getattr(args, "shared", None), model=getattr(args, "model", None),
+        coordinates=getattr(args, "coordinates", None), external_loads=getattr(args, "external_loads", None),
+        function_based_paths=getattr(args, "function_based_paths", None),
+        joints=joint_list, express_in=getattr(args, "express_in", None) or "child", body_mass_kg=getattr(args, "body_mass", None),
+        plot=not getattr(args, "no_plot", False), keep_workdir=getattr(args, "keep_workdir", None))
+    if getattr(args, "json", False) and getattr(args, "func", None) is cmd_joint_loads:
+        print(json.dumps(json.loads((out / "joint_reactions.json").read_text()), indent=1))
+    elif not getattr(args, "json", False):
+        print(res.table_text())
+        print(f"wrote {out / 'joint_reactions.csv'} and joint_reactions.json"
+              + ("" if getattr(args, "no_plot", False) else " and joint_reactions.png")
+              + f" ({res.info['timings_s']['total']:.1f} s)")
+
+
+def cmd_joint_loads(args: argparse.Namespace) -> int:
+    out = Path(args.dir)
+    if not (out / "summary.json").is_file():
+        raise PhysinvError(f"{out}: no summary.json; give an output folder of physinv demo/run (--out DIR)")
+    _joint_loads(out, args)
+    return 0
 
 
 def _write_reports(dirs: Sequence[Path], quiet: bool = True) -> list[Path]:
@@ -356,12 +407,14 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Runs identification, Phase I, Phase II and the classical inverse on the embedded "
                                    "80-muscle walking trial and writes the output files.")
     _add_solve_options(p, report=True)
+    _add_joint_load_options(p, flag=True)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("run", help="solve a problem file or OpenSim inputs",
                        description="Solve a problem file (.npz from `physinv import`) or OpenSim inputs directly.")
     p.add_argument("problem", nargs="?", help="problem file (.npz)")
     _add_import_options(p, required=False)
     _add_solve_options(p, report=True)
+    _add_joint_load_options(p, flag=True)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("import", help="OpenSim model + kinematics (+ GRF, EMG) -> problem file",
                        description="Runs OpenSim in its own process and writes a problem file.")
@@ -398,6 +451,35 @@ def build_parser() -> argparse.ArgumentParser:
                    help="batch summary page (default with several folders: batch_report.html in their common parent)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("joint-loads", help="hip, knee and ankle joint reaction forces of a run folder (needs OpenSim)",
+                       description="Runs OpenSim's AnalyzeTool with a JointReaction analysis on the muscle and actuator "
+                                   "forces of a physinv output folder (physiological and classical inverse), on the model "
+                                   "processed as at import but with its geometric muscle paths, and writes "
+                                   "OUTDIR/joint_reactions.csv (N and body weights), joint_reactions.json (peaks, frames, "
+                                   "force check) and joint_reactions.png. Inputs come from the run's provenance; for the "
+                                   "embedded demo trial they live in ../shared (or give --shared DIR, or the files).")
+    p.add_argument("dir", metavar="OUTDIR", help="output folder of physinv demo/run")
+    g = p.add_argument_group("OpenSim inputs (default: the run's provenance)")
+    g.add_argument("--model", help="model .osim the run's problem was imported from")
+    g.add_argument("--coordinates", help="kinematics .sto/.mot of the import")
+    g.add_argument("--external-loads", help="ExternalLoads .xml of the import")
+    g.add_argument("--function-based-paths",
+                   help="FunctionBasedPathSet .xml of the import (only for the force check; the reactions use the "
+                        "geometric paths)")
+    _add_joint_load_options(p, flag=False)
+    p.add_argument("--joints", default=None, metavar="J1,J2,...",
+                   help="joints of the model (default hip_r,walker_knee_r,ankle_r,hip_l,walker_knee_l,ankle_l)")
+    p.add_argument("--express-in", default="child", metavar="FRAME",
+                   help="frame of the Fx/Fy/Fz components: child (default: femur, tibia, talus), parent, ground or a "
+                        "body name; the resultant does not depend on it")
+    p.add_argument("--body-mass", type=float, default=None, metavar="KG",
+                   help="body mass for body weights (default: the run's provenance, else the model's mass)")
+    p.add_argument("--keep-workdir", default=None, metavar="DIR",
+                   help="keep OpenSim's files (jr_setup.xml for opensim-cmd run-tool, model, states, forces, log) here")
+    p.add_argument("--no-plot", action="store_true", help="do not write joint_reactions.png")
+    p.add_argument("--json", action="store_true", help="print joint_reactions.json")
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
+    p.set_defaults(func=cmd_joint_loads)
     p = sub.add_parser("batch", help="solve every trial of a manifest (CSV/YAML), resumable, locally or on Dask",
                        description="Runs every trial of MANIFEST (one trial per row: id, problem file or OpenSim "
                                    "inputs, settings; see docs/batch.md) into DIR/trials/, with DIR/summary.csv and "

@@ -16,6 +16,7 @@ import hashlib
 import json
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -30,6 +31,21 @@ from physinv.physiology.contraction import MuscleParameters
 SCHEMA = "physinv.problem"
 SCHEMA_VERSION = 1
 UNIFORM_TIME_RTOL = 1e-6
+
+# Plausibility limits (SI units): values beyond them mean wrong units, not a human. Errors say so.
+MAX_ABS_JOINT_MOMENT = 1e6
+"""|joint moment| above this (N·m, or N for translational dofs) is refused: units look wrong (N·mm?)."""
+MAX_ABS_MOMENT_ARM_M = 1.0
+"""|moment arm| above this (m; 1 for translational dofs, which cannot exceed it) is refused (mm or cm?)."""
+MAX_LMT_M = 5.0
+"""Musculotendon length above this (m) is refused (mm or cm?)."""
+MAX_ABS_VMT_M_S = 100.0
+"""|musculotendon lengthening speed| above this (m/s) is refused (mm/s?)."""
+IDLE_MOMENT_ARM_M = 1e-6
+"""A muscle whose |moment arm| never exceeds this (m) about any dof is idle: it cannot produce any
+joint moment. ``Problem.build`` removes idle muscles with a PhysinvDataWarning (recorded in
+``provenance['dropped_idle_muscles']``); a Problem holding one is invalid. Same threshold as
+``physinv.blocks.MOMENT_ARM_TOLERANCE_M`` (a muscle "crosses" a dof above it)."""
 
 UNITS = {
     "time": "s",
@@ -216,31 +232,83 @@ class Problem:
         provenance: Mapping[str, Any] | None = None,
         extras: Mapping[str, Any] | None = None,
     ) -> "Problem":
-        """Build and validate a problem; scalars broadcast to every muscle."""
+        """Build and validate a problem; scalars broadcast to every muscle.
+
+        Repair (with a `PhysinvDataWarning`): muscles with zero moment arms about every dof at every
+        sample (see `IDLE_MOMENT_ARM_M`) are removed, and listed in ``provenance['dropped_idle_muscles']``.
+        """
         J = len(muscle_names)
-        per_muscle = lambda x: _frozen(np.broadcast_to(np.asarray(x, float), (J,)))  # noqa: E731
+
+        def per_muscle(name: str, x: Any) -> np.ndarray:
+            arr = _numeric(name, x)
+            try:
+                return _frozen(np.broadcast_to(arr, (J,)))
+            except ValueError:
+                raise PhysinvInputError(f"{name} must be a scalar or have one value per muscle ({J}), "
+                                        f"got shape {arr.shape}") from None
+
         p = Problem(
-            time=_frozen(time),
+            time=_numeric("time", time),
             dof_names=tuple(str(s) for s in dof_names),
             muscle_names=tuple(str(s) for s in muscle_names),
-            moment_arms=_frozen(moment_arms),
-            joint_moments=_frozen(joint_moments),
-            lmt=_frozen(lmt),
-            vmt=_frozen(vmt),
+            moment_arms=_numeric("moment_arms", moment_arms),
+            joint_moments=_numeric("joint_moments", joint_moments),
+            lmt=_numeric("lmt", lmt),
+            vmt=_numeric("vmt", vmt),
             muscles=muscles,
-            activation_time_constant=per_muscle(activation_time_constant),
-            deactivation_time_constant=per_muscle(deactivation_time_constant),
-            min_excitation=per_muscle(min_excitation),
-            max_excitation=per_muscle(max_excitation),
+            activation_time_constant=per_muscle("activation_time_constant", activation_time_constant),
+            deactivation_time_constant=per_muscle("deactivation_time_constant", deactivation_time_constant),
+            min_excitation=per_muscle("min_excitation", min_excitation),
+            max_excitation=per_muscle("max_excitation", max_excitation),
             actuators=actuators if actuators is not None else Actuators.empty(),
             emg=emg,
             dof_types=tuple(dof_types) if dof_types is not None else ("rotational",) * len(dof_names),
             name=name,
             provenance=dict(provenance or {}),
-            extras={k: _frozen(v) for k, v in (extras or {}).items()},
+            extras={k: _numeric(f"extra series {k!r}", v) for k, v in (extras or {}).items()},
         )
+        p = p._without_idle_muscles()
         p.validate()
         return p
+
+    def idle_muscles(self) -> list[str]:
+        """Muscles whose |moment arm| never exceeds `IDLE_MOMENT_ARM_M` about any dof (finite arrays only)."""
+        R = self.moment_arms
+        if R.ndim != 3 or R.shape[2] != self.n_muscles or R.shape[0] == 0 or not np.all(np.isfinite(R)):
+            return []
+        peak = np.abs(R).max(axis=(0, 1)) if R.shape[1] else np.zeros(R.shape[2])
+        return [self.muscle_names[j] for j in np.flatnonzero(peak <= IDLE_MOMENT_ARM_M)]
+
+    def _without_idle_muscles(self) -> "Problem":
+        idle = self.idle_muscles()
+        if not idle:
+            return self
+        if len(idle) == self.n_muscles:
+            raise PhysinvInputError(
+                f"problem {self.name!r}: every muscle has zero moment arms (|r| <= {IDLE_MOMENT_ARM_M} m) about every "
+                f"dof {list(self.dof_names)[:8]} at every sample: no muscle can produce a joint moment. Check the "
+                "model's coordinates (locked? not the ones the muscles cross?) and the moment-arm units (m)")
+        import warnings
+
+        from physinv.io.sto import PhysinvDataWarning
+
+        warnings.warn(
+            f"problem {self.name!r}: {len(idle)} muscle(s) have zero moment arms (|r| <= {IDLE_MOMENT_ARM_M} m) about "
+            f"every dof at every sample and were removed (they cannot produce any joint moment): {idle[:10]}"
+            + (" ..." if len(idle) > 10 else "") + ". If they should cross a dof, check the model's coordinates.",
+            PhysinvDataWarning, stacklevel=3)
+        keep = [j for j, m in enumerate(self.muscle_names) if m not in set(idle)]
+        try:
+            sub = self.subset(muscles=keep, actuators=list(range(len(self.actuators))))
+        except (IndexError, ValueError):
+            return self  # inconsistent shapes: validate() names them
+        prov = dict(self.provenance)
+        prov["dropped_idle_muscles"] = list(prov.get("dropped_idle_muscles", [])) + idle
+        emg = self.emg
+        if emg is not None:  # keep every channel (its data is the input); unmap the dropped muscles
+            mmap = {c: tuple(m for m in ms if m not in set(idle)) for c, ms in emg.muscle_map.items()}
+            emg = EMG(emg.channels, emg.data, {c: ms for c, ms in mmap.items() if ms})
+        return dataclasses.replace(sub, provenance=prov, emg=emg)
 
     # ------------------------------------------------------------------ shape helpers
     @property
@@ -342,6 +410,13 @@ class Problem:
             raise PhysinvInputError(
                 f"lmt must be positive (m): muscle {self.muscle_names[j]!r} at t = {self.time[k]:.6g} s has {self.lmt[k, j]:.6g}"
             )
+        self._check_units()
+        idle = self.idle_muscles()
+        if idle:
+            raise PhysinvInputError(
+                f"muscle(s) {idle[:10]} have zero moment arms (|r| <= {IDLE_MOMENT_ARM_M} m) about every dof at every "
+                "sample: they cannot produce any joint moment. Problem.build removes them with a warning; remove them "
+                "(Problem.subset) before Problem.replace")
         if self.muscles.n_muscles != J:
             raise PhysinvInputError(f"muscle parameters are for {self.muscles.n_muscles} muscles, the problem has {J}")
         for name in ("activation_time_constant", "deactivation_time_constant"):
@@ -391,6 +466,31 @@ class Problem:
         for k, v in self.extras.items():
             if v.shape[:1] != (K,):
                 raise PhysinvInputError(f"extra series {k!r} must have K={K} rows, got shape {v.shape}")
+
+    def _check_units(self) -> None:
+        """Refuse magnitudes no human produces: they mean wrong units (the limits are module constants)."""
+        checks = (
+            ("joint_moments", np.abs(self.joint_moments), MAX_ABS_JOINT_MOMENT, ("time", "dof"),
+             "N·m (N for translational dofs)", "N·mm instead of N·m, or a model scaled wrongly"),
+            ("moment_arms", np.abs(self.moment_arms), MAX_ABS_MOMENT_ARM_M, ("time", "dof", "muscle"),
+             "m", "mm or cm instead of m"),
+            ("lmt", self.lmt, MAX_LMT_M, ("time", "muscle"), "m", "mm or cm instead of m"),
+            ("vmt", np.abs(self.vmt), MAX_ABS_VMT_M_S, ("time", "muscle"), "m/s", "mm/s instead of m/s"),
+        )
+        for name, mag, limit, axes, unit, guess in checks:
+            bad = np.argwhere(mag > limit)
+            if not bad.size:
+                continue
+            idx = bad[0]
+            where = []
+            for ax, i in zip(axes, idx):
+                where.append(f"t = {self.time[i]:.6g} s" if ax == "time" else
+                             f"dof {self.dof_names[i]!r}" if ax == "dof" else f"muscle {self.muscle_names[i]!r}")
+            value = getattr(self, name)[tuple(idx)]
+            raise PhysinvInputError(
+                f"{name} is {value:.4g} {unit} at {', '.join(where)} ({len(bad)} value(s) beyond {limit:g} {unit}): "
+                f"no human joint or muscle comes near it, so the units look wrong ({guess}?). Convert the input to "
+                "SI units")
 
     def _check_finite(self, name: str, arr: np.ndarray, axes: tuple[str, ...]) -> None:
         bad = np.argwhere(~np.isfinite(arr))
@@ -581,10 +681,12 @@ class Problem:
         if not path.exists():
             raise PhysinvInputError(f"problem file not found: {path}")
         try:
-            with np.load(path, allow_pickle=False) as z:
+            with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
-        except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        except (zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error, KeyError) as exc:
             raise PhysinvInputError(f"{path} is not a readable problem file (corrupt or truncated?): {exc}") from None
+        except AttributeError as exc:  # np.load on bytes that are neither .npy nor .npz
+            raise PhysinvInputError(f"{path} is not a readable problem file (not an .npz archive): {exc}") from None
         if "header" not in arrays:
             if "moment_arm" in arrays and "muscle_names" in arrays:
                 return Problem.from_bundle(arrays, name=path.stem, source=str(path))
@@ -598,9 +700,14 @@ class Problem:
             header = json.loads(str(arrays["header"]))
         except (KeyError, json.JSONDecodeError) as exc:
             raise PhysinvInputError(f"{source}: unreadable header ({exc})") from None
+        if not isinstance(header, dict):
+            raise PhysinvInputError(f"{source}: the header is not a JSON object; not a physinv problem file")
         if header.get("schema") != SCHEMA:
             raise PhysinvInputError(f"{source}: schema {header.get('schema')!r} is not {SCHEMA!r}")
-        if int(header.get("schema_version", -1)) > SCHEMA_VERSION:
+        version = header.get("schema_version", -1)
+        if not isinstance(version, int) or isinstance(version, bool):
+            raise PhysinvInputError(f"{source}: schema_version {version!r} is not an integer; not a physinv problem file")
+        if version > SCHEMA_VERSION:
             raise PhysinvInputError(
                 f"{source}: schema version {header['schema_version']} is newer than this physinv "
                 f"({SCHEMA_VERSION}); upgrade physinv"
@@ -630,6 +737,11 @@ class Problem:
             )
         except KeyError as exc:
             raise PhysinvInputError(f"{source}: problem file lacks array {exc.args[0]!r} (truncated or older format?)") from None
+        except PhysinvInputError:
+            raise
+        except (TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise PhysinvInputError(f"{source}: malformed problem file ({type(exc).__name__}: {exc}); write it again "
+                                    "with Problem.save or `physinv import`") from None
 
     @staticmethod
     def from_bundle(bundle: Mapping[str, np.ndarray] | str | os.PathLike, *, name: str | None = None,
@@ -701,6 +813,11 @@ class Problem:
             )
         except KeyError as exc:
             raise PhysinvInputError(f"bundle {source or ''} lacks array {exc.args[0]!r}") from None
+        except PhysinvInputError:
+            raise
+        except (TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise PhysinvInputError(f"bundle {source or ''} is malformed ({type(exc).__name__}: {exc}); export it "
+                                    "again") from None
 
     def describe(self) -> str:
         """A short human-readable account of what the problem contains."""
@@ -721,6 +838,14 @@ class Problem:
         if self.provenance:
             lines.append(f"  provenance: {json.dumps(to_jsonable(dict(self.provenance)))[:300]}")
         return "\n".join(lines)
+
+
+def _numeric(name: str, x: Any) -> np.ndarray:
+    """A frozen float64 copy of ``x``; PhysinvInputError naming ``name`` when it is not numeric."""
+    try:
+        return _frozen(x)
+    except (TypeError, ValueError) as exc:
+        raise PhysinvInputError(f"{name} must be numeric (float) values, got {type(x).__name__}: {exc}") from None
 
 
 def _dims(shape: tuple[int, ...]) -> str:

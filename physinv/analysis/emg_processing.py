@@ -149,7 +149,7 @@ def normalize(x: np.ndarray, reference: Sequence[float] | np.ndarray, channel_na
     bad = np.flatnonzero(~(np.isfinite(ref) & (ref > 0)))
     if bad.size:
         name = channel_names[bad[0]] if channel_names is not None else f"#{bad[0]}"
-        raise PhysinvInputError(f"{where}: channel {name!r} has reference {ref[bad[0]]!r} for normalization; it must be "
+        raise PhysinvInputError(f"{where}: channel {name!r} has reference {float(ref[bad[0]])!r} for normalization; it must be "
                                 "> 0 (a flat or missing channel: drop it or give its reference value)")
     return X / ref[None, :]
 

@@ -5,8 +5,9 @@ Chunk i is one task calling ``run_random_starts(..., start_indices=[...])`` (sta
 ``seed + s``, so a chunk gives the same points wherever and whenever it runs); it writes
 ``DIR/chunks/chunk_XXXX.json`` atomically. A rerun reuses every chunk file of the same study key
 and start indices and computes only the others; raising N later reuses the chunks already done.
-The merged result is ``DIR/summary.json`` (``RandomStartStudy.summary()`` over all starts, the hot
-start of the first chunk) and ``DIR/starts.csv`` (one row per start).
+The merged result is ``DIR/summary.json`` (``RandomStartStudy.summary()`` over all starts; every
+chunk recomputes the hot start, the one of median wall time is kept) and ``DIR/starts.csv`` (one
+row per start).
 
 The study key hashes the problem file's sha256, the problem transforms, the settings, block,
 seed, per-start time limit and chunk size; ``DIR/study.json`` records it, and a run whose key
@@ -159,6 +160,10 @@ def run_chunked_random_starts(problem: str | Path, out: str | Path, *, starts: i
         raise PhysinvInputError(f"output folder {out} cannot be created: {exc}; choose another --out") from None
     t_start = time.perf_counter()
     with folder_lock(out):
+        from physinv.batch.runner import remove_stale_temporaries
+
+        remove_stale_temporaries(out)
+        remove_stale_temporaries(out / CHUNKS_FOLDER)
         _check_study(out, key)
         study_meta = {"key": key, "problem": str(problem.resolve()), "problem_sha256": sha, "transforms": transforms,
                       "settings": settings.to_dict(), "block": block, "seed": seed, "time_limit_s": time_limit_s,
@@ -260,6 +265,10 @@ def merge_chunks(out: Path, key: str, plan: list[tuple[int, ...]], *, time_limit
         return StartOutcome(**vals)
 
     first = have[0][1]
+    # Every chunk recomputes the hot start (same point, same objective); keep the one of median wall
+    # time, so one chunk's cold-process overhead does not skew the time ratios.
+    hots = sorted((d["hot"] for _, d in have), key=lambda h: (h.get("wall_s") is None, h.get("wall_s") or 0.0))
+    hot = hots[(len(hots) - 1) // 2]
     starts = []
     for i, d in have:
         for s in d["starts"]:
@@ -269,7 +278,7 @@ def merge_chunks(out: Path, key: str, plan: list[tuple[int, ...]], *, time_limit
     rows.sort(key=lambda r: r["start"])
     m = first["meta"]
     study = RandomStartStudy(m["block"], m["muscles"], m["samples"], m["sample_rate_hz"], m["phase1_s"],
-                             outcome(first["hot"]), starts, time_limit_s=time_limit_s, seed=seed)
+                             outcome(hot), starts, time_limit_s=time_limit_s, seed=seed)
     return {"summary": study.summary(), "rows": rows, "chunks_done": len(have),
             "chunks_missing": [i for i, d in docs if d is None]}
 

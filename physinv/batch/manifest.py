@@ -4,8 +4,8 @@ Columns (CSV header, or YAML keys):
 
 * ``id`` (required, unique): letters, digits, ``_``, ``-``, ``.``; names the trial's output folder.
 * inputs, one of: ``problem`` (a problem file ``.npz``), or ``model`` + ``coordinates`` with optional
-  ``external_loads`` and ``emg`` (OpenSim inputs, imported in the worker). Relative paths are
-  relative to the manifest's folder.
+  ``external_loads``, ``emg`` and ``function_based_paths`` (OpenSim inputs, imported in the worker).
+  Relative paths are relative to the manifest's folder.
 * ``output`` (optional): the trial's output folder, relative to the batch's ``--out`` folder
   (default ``trials/<id>-<key>``).
 * options (optional, see :mod:`physinv.batch.options`): objective, actuator_weight, emg_weight,
@@ -28,7 +28,7 @@ from typing import Any, Mapping
 from physinv.batch.options import OPTIONS, build_settings, parse_options
 from physinv.errors import PhysinvInputError
 
-INPUT_COLUMNS = ("problem", "model", "coordinates", "external_loads", "emg")
+INPUT_COLUMNS = ("problem", "model", "coordinates", "external_loads", "emg", "function_based_paths")
 COLUMNS = ("id",) + INPUT_COLUMNS + ("output",) + tuple(OPTIONS)
 _ID = re.compile(r"^[A-Za-z0-9_.-]{1,100}$")
 
@@ -44,6 +44,7 @@ class TrialSpec:
     coordinates: Path | None = None
     external_loads: Path | None = None
     emg: Path | None = None
+    function_based_paths: Path | None = None
     output: Path | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
 
@@ -53,7 +54,7 @@ class TrialSpec:
         return "problem" if self.problem is not None else "opensim"
 
     def inputs(self) -> dict[str, Path]:
-        """The input files by role (problem | model, coordinates, external_loads, emg)."""
+        """The input files by role (problem | model, coordinates, external_loads, emg, function_based_paths)."""
         return {k: getattr(self, k) for k in INPUT_COLUMNS if getattr(self, k) is not None}
 
 
@@ -181,7 +182,7 @@ def _spec(p: Path, where: str, raw: Mapping[str, Any]) -> TrialSpec:
     base = p.resolve().parent
     files = {k: _path(base, raw.get(k), f"{where}, column {k!r}") for k in INPUT_COLUMNS}
     if files["problem"] is not None:
-        extra = [k for k in ("model", "coordinates", "external_loads", "emg") if files[k] is not None]
+        extra = [k for k in INPUT_COLUMNS[1:] if files[k] is not None]
         if extra:
             raise PhysinvInputError(f"{where}: give either 'problem' or OpenSim inputs, not both (also has {extra})")
     elif files["model"] is None or files["coordinates"] is None:

@@ -46,15 +46,18 @@ class BatchProgress:
         self.running.append(key)
         self._refresh()
 
-    def finished(self, key: str, status: str, success: bool, skipped: bool = False, detail: str = "") -> None:
-        """A trial finished (or was reused from an earlier run: ``skipped``)."""
+    def finished(self, key: str, status: str, success: bool, skipped: bool = False, detail: str = "",
+                 announce: bool = True) -> None:
+        """A trial finished (or was reused from an earlier run: ``skipped``); ``announce=False``: count only."""
         if key in self.running:
             self.running.remove(key)
         self.done += 1
         self.ok += bool(success)
         self.failed += not success
         self.reused += bool(skipped)
-        if not self.enabled:
+        if not self.enabled or not announce:
+            if self._bar is not None:
+                self._bar.advance(self._task)
             return
         text = f"{key} {'reused: ' if skipped else ''}{status}" + (f" ({detail})" if detail else "")
         if self._bar is not None:

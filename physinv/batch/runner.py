@@ -99,6 +99,7 @@ def run_batch(manifest: str | Path, out: str | Path, *, scheduler: str | None = 
                             "started_utc": utc_now(), "time_limit_s": time_limit_s, "retry_failed": retry_failed,
                             "force": force, "physinv": _version()}
     with folder_lock(out):
+        remove_stale_temporaries(out)
         rows: dict[str, dict[str, Any]] = {}
         tasks: list[Task] = []
         for spec in specs:
@@ -130,7 +131,7 @@ def run_batch(manifest: str | Path, out: str | Path, *, scheduler: str | None = 
         if tasks:
             executor = _executor(scheduler, workers, specs, tasks, memory_per_trial_gb, meta)
             bar.message(f"{len(tasks)} trial(s) to run, {len(specs) - len(tasks)} reused or refused; "
-                        f"{meta['executor']}")
+                        f"{meta.get('workers', meta['executor'])}")
             jobs = {t.key: t.arg for t in tasks}
 
             def done(o: TaskOutcome) -> None:
@@ -138,12 +139,16 @@ def run_batch(manifest: str | Path, out: str | Path, *, scheduler: str | None = 
                 rows[o.key] = r
                 if o.failure not in ("not_run",):
                     computed.append(o.key)
-                bar.finished(o.key, r["status"], bool(r.get("success")), detail=_detail(r))
+                bar.finished(o.key, r["status"], bool(r.get("success")), detail=_detail(r),
+                             announce=o.failure != "not_run")
                 save()
 
             try:
                 result = supervise(tasks, executor, on_done=done, on_start=lambda t: bar.started(t.key))
                 interrupted = result.interrupted
+                if interrupted:
+                    waiting = sum(o.failure == "not_run" for o in result.outcomes)
+                    bar.message(f"interrupted: {waiting} trial(s) not started; rerun the same command to finish")
             finally:
                 try:
                     executor.close(kill=interrupted)
@@ -255,12 +260,22 @@ def _has_files(folder: Path) -> bool:
         return False
 
 
+def remove_stale_temporaries(folder: Path) -> None:
+    """Delete temporary files (``.<name>.<random>.tmp``) a killed writer left in ``folder``."""
+    for p in Path(folder).glob(".*.tmp"):
+        try:
+            p.unlink()
+        except OSError:
+            pass
+
+
 def _claim(folder: Path, key: str) -> None:
-    """Create the folder and record its key (before any output is written)."""
+    """Create the folder, clear a killed run's temporaries, record its key (before any output is written)."""
     from physinv.io.sto import atomic_write
 
     try:
         folder.mkdir(parents=True, exist_ok=True)
+        remove_stale_temporaries(folder)
         atomic_write(folder / KEY_FILE, lambda f: f.write(key.encode()))
     except OSError as exc:
         raise PhysinvInputError(f"output folder {folder} is not writable: {exc}; choose another --out or 'output'") \
@@ -279,6 +294,13 @@ def _row(o: TaskOutcome, job: TrialJob) -> dict[str, Any]:
         r.setdefault("success", False)
         r.setdefault("skipped", False)
         return r
+    done = _complete_summary(Path(job.out_dir))
+    if done is not None and done.get("batch", {}).get("input_hash") == job.input_hash:
+        # it finished writing its outputs just before it was stopped: its folder is the truth
+        b = done["batch"]
+        return {**{k: b.get(k) for k in FIELDS if k in b}, "status": done.get("status"),
+                "success": done.get("status") in SUCCESS, "skipped": False, "objective": done.get("objective"),
+                "attempts": o.attempts, "worker": worker, "output_dir": job.out_dir, "input_hash": job.input_hash}
     return {"id": job.id, "status": o.failure, "success": False, "skipped": False, "error": o.message,
             "wall_s": o.wall_s, "attempts": o.attempts, "worker": worker, "output_dir": job.out_dir,
             "input_hash": job.input_hash, "finished_utc": utc_now()}

@@ -157,12 +157,16 @@ def supervise(tasks: list[Task], executor: Any, *, on_done: Callable[[TaskOutcom
                     emit(TaskOutcome(r.task.key, None, "error", out.error, r.attempts + 1, wall, r.marker))
                 else:
                     emit(TaskOutcome(r.task.key, out.value, None, None, r.attempts + 1, wall, r.marker))
-            if lost:
+            for r in lost:
+                if r.started is None:  # it may have started (and crashed) between two polls
+                    r.marker = read_marker(r.task.marker, r.token)
+                    r.started = now if r.marker is not None else None
+            if lost and all(r.started is None for r in lost):
                 fruitless += 1
                 if fruitless > MAX_FRUITLESS_RECOVERIES:
                     for r in lost:
-                        emit(TaskOutcome(r.task.key, None, "error", "worker processes keep dying before finishing "
-                                         "any task (cannot start? out of memory?)", r.attempts + 1, None, r.marker))
+                        emit(TaskOutcome(r.task.key, None, "error", "worker processes die before starting any task "
+                                         "(cannot start? out of memory?)", r.attempts + 1, None, r.marker))
                     lost = []
             for r in lost:
                 victim = r.generation in killed_generations or \

@@ -104,6 +104,7 @@ def load_problem(job: TrialJob, deadline: float | None = None) -> Any:
         timeout = max(30.0, deadline - time.perf_counter()) if deadline else 1800.0
         bundle = import_trial(job.inputs["model"], job.inputs["coordinates"],
                               external_loads=job.inputs.get("external_loads"), emg=job.inputs.get("emg"),
+                              function_based_paths=job.inputs.get("function_based_paths"),
                               emg_map=imp.get("emg_map") or None,
                               time_range=(t0, t1) if t0 is not None and t1 is not None else None,
                               sample_rate=imp.get("import_rate", 100.0), lowpass_hz=imp.get("lowpass"),

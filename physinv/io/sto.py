@@ -269,16 +269,18 @@ def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rt
                     f"{float(time[k - 1])!r} s; time must increase. Sort the rows or cut the file."
                 )
             # "duplicate" = same time and the same values up to the last printed digit
-            same = np.allclose(data[k], data[k - 1], rtol=dup_rtol, atol=dup_rtol, equal_nan=True)
-            if not same:
-                j = int(np.nanargmax(np.abs(data[k] - data[k - 1])))
+            with np.errstate(invalid="ignore"):  # inf - inf in the comparison
+                differs = ~np.isclose(data[k], data[k - 1], rtol=dup_rtol, atol=dup_rtol, equal_nan=True)
+            if differs.any():
+                j = int(np.flatnonzero(differs)[0])  # (a NaN against a number differs too)
                 raise PhysinvInputError(
                     f"{p}, line {line_no[k]}: time {float(time[k])!r} s repeats the previous row's time with "
                     f"different values (column {columns[j]!r}: {float(data[k - 1, j])!r} vs {float(data[k, j])!r}); "
                     "which one is right is unknown. Remove one of the rows."
                 )
             keep[k] = False
-            maxdiff = max(maxdiff, float(np.nanmax(np.abs(data[k] - data[k - 1]), initial=0.0)))
+            with np.errstate(invalid="ignore"):
+                maxdiff = max(maxdiff, float(np.nanmax(np.abs(data[k] - data[k - 1]), initial=0.0)))
         dropped = [f"line {line_no[k]} (t={float(time[k])!r} s)" for k in np.flatnonzero(~keep)]
         _warn(msgs, f"{p}: dropped {len(dropped)} duplicate row(s) repeating the previous time stamp: "
                     + ", ".join(dropped[:5]) + (" ..." if len(dropped) > 5 else "")

@@ -79,7 +79,10 @@ def _emg_figure(rows: list[dict[str, Any]]) -> str:
     if not chans:
         return ""
     with matplotlib.rc_context({"font.size": 9}):
-        fig = Figure(figsize=(max(6.0, 0.9 * len(chans) + 2), 3.4), layout="constrained")
+        from physinv.report.gait_axes import new_figure
+
+        fig = new_figure(Figure(), (max(6.0, 0.9 * len(chans) + 2), 3.4 + 0.2 * len(rows)), left=0.7, right=0.2,
+                         top=0.35 + 0.2 * len(rows), bottom=0.6)
         ax = fig.subplots()
         width = 0.8 / len(rows)
         for i, r in enumerate(rows):

@@ -17,25 +17,43 @@ EVENT_COLOR = "0.35"
 SIDE_NAMES = {"r": "R", "l": "L"}
 
 
-def new_figure(fig: Any, figsize: tuple[float, float]) -> Any:
-    """``fig`` resized to ``figsize`` (inches), or a new pyplot figure when ``fig`` is None
-    (the report passes ``matplotlib.figure.Figure`` objects and never touches pyplot)."""
+def new_figure(fig: Any, figsize: tuple[float, float], *, nrows: int = 1, ncols: int = 1, left: float = 0.75,
+               right: float = 0.2, top: float = 0.35, bottom: float = 0.55, hspace: float = 0.0,
+               wspace: float = 0.0) -> Any:
+    """``fig`` resized to ``figsize`` (inches), or a new pyplot figure when ``fig`` is None (the
+    report passes ``matplotlib.figure.Figure`` objects and never touches pyplot), with fixed
+    margins and gaps in inches for an ``nrows`` × ``ncols`` grid (a fixed layout is several times
+    faster to render than matplotlib's constrained layout, and the report draws many panels)."""
     if fig is None:
         import matplotlib.pyplot as plt
 
-        return plt.figure(figsize=figsize, layout="constrained")
-    fig.set_size_inches(*figsize)
-    fig.set_layout_engine("constrained")
+        fig = plt.figure(figsize=figsize)
+    else:
+        fig.set_size_inches(*figsize)
+    w, h = figsize
+    ax_h = max((h - top - bottom - (nrows - 1) * hspace) / nrows, 0.1)
+    ax_w = max((w - left - right - (ncols - 1) * wspace) / ncols, 0.1)
+    fig.subplots_adjust(left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h,
+                        hspace=hspace / ax_h, wspace=wspace / ax_w)
     return fig
 
 
 def grid(fig: Any, n: int, ncols: int, sharex: bool = True) -> list[Any]:
-    """``n`` axes on a grid of ``ncols`` columns (unused cells removed)."""
+    """``n`` axes on a grid of ``ncols`` columns (unused cells removed; an axes with no axes
+    below it keeps its x tick labels)."""
     nrows = int(np.ceil(n / ncols))
     axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False).ravel()
     for ax in axes[n:]:
         ax.remove()
+    for i in range(n):
+        if is_bottom(i, n, ncols):
+            axes[i].xaxis.set_tick_params(labelbottom=True)
     return list(axes[:n])
+
+
+def is_bottom(i: int, n: int, ncols: int) -> bool:
+    """True when panel ``i`` of ``n`` (``ncols`` columns) has no panel below it."""
+    return i + ncols >= n
 
 
 def decorate(ax: Any, tl: GaitTimeline, *, labels: bool = True, xlabel: bool = True) -> None:

@@ -28,7 +28,7 @@ from physinv.analysis.emg_agreement import EmgAgreement, pearson
 from physinv.analysis.gait import GaitTimeline
 from physinv.analysis.trial import gait_timeline
 from physinv.errors import PhysinvInputError
-from physinv.report.gait_axes import STANCE_COLOR, decorate, grid, masked, new_figure
+from physinv.report.gait_axes import STANCE_COLOR, decorate, grid, is_bottom, masked, new_figure
 from physinv.result import Result
 
 __all__ = ["plot_excitation_vs_emg", "plot_classical_vs_physiological", "plot_random_starts", "plot_joint_moments",
@@ -46,10 +46,10 @@ def _timeline(result: Result, timeline: GaitTimeline | None) -> GaitTimeline:
     return timeline if timeline is not None else gait_timeline(result)
 
 
-def _one_panel(ax: Any, n: int, what: str) -> None:
+def _one_panel(ax: Any, n: int, what: str, example: str) -> None:
     if ax is not None and n != 1:
         raise PhysinvInputError(f"ax= draws one panel but {n} {what} were selected; pass a single one "
-                                f"(e.g. muscles=['soleus_r']) or leave ax=None for a grid")
+                                f"(e.g. {example}) or leave ax=None for a grid")
 
 
 def side_muscles(result: Result, side: str | None) -> list[str]:
@@ -88,13 +88,14 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
         raise PhysinvInputError(f"unknown EMG channel(s) {unknown}; channels: {result.emg['channels']}")
     if not chans:
         raise PhysinvInputError("no EMG channel is mapped to a muscle; nothing to compare")
-    _one_panel(ax, len(chans), "EMG channels")
+    _one_panel(ax, len(chans), "EMG channels", "Result.plot('emg', ['soleus'], ax=ax)")
     if ax is not None:
         fig, axes = ax.figure, [ax]
     else:
         ncols = max(1, min(ncols, len(chans)))
         nrows = int(np.ceil(len(chans) / ncols))
-        fig = new_figure(fig, (5.2 * ncols, 1.9 * nrows + 0.9))
+        fig = new_figure(fig, (5.2 * ncols, 1.9 * nrows + 0.9), nrows=nrows, ncols=ncols, left=0.65, right=0.15,
+                         top=0.6, bottom=0.5, hspace=0.42, wspace=0.5)
         axes = grid(fig, len(chans), ncols)
     E = np.asarray(result.emg["data"], float)
     p1 = result.phase1.get("excitation") if result.phase1 else None
@@ -114,14 +115,14 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
         a.set_title(f"{ch.replace('_', ' ')} — {who}   r = {r:.2f}", fontsize=8.5, loc="left")
         a.set_ylim(bottom=0)
         row, col = divmod(i, max(1, len(axes) if ax is not None else ncols))
-        decorate(a, tl, labels=row == 0, xlabel=i >= len(chans) - ncols or ax is not None)
+        decorate(a, tl, labels=row == 0, xlabel=ax is not None or is_bottom(i, len(chans), ncols))
         if col == 0:
             a.set_ylabel("excitation")
     handles, labels = axes[0].get_legend_handles_labels()
     if ax is None:
-        fig.legend(handles, labels, loc="outside upper center", ncols=3, fontsize=8, frameon=False)
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=3, fontsize=8, frameon=False)
     else:
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="upper right").set_zorder(10)
     return fig
 
 
@@ -136,12 +137,14 @@ def plot_classical_vs_physiological(result: Result, muscles: Sequence[str] | Non
                                 "phase1,phase2,classical")
     tl = _timeline(result, timeline)
     ms = list(muscles) if muscles is not None else default_fig4_muscles(result, tl.side)
-    _one_panel(ax, len(ms), "muscles")
+    _one_panel(ax, len(ms), "muscles", "muscles=['soleus_r']")
     if ax is not None:
         fig, axes = ax.figure, [ax]
     else:
         ncols = min(len(ms), 4)
-        fig = new_figure(fig, (3.4 * ncols, 2.9 * int(np.ceil(len(ms) / ncols)) + 0.5))
+        nrows = int(np.ceil(len(ms) / ncols))
+        fig = new_figure(fig, (3.4 * ncols, 2.9 * nrows + 0.5), nrows=nrows, ncols=ncols, left=0.7, right=0.15,
+                         top=0.6, bottom=0.5, hspace=0.45, wspace=0.55)
         axes = grid(fig, len(ms), ncols)
     for i, (a, m) in enumerate(zip(axes, ms)):
         j = result._muscle(m)
@@ -154,14 +157,14 @@ def plot_classical_vs_physiological(result: Result, muscles: Sequence[str] | Non
         a.plot(x, f2, color=PHASE2_COLOR, lw=1.6, label="physiological, Phase II")
         a.set_title(m, fontsize=9)
         a.set_ylim(bottom=0)
-        decorate(a, tl, labels=True)
+        decorate(a, tl, labels=True, xlabel=ax is not None or is_bottom(i, len(ms), ncols))
         if i == 0:
             a.set_ylabel("force (N)")
     handles, labels = axes[0].get_legend_handles_labels()
     if ax is None:
-        fig.legend(handles, labels, loc="outside upper center", ncols=3, fontsize=8, frameon=False)
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=3, fontsize=8, frameon=False)
     else:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7).set_zorder(10)
     return fig
 
 
@@ -174,32 +177,47 @@ def plot_random_starts(study: Mapping[str, Any], *, fig: Any = None) -> Any:
         summ, hot, starts = study["summary"], study["hot"], list(study["starts"])
     except (KeyError, TypeError):
         raise PhysinvInputError("plot_random_starts expects RandomStartStudy.to_dict(): keys 'summary', 'hot', 'starts'") from None
-    fig = new_figure(fig, (10.0, 3.6))
+    fig = new_figure(fig, (10.0, 3.8), ncols=2, left=0.75, right=0.15, top=0.45, bottom=0.8, wspace=0.9)
     a1, a2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     f_hot, t_hot = hot["objective"], hot["wall_s"]
     conv = [s for s in starts if s["status"] in ("optimal", "acceptable") and f_hot and t_hot]
+    rel = np.array([100.0 * (s["objective"] - f_hot) / abs(f_hot) for s in conv])
+    ratio = np.array([s["wall_s"] / t_hot for s in conv])
     if conv:
-        rel = np.array([100.0 * (s["objective"] - f_hot) / abs(f_hot) for s in conv])
-        ratio = np.array([s["wall_s"] / t_hot for s in conv])
-        a1.scatter(ratio, rel, s=28, color="tab:gray", edgecolor="k", lw=0.5, label=f"random starts ({len(conv)} converged)")
+        same = int(np.sum(np.abs(rel) < 0.01))
+        a1.scatter(ratio, rel, s=28, color="tab:gray", edgecolor="k", lw=0.5, zorder=4,
+                   label=f"random starts: {len(conv)} converged, {same} at the hot-start optimum (|Δf| < 0.01 %)")
     else:
         a1.text(0.5, 0.5, "no random start converged", transform=a1.transAxes, ha="center")
     a1.scatter([1.0], [0.0], marker="*", s=180, color="tab:red", edgecolor="k", lw=0.6, zorder=5,
-               label=f"hot start (f = {f_hot:.4g}, {t_hot:.2g} s)")
+               label=f"hot start from Phase I (f = {f_hot:.4g}, {t_hot:.2g} s)")
     a1.axhline(0, color="0.6", lw=0.8)
-    a1.set_xscale("log")
-    a1.set_xlabel("wall time relative to the hot start (×, log scale)")
+    lo, hi = min(0.0, float(rel.min(initial=0.0))), max(0.0, float(rel.max(initial=0.0)))
+    span = max(hi - lo, 1.0)  # at least 1 %: equal objectives must not look far apart
+    a1.set_ylim(lo - 0.1 * span, hi + 0.35 * span)
+    a1.ticklabel_format(axis="y", useOffset=False, style="plain")
+    from matplotlib.ticker import FuncFormatter
+
+    if ratio.size and ratio.max() > 10:
+        a1.set_xscale("log")
+    a1.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}×"))
+    a1.xaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+    a1.set_xlim(left=0.0 if a1.get_xscale() == "linear" else None)
+    a1.set_xlabel("wall time relative to the hot start")
     a1.set_ylabel("objective above the hot start (%)")
-    a1.legend(fontsize=8, loc="best")
+    a1.legend(fontsize=7.5, loc="upper left", frameon=False)
     classes = summ.get("exit_classes", {})
-    names = [c for c, n in classes.items() if n] or list(classes)
+    names = [c for c in ("optimal", "acceptable", "iteration_limit", "time_limit", "infeasible", "error") if c in classes]
+    names += [c for c, k in classes.items() if k and c not in names]
     colors = {"optimal": "tab:green", "acceptable": "yellowgreen", "iteration_limit": "tab:orange",
               "time_limit": "goldenrod", "infeasible": "tab:red", "error": "tab:purple", "skipped": "0.6"}
     counts = [classes[c] for c in names]
-    bars = a2.bar(range(len(names)), counts, color=[colors.get(c, "0.5") for c in names])
+    bars = a2.bar(range(len(names)), counts, width=0.65, color=[colors.get(c, "0.5") for c in names])
     a2.bar_label(bars, fontsize=8)
-    a2.set_xticks(range(len(names)), [c.replace("_", "\n") for c in names], fontsize=8)
+    a2.set_xticks(range(len(names)), [c.replace("_", " ") for c in names], fontsize=7.5, rotation=30, ha="right",
+                  rotation_mode="anchor")
     a2.set_ylabel("random starts")
+    a2.set_title("exit class of the random starts", fontsize=9)
     a2.set_ylim(0, max(counts + [1]) * 1.2)
     n = summ.get("n_starts", len(starts))
     fig.suptitle(f"Phase II from {n} random starts vs the hot start — block {summ.get('block', '?')}, "
@@ -220,12 +238,14 @@ def plot_joint_moments(result: Result, dofs: Sequence[str] | None = None, *, tim
     unknown = [d for d in dofs if d not in result.dof_names]
     if unknown:
         raise PhysinvInputError(f"unknown dof(s) {unknown}; muscle-driven dofs: {driven}")
-    _one_panel(ax, len(dofs), "dofs")
+    _one_panel(ax, len(dofs), "dofs", "Result.plot('moments', ['knee_angle_r'], ax=ax)")
     if ax is not None:
         fig, axes = ax.figure, [ax]
     else:
         ncols = max(1, min(ncols, len(dofs)))
-        fig = new_figure(fig, (3.6 * ncols, 2.6 * int(np.ceil(len(dofs) / ncols)) + 0.6))
+        nrows = int(np.ceil(len(dofs) / ncols))
+        fig = new_figure(fig, (3.6 * ncols, 2.7 * nrows + 0.8), nrows=nrows, ncols=ncols, left=0.75, right=0.15,
+                         top=0.8, bottom=0.5, hspace=0.55, wspace=0.6)
         axes = grid(fig, len(dofs), ncols)
     for i, (a, d) in enumerate(zip(axes, dofs)):
         n = result.dof_names.index(d)
@@ -242,14 +262,14 @@ def plot_joint_moments(result: Result, dofs: Sequence[str] | None = None, *, tim
         a.plot(x, res, color=CLASSICAL_COLOR, lw=1.2, label="reserve")
         pr = float(np.max(np.abs(res))) if res.size else 0.0
         a.set_title(f"{d}\nreserve peak {pr:.2g} N·m ({100 * pr / peak if peak else 0:.2g} % of peak)", fontsize=8.5)
-        decorate(a, tl, labels=i < ncols)
+        decorate(a, tl, labels=i < ncols, xlabel=ax is not None or is_bottom(i, len(dofs), ncols))
         if i % ncols == 0:
             a.set_ylabel("moment (N·m)")
     handles, labels = axes[0].get_legend_handles_labels()
     if ax is None:
-        fig.legend(handles, labels, loc="outside upper center", ncols=4, fontsize=8, frameon=False)
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=4, fontsize=8, frameon=False)
     else:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7).set_zorder(10)
     return fig
 
 
@@ -265,7 +285,8 @@ def plot_activation_heatmap(result: Result, muscles: Sequence[str] | None = None
     ms = list(muscles) if muscles is not None else side_muscles(result, tl.side)
     cols = [result._muscle(m) for m in ms]
     xs, V = tl.resample(np.nan_to_num(getattr(result, quantity)[:, cols]), n=201)
-    fig = new_figure(fig, (9.0, 0.15 * len(ms) + 1.8))
+    fig = new_figure(fig, (9.0, 0.15 * len(ms) + 1.8), nrows=2, left=1.1, right=0.3, top=0.35, bottom=0.55,
+                     hspace=0.08)
     strip, hm = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [0.35, max(4.0, 0.15 * len(ms) * 4)]})
     dx = (xs[1] - xs[0]) / 2
     im = hm.imshow(V.T, aspect="auto", origin="upper", cmap="viridis", vmin=0, vmax=1, interpolation="nearest",
@@ -332,7 +353,7 @@ def plot_identification(ident: Any, *, fig: Any = None, ax: Any = None) -> Any:
     obj = _identification_object(ident)
     err_ax = None
     if ax is None:
-        fig = new_figure(fig, (8.5, 4.2))
+        fig = new_figure(fig, (8.5, 4.2), nrows=2, left=0.85, right=1.6, top=0.55, bottom=0.55, hspace=0.12)
         ax, err_ax = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
     obj.plot(ax=ax)
     rms = ", ".join(f"order {c['order']} {c['rms_validation']:.4f}" for c in obj.candidates)
@@ -368,7 +389,7 @@ def plot_gait_events(result: Result, *, timeline: GaitTimeline | None = None, fi
     mass = (result.provenance or {}).get("body_mass_kg")
     scale, unit = (100.0 / (9.80665 * float(mass)), "% body weight") if mass else (1.0, "N")
     if ax is None:
-        fig = new_figure(fig, (8.0, 2.8))
+        fig = new_figure(fig, (8.0, 2.9), left=0.75, right=0.2, top=0.35, bottom=0.55)
         ax = fig.subplots()
     bodies = list((result.provenance or {}).get("grf_body_names") or [f"foot {i}" for i in range(G.shape[1])])
     for b in range(G.shape[1]):
@@ -396,7 +417,7 @@ def plot_quantity(result: Result, quantity: str = "activation", muscles: Sequenc
         peak = np.nan_to_num(result.force[:, [result._muscle(m) for m in pool]]).max(axis=0)
         muscles = [pool[j] for j in np.argsort(-peak)[:6]]
     if ax is None:
-        fig = new_figure(fig, (8.0, 3.4))
+        fig = new_figure(fig, (8.0, 3.4), left=0.75, right=1.4, top=0.3, bottom=0.55)
         ax = fig.subplots()
     arr = getattr(result, quantity)
     for m in muscles:

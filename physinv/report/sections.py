@@ -268,7 +268,7 @@ def contact_section(ctx: ReportContext) -> str:
     def draw(f: Any) -> None:
         from physinv.report.gait_axes import decorate, new_figure
 
-        new_figure(f, (8.0, 3.2))
+        new_figure(f, (8.0, 3.2), left=0.75, right=2.3, top=0.3, bottom=0.55)
         ax = f.subplots()
         tl = ctx.analysis.timeline
         x = tl.to_x(df["time"].to_numpy())

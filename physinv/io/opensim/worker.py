@@ -437,6 +437,411 @@ def run(req: dict) -> dict:
     return arrays
 
 
+# ============================================================================= joint reactions
+# Request kind "joint_reactions" (physinv.io.opensim.joint_reactions): OpenSim's AnalyzeTool with one
+# JointReaction analysis per force set ("method"), on the model processed as the importer did but
+# with its GEOMETRIC muscle paths (a FunctionBasedPath applies its tension as generalized forces,
+# so no muscle force would pass through the joints), the kinematics assembled and splined as the
+# importer did, and the ExternalLoads.
+
+def _str_array(osim, items):
+    a = osim.ArrayStr()
+    for x in items:
+        a.append(str(x))
+    return a
+
+
+def _add_missing_actuators(osim, model, extra: list, where: str) -> list[str]:
+    """CoordinateActuators (optimal force 1, so force = override) for actuators physinv added that
+    the model lacks (``physinv run --reserves``); returns the names added."""
+    have = {model.getActuators().get(i).getName() for i in range(model.getActuators().getSize())}
+    cset = model.getCoordinateSet()
+    added = []
+    for e in extra:
+        if e["name"] in have:
+            continue
+        if not cset.contains(e["coordinate"]):
+            raise WorkerInputError(
+                f"{where}: actuator {e['name']!r} acts on coordinate {e['coordinate']!r}, which is not in the model")
+        ca = osim.CoordinateActuator(e["coordinate"])
+        ca.setName(e["name"])
+        ca.setOptimalForce(1.0)
+        model.addForce(ca)
+        added.append(e["name"])
+    if added:
+        model.finalizeConnections()
+    return added
+
+
+def _actuator_columns(labels: list, actuators: list, muscles: set, where: str, warns: list) -> dict:
+    """Map of actuator -> column index of a forces table; unknown columns and missing muscles are errors,
+    missing non-muscle actuators get zero force (warned)."""
+    unknown = [c for c in labels if c not in set(actuators)]
+    if unknown:
+        import difflib
+
+        hints = {c: difflib.get_close_matches(c, actuators, n=1) for c in unknown[:5]}
+        hint = "; ".join(f"{c!r} (did you mean {h[0]!r}?)" if h else repr(c) for c, h in hints.items())
+        raise WorkerInputError(
+            f"{where}: column(s) not among the model's {len(actuators)} actuators: {hint}"
+            + (f" and {len(unknown) - 5} more" if len(unknown) > 5 else "")
+            + ". Columns must be the model's muscle and actuator names (as in physinv's forces.sto and "
+              "actuator_forces.sto), on the model processed like the import (model_processing, residuals, reserves).")
+    missing = [a for a in actuators if a not in labels]
+    miss_mus = [a for a in missing if a in muscles]
+    if miss_mus:
+        raise WorkerInputError(f"{where}: no column for muscle(s) {miss_mus[:8]}"
+                               + (f" and {len(miss_mus) - 8} more" if len(miss_mus) > 8 else "")
+                               + "; every muscle of the model needs its force (N)")
+    if missing:
+        warns.append(f"{where}: no column for actuator(s) {missing[:8]}"
+                     + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
+                     + "; they apply zero force in the joint-reaction analysis")
+    return {a: labels.index(a) for a in actuators if a in labels}
+
+
+def _spline_kinematics(osim, model, state, req, times, warns):
+    """q, qdot, qddot [T, all coordinates] at ``times``: the importer's kinematics processing
+    (TableProcessor to radians, optional low-pass, the same window, assembly, quintic GCV splines)."""
+    kin = osim.TableProcessor(req["coordinates"]).processAndConvertToRadians(model)
+    if req.get("lowpass_hz"):
+        kin = _uniform(osim, kin, req["coordinates"], warns)
+        osim.TableUtilities.filterLowpass(kin, float(req["lowpass_hz"]), True)
+    tfile = np.array(kin.getIndependentColumn(), dtype=float)
+    ta, tb = (float(x) for x in (req.get("kinematics_window") or (tfile[0], tfile[-1])))
+    inside = np.flatnonzero((tfile >= ta - 1e-12) & (tfile <= tb + 1e-12))
+    if inside.size < 6:
+        raise WorkerInputError(f"{req['coordinates']}: fewer than 6 rows within {ta}..{tb} s")
+    kin.trim(float(tfile[inside[0]]), float(tfile[inside[-1]]))
+    tk = np.array(kin.getIndependentColumn(), dtype=float)
+    if times[0] < tk[0] - 1e-9 or times[-1] > tk[-1] + 1e-9:
+        raise WorkerInputError(
+            f"the forces cover {times[0]:.6g}..{times[-1]:.6g} s but the kinematics used span "
+            f"{tk[0]:.6g}..{tk[-1]:.6g} s ({req['coordinates']}); cut the forces to the kinematics")
+    coords_all = [model.getCoordinateSet().get(i) for i in range(model.getCoordinateSet().getSize())]
+    present = {_coord_of_label(lab) for lab in kin.getColumnLabels()}
+    missing = [c.getName() for c in coords_all if c.getName() not in present and not c.isConstrained(state)
+               and not c.get_locked()]
+    if missing:
+        warns.append(f"{req['coordinates']}: no column for free coordinate(s) {missing}; they are held at "
+                     "their default values")
+    fast = None if req.get("exact_assembly") else _coupler_assemble(osim, model, state, kin, coords_all)
+    tk, qk = fast if fast is not None else _assemble(osim, model, kin, coords_all)
+    assembly_method = "coupler functions" if fast is not None else "OpenSim assembler (StatesTrajectory)"
+    assembled = osim.TimeSeriesTable(osim.StdVectorDouble(list(tk)))
+    paths = [c.getAbsolutePathString() for c in coords_all]
+    for j, p in enumerate(paths):
+        assembled.appendColumn(p + "/value", osim.Vector(list(qk[:, j])))
+    splines = osim.GCVSplineSet(assembled)
+    d1, d2 = osim.StdVectorInt([0]), osim.StdVectorInt([0, 0])
+    Q = np.zeros((times.size, len(paths)))
+    QD, QDD = np.zeros_like(Q), np.zeros_like(Q)
+    for j, p in enumerate(paths):
+        f = splines.get(p + "/value")
+        for i, t in enumerate(times):
+            x = osim.Vector(1, float(t))
+            Q[i, j], QD[i, j], QDD[i, j] = f.calcValue(x), f.calcDerivative(d1, x), f.calcDerivative(d2, x)
+    return coords_all, Q, QD, QDD, assembly_method
+
+
+def _coupler_assemble(osim, model, state, kin, coords_all):
+    """What ``_assemble`` gives, without the assembler, when the only constraints are enabled
+    CoordinateCouplerConstraints with one independent (free) coordinate and no coordinate is locked
+    or prescribed: the free coordinates are the file's, each dependent one is f(independent). (The
+    assembler meets these constraints to its tolerance, ~1e-10, and spends ~15 ms per row on a full-body
+    model.) Returns (t, q) or None when the model needs the assembler."""
+    cs = model.getConstraintSet()
+    names = [c.getName() for c in coords_all]
+    rules = []
+    for k in range(cs.getSize()):
+        con = cs.get(k)
+        cc = osim.CoordinateCouplerConstraint.safeDownCast(con)
+        if cc is None or not con.isEnforced(state):
+            return None
+        ind = cc.getIndependentCoordinateNames()
+        if ind.getSize() != 1 or ind.get(0) not in names or cc.getDependentCoordinateName() not in names:
+            return None
+        rules.append((names.index(cc.getDependentCoordinateName()), names.index(ind.get(0)), cc.getFunction()))
+    deps = {d for d, _, _ in rules}
+    if any(i in deps for _, i, _ in rules) or len(deps) != len(rules):
+        return None  # chained or doubly-constrained couplers: let the assembler solve them
+    if any(c.get_locked() or c.get_prescribed() for c in coords_all):
+        return None
+    t, labels, X = _table_to_numpy(kin)
+    col = {_coord_of_label(lab): j for j, lab in enumerate(labels)}
+    q = np.empty((t.size, len(coords_all)))
+    for j, c in enumerate(coords_all):
+        q[:, j] = X[:, col[c.getName()]] if c.getName() in col else c.get_default_value()
+    for d, i, fn in rules:
+        q[:, d] = [fn.calcValue(osim.Vector(1, float(x))) for x in q[:, i]]
+    return t, q
+
+
+def _with_external_loads(osim, model_or_path, xml):
+    """A model (from a Model or an .osim path) with the ExternalLoads of ``xml`` and its initialized
+    state; the data file is resolved relative to the .xml, as OpenSim's tools do."""
+    model = osim.Model(model_or_path) if isinstance(model_or_path, str) else model_or_path
+    cwd = os.getcwd()
+    try:
+        if xml:
+            os.chdir(os.path.dirname(os.path.abspath(xml)))
+            model.addModelComponent(osim.ExternalLoads(os.path.abspath(xml), True))
+        state = model.initSystem()
+    finally:
+        os.chdir(cwd)
+    return model, state
+
+
+def _generalized_residuals(osim, model, state, coords_all, Q, QD, QDD, times, method_forces, couplers):
+    """For each force set: max |tau| [free coordinates] of the generalized forces that the model's
+    actuators with these forces (plus external loads and passive forces) leave unexplained at the
+    measured accelerations (InverseDynamicsSolver; coupled coordinates folded); plus ``None`` = no
+    actuator force (the net joint moments from inverse dynamics) as the scale."""
+    acts = model.getActuators()
+    sacts = [osim.ScalarActuator.safeDownCast(acts.get(i)) for i in range(acts.getSize())]
+    names = [acts.get(i).getName() for i in range(acts.getSize())]
+    nu = state.getNU()
+    uidx = []
+    for c in coords_all:  # the mobility index of each coordinate
+        state.updU().setToZero()
+        c.setSpeedValue(state, 1.0)
+        u = state.getU().to_numpy()
+        uidx.append(int(np.argmax(np.abs(u))) if np.abs(u).max() > 0.5 else -1)
+    state.updU().setToZero()
+    all_names = [c.getName() for c in coords_all]
+    free = [j for j, c in enumerate(coords_all) if not c.isConstrained(state) and not c.get_locked()]
+    solver = osim.InverseDynamicsSolver(model)
+    for a in sacts:
+        if a is not None:
+            a.overrideActuation(state, True)
+    out = {}
+    for key, (tm, F) in method_forces.items():  # F: {actuator: values at tm}
+        rows = [int(np.argmin(np.abs(times - t))) for t in tm]
+        R = np.zeros((len(rows), len(free)))
+        for k, i in enumerate(rows):
+            state.setTime(float(times[i]))
+            for j, c in enumerate(coords_all):
+                c.setValue(state, float(Q[i, j]), False)
+                c.setSpeedValue(state, float(QD[i, j]))
+            for a, n in zip(sacts, names):
+                if a is not None:
+                    a.setOverrideActuation(state, float(F[n][k]) if (F is not None and n in F) else 0.0)
+            udot = osim.Vector(nu, 0.0)
+            for j, ui in enumerate(uidx):
+                if ui >= 0:
+                    udot.set(ui, float(QDD[i, j]))
+            tau = solver.solve(state, udot).to_numpy()
+            tau_all = np.array([tau[ui] if ui >= 0 else 0.0 for ui in uidx])
+            r = tau_all[free].copy()
+            for cpl in couplers:
+                if cpl["independent"] in all_names and cpl["dependent"] in all_names:
+                    jd, ji = all_names.index(cpl["dependent"]), all_names.index(cpl["independent"])
+                    if ji in free:
+                        r[free.index(ji)] += tau_all[jd] * cpl["fn"](float(Q[i, ji]))
+            R[k] = r
+        out[key] = R
+    return [all_names[j] for j in free], out
+
+
+def _couplers(osim, model):
+    d1 = osim.StdVectorInt([0])
+    out = []
+    cs = model.getConstraintSet()
+    for k in range(cs.getSize()):
+        cc = osim.CoordinateCouplerConstraint.safeDownCast(cs.get(k))
+        if cc is None:
+            continue
+        ind = cc.getIndependentCoordinateNames()
+        if ind.getSize() != 1:
+            continue
+        fn = cc.getFunction()
+        out.append(dict(dependent=cc.getDependentCoordinateName(), independent=ind.get(0),
+                        fn=lambda x, fn=fn: fn.calcDerivative(d1, osim.Vector(1, x))))
+    return out
+
+
+def run_joint_reactions(req: dict) -> dict:
+    """AnalyzeTool + JointReaction for each force set of ``req["methods"]`` (see the section comment)."""
+    import opensim as osim
+
+    osim.Logger.setLevelString(req.get("log_level", "error"))
+    timings, info, warns = {}, {}, []
+    wd = req["workdir"]
+    tic = time.perf_counter()
+    geo_req = dict(req, function_based_paths=None)
+    model = _build_model(osim, geo_req, info)
+    added = _add_missing_actuators(osim, model, req.get("additional_actuators") or [], req["model"])
+    state = model.initSystem()
+    timings["build_model"] = time.perf_counter() - tic
+
+    # ---- joints and frames
+    jset = model.getJointSet()
+    jnames = [jset.get(i).getName() for i in range(jset.getSize())]
+    joints = list(req["joints"])
+    bad = [j for j in joints if j not in jnames]
+    if bad:
+        raise WorkerInputError(f"joint(s) {bad} are not in model {req['model']}; its joints are {jnames}")
+
+    def per_joint(x, what):
+        x = [x] if isinstance(x, str) else list(x)
+        if len(x) == 1:
+            x = x * len(joints)
+        if len(x) != len(joints):
+            raise WorkerInputError(f"{what}: give one entry or one per joint ({len(joints)}), got {len(x)}")
+        return x
+
+    on_body = [s.lower() for s in per_joint(req.get("apply_on", "child"), "apply_on")]
+    if any(s not in ("child", "parent") for s in on_body):
+        raise WorkerInputError(f"apply_on must be 'child' or 'parent', got {on_body}")
+    frames, frame_names, body_names = [], [], []
+    for j, ex, on in zip(joints, per_joint(req.get("express_in", "child"), "express_in"), on_body):
+        jnt = jset.get(j)
+        body = (jnt.getChildFrame() if on == "child" else jnt.getParentFrame()).findBaseFrame()
+        body_names.append(body.getName())
+        key = ex.lower()
+        if key in ("child", "parent"):
+            fr = (jnt.getChildFrame() if key == "child" else jnt.getParentFrame()).findBaseFrame()
+            frames.append(fr.getAbsolutePathString())
+            frame_names.append(fr.getName())
+        elif key == "ground":
+            frames.append(model.getGround().getAbsolutePathString())
+            frame_names.append(model.getGround().getName())
+        else:
+            path = ex if ex.startswith("/") else None
+            if path is None:
+                for cand in ("/bodyset/" + ex, "/" + ex):
+                    if model.hasComponent(cand):
+                        path = cand
+                        break
+            if path is None or not model.hasComponent(path):
+                raise WorkerInputError(f"express_in {ex!r} (joint {j!r}) is neither child/parent/ground nor a frame "
+                                       f"of model {req['model']}")
+            frames.append(path)
+            frame_names.append(path.rstrip("/").split("/")[-1])
+
+    # ---- force sets -> OpenSim forces files (exactly the model's actuators, in model order: JointReaction
+    # reads the first nA columns and indexes them by name, so extra or reordered columns would be misread)
+    acts = model.getActuators()
+    anames = [acts.get(i).getName() for i in range(acts.getSize())]
+    muscles = {model.getMuscles().get(i).getName() for i in range(model.getMuscles().getSize())}
+    methods, method_forces, all_t = [], {}, []
+    for m in req["methods"]:
+        tab = osim.TimeSeriesTable(m["forces_file"])
+        tm, labels, X = _table_to_numpy(tab)
+        cols = _actuator_columns(labels, anames, muscles, f"forces of {m['name']!r} ({m['forces_file']})", warns)
+        if not np.all(np.isfinite(X)):
+            i, j = np.argwhere(~np.isfinite(X))[0]
+            raise WorkerInputError(f"forces of {m['name']!r}: column {labels[j]!r} is NaN/inf at t = {tm[i]:.6g} s")
+        out_t = osim.TimeSeriesTable(osim.StdVectorDouble([float(t) for t in tm]))
+        F = {}
+        for a in anames:
+            v = X[:, cols[a]] if a in cols else np.zeros(tm.size)
+            F[a] = v
+            out_t.appendColumn(a, osim.Vector([float(x) for x in v]))
+        out_t.addTableMetaDataString("inDegrees", "no")
+        path = os.path.join(wd, f"jr_forces_{len(methods)}.sto")
+        osim.STOFileAdapter.write(out_t, path)
+        methods.append(dict(name=m["name"], file=path, time=tm))
+        method_forces[m["name"]] = (tm, F)
+        all_t.append(tm)
+    times = np.unique(np.round(np.concatenate(all_t), 9))
+
+    # ---- kinematics as the importer -> states file at the forces' times
+    tic = time.perf_counter()
+    coords_all, Q, QD, QDD, info["kinematics_assembly"] = _spline_kinematics(osim, model, state, req, times, warns)
+    st = osim.TimeSeriesTable(osim.StdVectorDouble([float(t) for t in times]))
+    for j, c in enumerate(coords_all):
+        p = c.getAbsolutePathString()
+        st.appendColumn(p + "/value", osim.Vector([float(x) for x in Q[:, j]]))
+        st.appendColumn(p + "/speed", osim.Vector([float(x) for x in QD[:, j]]))
+    st.addTableMetaDataString("inDegrees", "no")
+    states_file = os.path.join(wd, "jr_states.sto")
+    osim.STOFileAdapter.write(st, states_file)
+    timings["kinematics"] = time.perf_counter() - tic
+
+    # ---- AnalyzeTool with one JointReaction per method, from a setup file (re-runnable: opensim-cmd run-tool)
+    tic = time.perf_counter()
+    model_file = os.path.join(wd, "jr_model.osim")
+    model.printToXML(model_file)
+    tool = osim.AnalyzeTool()
+    tool.setName("physinv_jr")
+    tool.setModelFilename(model_file)
+    tool.setStatesFileName(states_file)
+    if req.get("external_loads"):
+        tool.setExternalLoadsFileName(req["external_loads"])
+    tool.setLowpassCutoffFrequency(-1)
+    tool.setSolveForEquilibrium(False)
+    tool.setInitialTime(float(times[0]))
+    tool.setFinalTime(float(times[-1]))
+    tool.setResultsDir(wd)
+    for k, m in enumerate(methods):
+        jr = osim.JointReaction()
+        jr.setName(f"jr{k}")
+        jr.setForcesFileName(m["file"])
+        jr.setJointNames(_str_array(osim, joints))
+        jr.setOnBody(_str_array(osim, on_body))
+        jr.setInFrame(_str_array(osim, frames))
+        jr.setStartTime(float(times[0]))
+        jr.setEndTime(float(times[-1]))
+        tool.getAnalysisSet().cloneAndAppend(jr)
+    setup = os.path.join(wd, "jr_setup.xml")
+    tool.printToXML(setup)
+    if not osim.AnalyzeTool(setup).run():
+        raise WorkerInputError("OpenSim AnalyzeTool (JointReaction) failed (see the log lines above)")
+    timings["analyze_tool"] = time.perf_counter() - tic
+
+    arrays = {}
+    labels_out = []
+    for k, m in enumerate(methods):
+        res_file = os.path.join(wd, f"physinv_jr_jr{k}_ReactionLoads.sto")
+        if not os.path.isfile(res_file):
+            raise WorkerInputError(f"JointReaction wrote no results ({res_file})")
+        tr, lab, X = _table_to_numpy(osim.TimeSeriesTable(res_file))
+        labels_out.append(lab)
+        if len(lab) != 9 * len(joints) or any(not lab[9 * i].startswith(j + "_on_") for i, j in enumerate(joints)):
+            raise WorkerInputError(f"{res_file}: unexpected columns {lab[:9]}... for joints {joints}")
+        keep = [i for i, t in enumerate(tr) if np.min(np.abs(m["time"] - t)) < 1e-7]
+        if len(keep) != m["time"].size:
+            raise WorkerInputError(f"{res_file}: {len(keep)} of the {m['time'].size} force times were analysed")
+        X = X[keep].reshape(len(keep), len(joints), 9)
+        arrays[f"time__{k}"] = tr[keep]
+        arrays[f"force__{k}"] = X[:, :, 0:3]
+        arrays[f"moment__{k}"] = X[:, :, 3:6]
+        arrays[f"point__{k}"] = X[:, :, 6:9]
+
+    # ---- check: the generalized forces these forces leave unexplained (0 = they reproduce the motion)
+    tic = time.perf_counter()
+    couplers = _couplers(osim, model)
+    chk_model, chk_state = _with_external_loads(osim, model_file, req.get("external_loads"))
+    forces_plus_id = dict(method_forces, __id__=(times, None))
+    free_names, resid = _generalized_residuals(osim, chk_model, chk_state, coords_all=[
+        chk_model.getCoordinateSet().get(i) for i in range(chk_model.getCoordinateSet().getSize())],
+        Q=Q, QD=QD, QDD=QDD, times=times, method_forces=forces_plus_id, couplers=couplers)
+    arrays["check_coordinates"] = np.array(free_names, dtype=str)
+    arrays["check_tau_id"] = resid.pop("__id__")
+    for k, m in enumerate(methods):
+        arrays[f"check_geometry__{k}"] = resid[m["name"]]
+    if req.get("function_based_paths"):
+        fbp_model = _build_model(osim, req, {})
+        _add_missing_actuators(osim, fbp_model, req.get("additional_actuators") or [], req["model"])
+        fbp_model, fbp_state = _with_external_loads(osim, fbp_model, req.get("external_loads"))
+        _, resid_f = _generalized_residuals(osim, fbp_model, fbp_state, coords_all=[
+            fbp_model.getCoordinateSet().get(i) for i in range(fbp_model.getCoordinateSet().getSize())],
+            Q=Q, QD=QD, QDD=QDD, times=times, method_forces=method_forces, couplers=_couplers(osim, fbp_model))
+        for k, m in enumerate(methods):
+            arrays[f"check_function_based__{k}"] = resid_f[m["name"]]
+    timings["check"] = time.perf_counter() - tic
+
+    info.update(opensim_version=osim.__version__, opensim_build=osim.GetVersionAndDate(),
+                body_mass=float(model.getTotalMass(state)), joints=joints, apply_on=on_body,
+                on_body_names=body_names, frames=frames, frame_names=frame_names,
+                methods=[m["name"] for m in methods], labels=labels_out, n_actuators=len(anames),
+                n_muscles=len(muscles), added_actuators=added, timings_s=timings, warnings=warns,
+                muscle_paths="geometry (GeometryPath of the .osim)", states_rows=int(times.size))
+    arrays["worker_info"] = np.array(json.dumps(info, default=str))
+    return arrays
+
+
 def main(argv: list[str]) -> int:
     if len(argv) != 1:
         print("usage: python -m physinv.io.opensim.worker request.json", file=sys.stderr)
@@ -445,7 +850,13 @@ def main(argv: list[str]) -> int:
         req = json.load(f)
     status = req["status"]
     try:
-        arrays = run(req)
+        kind = req.get("kind", "import")
+        if kind == "import":
+            arrays = run(req)
+        elif kind == "joint_reactions":
+            arrays = run_joint_reactions(req)
+        else:
+            raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import' or 'joint_reactions')")
         _atomic_savez(req["output"], arrays)
         _atomic_json(status, {"ok": True, "output": req["output"]})
         return 0

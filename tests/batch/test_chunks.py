@@ -1,0 +1,97 @@
+"""Random-start studies in chunks: reproducible starts, resumable chunks, refusal to mix studies, 1000 starts."""
+from __future__ import annotations
+
+import csv
+import json
+import time
+
+import pytest
+
+from physinv.batch.chunks import chunk_path, plan_chunks, run_chunked_random_starts
+from physinv.errors import PhysinvInputError
+from physinv.experiments.random_starts import run_random_starts
+from physinv.experiments.synthetic import make_problem
+from physinv.settings import Settings
+
+SETTINGS = Settings(activation="he", parallel=False)
+
+
+@pytest.fixture(scope="module")
+def problem_file(tmp_path_factory):
+    return make_problem(6, 30, 3, 60.0, seed=0).problem.save(tmp_path_factory.mktemp("rs") / "p.npz")
+
+
+def test_chunk_plan():
+    assert plan_chunks(10, 4) == [(0, 1, 2, 3), (4, 5, 6, 7), (8, 9)]
+    assert plan_chunks(3, 50) == [(0, 1, 2)]
+    with pytest.raises(PhysinvInputError, match="at least 1"):
+        plan_chunks(10, 0)
+
+
+def _per_start(out):
+    with open(out / "starts.csv", newline="") as f:
+        return {int(r["start"]): r for r in csv.DictReader(f)}
+
+
+@pytest.mark.slow
+def test_small_study_resumes_reproduces_and_refuses_to_mix(problem_file, tmp_path):
+    out = tmp_path / "study"
+    kw = dict(starts=12, chunk=5, settings=SETTINGS, seed=3, time_limit_s=20.0, workers=2, progress=False)
+    first = run_chunked_random_starts(problem_file, out, **kw)
+    assert first.exit_code == 0 and sorted(first.computed) == [0, 1, 2]
+    s = first.summary["summary"]
+    assert s["n_starts"] == 12 and sum(s["exit_classes"].values()) == 12 and s["hot_status"] == "optimal"
+    assert s["seed"] == 3 and s["time_limit_s"] == 20.0
+    rows = _per_start(out)
+    assert sorted(rows) == list(range(12)) and rows[7]["seed"] == "10" and rows[7]["chunk"] == "1"
+    # start 7 of chunk 1 is the same point as start 7 computed on its own in this process
+    alone = run_random_starts(make_problem(6, 30, 3, 60.0, seed=0).problem, SETTINGS, seed=3, time_limit_s=20.0,
+                              start_indices=[7]).starts[0]
+    assert float(rows[7]["objective"]) == pytest.approx(alone.objective, rel=1e-9)
+    assert int(rows[7]["iterations"]) == alone.iterations
+
+    # rerun: nothing to do; lose one chunk: only it is recomputed, with the same outcome
+    assert run_chunked_random_starts(problem_file, out, **kw).computed == []
+    stamp = chunk_path(out, 0).stat().st_mtime_ns
+    chunk_path(out, 1).unlink()
+    again = run_chunked_random_starts(problem_file, out, **kw)
+    assert again.computed == [1] and chunk_path(out, 0).stat().st_mtime_ns == stamp
+    assert {k: r["objective"] for k, r in _per_start(out).items()} == {k: r["objective"] for k, r in rows.items()}
+    # more starts later: the complete chunks are reused, the last one (other start indices) is redone
+    more = run_chunked_random_starts(problem_file, out, **{**kw, "starts": 14})
+    assert more.computed == [2] and more.summary["summary"]["n_starts"] == 14
+    # another seed in the same folder would mix two studies: refused
+    with pytest.raises(PhysinvInputError, match="holds a random-start study of other inputs or settings"):
+        run_chunked_random_starts(problem_file, out, **{**kw, "seed": 4})
+
+
+@pytest.mark.slow
+def test_dask_chunks_equal_local_chunks(problem_file, tmp_path, dask_address):
+    kw = dict(starts=6, chunk=3, settings=SETTINGS, seed=1, time_limit_s=20.0, progress=False)
+    run_chunked_random_starts(problem_file, tmp_path / "local", workers=1, **kw)
+    d = run_chunked_random_starts(problem_file, tmp_path / "dask", scheduler=dask_address, **kw)
+    assert d.exit_code == 0 and "Dask" in d.summary["executor"]
+    a, b = _per_start(tmp_path / "local"), _per_start(tmp_path / "dask")
+    assert {k: (r["status"], float(r["objective"])) for k, r in a.items()} == \
+        pytest.approx({k: (r["status"], float(r["objective"])) for k, r in b.items()})
+
+
+@pytest.mark.slow
+def test_thousand_starts_complete_within_their_limits_and_resume(problem_file, tmp_path):
+    out = tmp_path / "thousand"
+    kw = dict(starts=1000, chunk=50, settings=Settings(parallel=False), seed=0, time_limit_s=10.0, workers=2,
+              progress=False)
+    run = run_chunked_random_starts(problem_file, out, **kw)
+    s = run.summary["summary"]
+    assert run.exit_code == 0 and run.summary["chunks"]["done"] == 20 and len(run.computed) == 20
+    assert s["n_starts"] == 1000 and sum(s["exit_classes"].values()) == 1000
+    assert s["exit_classes"]["time_limit"] == 0  # every start ended on its own, within 10 s
+    assert s["converged_fraction"] > 0.9 and s["better_than_hot"] == 0
+    assert len(list((out / "chunks").glob("chunk_*.json"))) == 20
+    t0 = time.perf_counter()
+    again = run_chunked_random_starts(problem_file, out, **kw)
+    assert again.computed == [] and again.summary["chunks"]["reused"] == 20
+    assert again.summary["summary"]["exit_classes"] == s["exit_classes"]
+    assert time.perf_counter() - t0 < 60  # generous: a reuse loads 20 small files and starts no worker
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["study"]["n_starts"] == 1000 and doc["study"]["chunk"] == 50

@@ -1,0 +1,77 @@
+"""Smoke runs of the benchmark scripts: each ``--smoke`` mode exits 0 and writes valid JSON.
+
+Each script runs in a subprocess (the peer benchmark's OpenSim children need their own clean
+processes anyway) with ``--out`` in a temporary folder. No timing is asserted: the numbers of a
+shared 2-core machine are not test material.
+"""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO, SHARED, shared_path
+
+BENCH = REPO / "benchmarks"
+
+
+def run(script: str, tmp_path: Path, *extra: str, timeout: float = 600) -> subprocess.CompletedProcess:
+    cmd = [sys.executable, str(BENCH / script), "--smoke", "--out", str(tmp_path), *extra]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=str(REPO))
+    assert r.returncode == 0, f"{script} --smoke failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}"
+    return r
+
+
+def load(path: Path) -> dict:
+    assert path.is_file(), f"{path} was not written"
+    return json.loads(path.read_text())  # valid JSON (no NaN: the scripts write null)
+
+
+def finite(x) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
+
+
+@pytest.mark.slow
+def test_help_of_every_script():
+    # the OpenSim runners parse their arguments before importing opensim: --help needs no OpenSim
+    for script in ("peers.py", "random_starts.py", "scaling.py", "physiology_comparison.py",
+                   "opensim_runners/run_mocoinverse.py", "opensim_runners/run_so.py"):
+        r = subprocess.run([sys.executable, str(BENCH / script), "--help"], capture_output=True, text=True,
+                           timeout=120, cwd=str(REPO))
+        assert r.returncode == 0 and "--out" in r.stdout, script
+
+
+@pytest.mark.slow
+def test_peers_smoke(tmp_path):
+    shared_path("reference", "peers", "mocoinverse_3dwalking_mesh0.02", "stats.json")
+    run("peers.py", tmp_path, "--shared", str(SHARED))
+    d = load(tmp_path / "peers_3dwalking.json")
+    assert d["quick"] is True and d["quick_note"]  # says that OpenSim was not run
+    for k in ("speedup_vs_mocoinverse", "speedup_vs_static_optimization", "objective_rel_diff",
+              "median_activation_corr"):
+        assert finite(d[k]), k
+    assert d["timing_side_by_side"] is False
+
+
+@pytest.mark.slow
+def test_random_starts_smoke(tmp_path):
+    run("random_starts.py", tmp_path, "--shared", str(SHARED))
+    d = load(tmp_path / "random_starts.json")
+    for k in ("hot_time_s", "median_random_time_s", "converged_fraction", "hot_objective", "best_random_objective"):
+        assert k in d, k
+    assert d["per_rate"]["60hz_dgf"]["n_starts"] == 2
+    assert (tmp_path / "random_starts.png").is_file()
+    p = load(tmp_path / "physiology_comparison.json")
+    assert "60hz" in p["studies"]
+
+
+@pytest.mark.slow
+def test_scaling_smoke(tmp_path):
+    run("scaling.py", tmp_path)
+    d = load(tmp_path / "scaling.json")
+    assert "K" in d["fits"] and finite(d["fits"]["K"]["phase2"]["exponent"])
+    assert (tmp_path / "scaling.png").is_file()
