@@ -42,13 +42,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # before benchmarks/: benchmarks/identification.py shadows the package
 from benchmarks.common import (DEFAULT_SHARED, git_state, machine_info, median_range, python_versions,  # noqa: E402
                                write_json)
+from benchmarks.physiology_comparison import VARIANTS  # noqa: E402
 
-VARIANTS = {
-    "dgf": ("Settings() — DeGrooteFregly activation (OpenSim), problem's 15/60 ms, objective Σ(F/Fmax)² + Σ reserve²",
-            {}),
-    "he": ("Settings(activation='he', time_constants=(0.011, 0.068)) — He et al. activation, [P08]'s time constants",
-           {"activation": "he", "time_constants": (0.011, 0.068)}),
-}
 AT_OPTIMUM_TOL = 1e-4  # |f - f_hot| / f_hot below this counts as "at the hot-start optimum"
 
 
@@ -306,7 +301,7 @@ def main() -> None:
     if not args.no_physiology:
         from benchmarks.physiology_comparison import run as run_phys
 
-        run_phys(Path(args.shared), rates, out, cmd + "  (physiology part)")
+        run_phys(Path(args.shared), rates, out, cmd + "  (physiology part)", variants=tuple(variants))
 
 
 if __name__ == "__main__":

@@ -121,7 +121,7 @@ def run_warnings(result: Result, reserves: Sequence[ReserveRow] | None = None) -
             out.append(f"block {b.label}: Phase I infeasible at some samples on {sorted(b.infeasible)}; Phase II was "
                        "started from the elastic Phase I")
     A = np.asarray(result.activation, float)
-    at_upper = [m for j, m in enumerate(result.muscle_names) if np.nanmax(A[:, j]) > 1 - BOUND_TOL]
+    at_upper = [m for j, m in enumerate(result.muscle_names) if np.any(A[:, j] > 1 - BOUND_TOL)]
     if not at_upper:
         at_upper = sorted({m for b in result.blocks for m in b.muscles_at_upper_bound})
     if at_upper:

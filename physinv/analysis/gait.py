@@ -14,14 +14,15 @@ cycle when the data hold a full cycle of the chosen side, else time (s) with the
 at the start).
 
 >>> import numpy as np
->>> t = np.arange(0.0, 2.5, 0.01)
->>> f = np.where((t % 1.0) < 0.6, 800.0, 0.0)       # stance 0–0.6 s of every 1 s cycle
+>>> t = np.arange(0.0, 2.5, 0.001)
+>>> phase = t % 1.0                                   # contact during the first 0.6 s of every 1 s cycle
+>>> f = np.where(phase < 0.6, 800.0 * np.sin(np.pi * phase / 0.6), 0.0)
 >>> ev = detect_gait_events(t, f, body="calcn_r")
 >>> [round(x, 3) for x in ev.heel_strikes], [round(x, 3) for x in ev.toe_offs]
-([1.0, 2.0], [0.6, 1.6])
+([0.005, 1.005, 2.005], [0.595, 1.595])
 >>> tl = GaitTimeline.build(t, {"r": ev}, side="r")
->>> tl.is_cycle, tl.cycle.stance_percent
-(True, 60.0)
+>>> tl.is_cycle, round(tl.cycle.stance_percent, 1)     # toe off at 59 % of the cycle (20 N crossings)
+(True, 59.0)
 """
 from __future__ import annotations
 

@@ -100,12 +100,28 @@ class TrialAnalysis:
         }
 
 
+def _comparable_map(result: Result, excitation: np.ndarray) -> tuple[dict[str, list[str]], list[str]]:
+    """The EMG map restricted to channels whose muscles have finite excitations (a failed block
+    leaves NaN), and the channels left out."""
+    if result.emg is None:
+        return {}, []
+    ok, skipped = {}, []
+    for ch, ms in result.emg["muscle_map"].items():
+        cols = [result.muscle_names.index(m) for m in ms if m in result.muscle_names]
+        if ms and cols and np.all(np.isfinite(excitation[:, cols])):
+            ok[ch] = list(ms)
+        elif ms:
+            skipped.append(ch)
+    return ok, skipped
+
+
 def _agreement(result: Result, excitation: np.ndarray, window: np.ndarray, max_lag_s: float,
                onset_fraction: float) -> EmgAgreement | None:
-    if result.emg is None or not any(result.emg["muscle_map"].values()):
+    mmap, _ = _comparable_map(result, excitation)
+    if not mmap:
         return None
     return compare_emg(result.time, excitation, result.muscle_names, np.asarray(result.emg["data"], float),
-                       result.emg["channels"], result.emg["muscle_map"], window=window, max_lag_s=max_lag_s,
+                       result.emg["channels"], mmap, window=window, max_lag_s=max_lag_s,
                        onset_fraction=onset_fraction)
 
 
@@ -124,5 +140,10 @@ def analyze_result(result: Result, side: str | None = None, *, max_lag_s: float 
         emg1 = _agreement(result, p1, window, max_lag_s, onset_fraction)
     reserves = reserve_check(result, window=window)
     mass = (result.provenance or {}).get("body_mass_kg")
-    return TrialAnalysis(tl, emg, emg1, reserves, peak_forces(result, window=window), run_warnings(result, reserves),
+    warnings = run_warnings(result, reserves)
+    _, skipped = _comparable_map(result, result.excitation)
+    if skipped:
+        warnings.append(f"EMG channel(s) {', '.join(skipped)} not compared: their muscles have no excitation "
+                        "(their block failed)")
+    return TrialAnalysis(tl, emg, emg1, reserves, peak_forces(result, window=window), warnings,
                          inactive_muscles(result), float(mass) if mass else None, import_notes(result))

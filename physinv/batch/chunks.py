@@ -28,7 +28,7 @@ from typing import Any
 from physinv.batch.hashing import canonical_hash, file_sha256, settings_record
 from physinv.batch.lock import folder_lock
 from physinv.batch.progress import BatchProgress
-from physinv.batch.resources import WORKER_BASE_BYTES, PER_MUSCLE_SAMPLE_BYTES, muscle_samples, plan_workers
+from physinv.batch.resources import PER_MUSCLE_SAMPLE_BYTES, WORKER_BASE_BYTES, muscle_samples, plan_workers
 from physinv.batch.supervise import Task, TaskOutcome, supervise
 from physinv.batch.trial import utc_now
 from physinv.errors import PhysinvError, PhysinvInputError
@@ -187,7 +187,11 @@ def run_chunked_random_starts(problem: str | Path, out: str | Path, *, starts: i
         interrupted = False
         executor_text = "none (every chunk reused)"
         if tasks:
-            ex = _executor(scheduler, workers, problem, len(tasks))
+            try:
+                ex = _executor(scheduler, workers, problem, len(tasks))
+            except BaseException:
+                bar.close()
+                raise
             executor_text = ex.describe()
             bar.message(f"{len(tasks)} chunk(s) of <= {chunk} starts to run, {len(reused)} reused; {executor_text}")
 

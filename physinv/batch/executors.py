@@ -204,7 +204,7 @@ class DaskExecutor:
         try:
             if address == "local":
                 self._cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                                             processes=True, dashboard_address=None, death_timeout=30)
+                                             processes=True, dashboard_address=":0", death_timeout=30)
                 self.client = Client(self._cluster)
             else:
                 with dask.config.set({"distributed.comm.timeouts.connect": f"{connect_timeout_s}s"}):

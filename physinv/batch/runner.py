@@ -129,7 +129,11 @@ def run_batch(manifest: str | Path, out: str | Path, *, scheduler: str | None = 
         interrupted = False
         computed: list[str] = []
         if tasks:
-            executor = _executor(scheduler, workers, specs, tasks, memory_per_trial_gb, meta)
+            try:
+                executor = _executor(scheduler, workers, specs, tasks, memory_per_trial_gb, meta)
+            except BaseException:
+                bar.close()
+                raise
             bar.message(f"{len(tasks)} trial(s) to run, {len(specs) - len(tasks)} reused or refused; "
                         f"{meta.get('workers', meta['executor'])}")
             jobs = {t.key: t.arg for t in tasks}

@@ -69,8 +69,8 @@ def run_trial(job: TrialJob) -> dict[str, Any]:
         wall = time.perf_counter() - t0
         row.update(status=result.status, success=bool(result.success), error=None if result.success else
                    failure_text(result), objective=_finite(result.objective), wall_s=wall, solve_s=solve_s,
-                   finished_utc=utc_now(), muscles=problem.n_muscles, samples=problem.n_samples,
-                   warnings=_warning_texts(recorded))
+                   finished_utc=utc_now(), finished_unix=time.time(), muscles=problem.n_muscles,
+                   samples=problem.n_samples, warnings=_warning_texts(recorded))
         write_result(result, out, extra_summary={"batch": {**row, "manifest": job.manifest,
                                                            "key_record": job.key_record}})
         return row
@@ -83,7 +83,8 @@ def run_trial(job: TrialJob) -> dict[str, Any]:
         row.update(status="error", success=False,
                    error=f"internal error: {type(exc).__name__}: {exc} (traceback in {out / ERROR_FILE})",
                    traceback=traceback.format_exc())
-    row.update(wall_s=time.perf_counter() - t0, finished_utc=utc_now(), warnings=_warning_texts(recorded))
+    row.update(wall_s=time.perf_counter() - t0, finished_utc=utc_now(), finished_unix=time.time(),
+               warnings=_warning_texts(recorded))
     _write_error(out, row)
     row.pop("traceback", None)
     return row

@@ -74,10 +74,10 @@ def header(ctx: ReportContext) -> str:
     rate = 1.0 / float(np.median(np.diff(r.time))) if r.time.size > 1 else float("nan")
     wall = s.get("wall_s")
     trial = s.get("trial") or r.provenance.get("source", "")
-    nav = "".join(f'<a href="#{k}">{esc(v)}</a>' for k, v in (
-        ("overview", "Overview"), ("emg", "EMG agreement"), ("gait", "Gait events"), ("forces", "Muscle forces"),
-        ("moments", "Joint moments & reserves"), ("contact", "Joint contact forces"), ("random", "Random starts"),
-        ("solver", "Solver & settings"), ("provenance", "Provenance")))
+    items = [("overview", "Overview"), ("emg", "EMG agreement"), ("gait", "Gait events"), ("forces", "Muscle forces"),
+             ("moments", "Joint moments & reserves"), ("contact", "Joint contact forces"),
+             ("random", "Random starts"), ("solver", "Solver & settings"), ("provenance", "Provenance")]
+    nav = "".join(f'<a href="#{k}">{esc(v)}</a>' for k, v in items if k != "random" or ctx.random_starts)
     return (f"<header><h1>physinv report — {esc(r.name)} {badge(r.status)}</h1>"
             f'<p class="lead">{len(r.muscle_names)} muscles, {len(r.dof_names)} dofs, {r.time.size} samples at '
             f"{rate:.4g} Hz ({r.time[0]:.2f}–{r.time[-1]:.2f} s)"
@@ -118,6 +118,9 @@ def overview(ctx: ReportContext) -> str:
 def emg_section(ctx: ReportContext) -> str:
     a, r = ctx.analysis, ctx.result
     if a.emg is None:
+        if r.emg is not None and any(r.emg["muscle_map"].values()):
+            return ('<section id="emg"><h2>EMG agreement</h2><p>The run has EMG, but none of its muscles has an '
+                    "excitation to compare with (their blocks failed; see the warnings).</p></section>")
         return ('<section id="emg"><h2>EMG agreement</h2><p>No EMG in this run (import EMG envelopes with '
                 "<code>--emg-file</code>; raw EMG can be processed with <code>physinv.analysis.process_emg_file</code>)."
                 "</p></section>")
@@ -248,39 +251,64 @@ def moments_section(ctx: ReportContext) -> str:
 
 # ----------------------------------------------------------------------------- joint contact (hook)
 def contact_section(ctx: ReportContext) -> str:
-    """Joint contact forces when the folder has joint_reactions.csv (time + one column per
-    force component, N), else a note on how to compute them."""
+    """Joint contact forces when the folder has joint_reactions.csv (``physinv joint-loads`` /
+    ``--joint-loads``: physinv.io.opensim.joint_reactions), else how to compute them."""
     path = ctx.out_dir / JOINT_REACTIONS_FILE if ctx.out_dir is not None else None
     if path is None or not path.is_file():
         return ('<section id="contact"><h2>Joint contact forces</h2><p>Not computed (needs OpenSim: '
                 "<code>physinv run --joint-loads</code>).</p></section>")
-    import pandas as pd
+    from physinv.errors import PhysinvInputError
+    from physinv.io.opensim.joint_reactions import IN_VIVO_KNEE_PEAK_BW, JointReactionResult
 
-    df = pd.read_csv(path)
-    if "time" not in df.columns:
-        return (f'<section id="contact"><h2>Joint contact forces</h2><p>{esc(path.name)} has no time column; '
-                "re-run the joint-load analysis.</p></section>")
-    mass = ctx.analysis.body_mass_kg
-    cols = [c for c in df.columns if c != "time"]
-    rows = [[c, fmt(df[c].abs().max(), ".4g"), fmt(df[c].abs().max() / (9.80665 * mass), ".2f") if mass else "–"] for c in cols]
-    tab = table(["component", "peak |value| (N)", "peak (body weights)"], rows, numeric=(1, 2))
+    try:
+        jr = JointReactionResult.from_csv(path)
+    except PhysinvInputError as exc:
+        return (f'<section id="contact"><h2>Joint contact forces</h2><p>{esc(path.name)} could not be read: '
+                f"{esc(exc)}</p></section>")
+    tl = ctx.analysis.timeline
+    rows = []
+    for m, joints in jr.peaks().items():
+        for j, pk in joints.items():
+            rows.append([j, m, fmt(pk["peak_BW"], ".2f"), fmt(pk["peak_N"], ".0f"),
+                         _at(pk["time_s"], ctx) if pk["time_s"] is not None else "–"])
+    tab = table(["joint", "method", "peak resultant (BW)", "peak resultant (N)", "at"], rows, numeric=(2, 3))
+    side = tl.side if tl.side in ("r", "l") else "r"
+    joints = [j for j in jr.joints if j.lower().endswith("_" + side)] or list(jr.joints)
 
     def draw(f: Any) -> None:
-        from physinv.report.gait_axes import decorate, new_figure
+        from physinv.report.gait_axes import decorate, grid, new_figure
 
-        new_figure(f, (8.0, 3.2), left=0.75, right=2.3, top=0.3, bottom=0.55)
-        ax = f.subplots()
-        tl = ctx.analysis.timeline
-        x = tl.to_x(df["time"].to_numpy())
-        for c in cols[:12]:
-            ax.plot(x, df[c].to_numpy() / (9.80665 * mass) if mass else df[c].to_numpy(), lw=1.2, label=c)
-        decorate(ax, tl)
-        ax.set_ylabel("force (body weights)" if mass else "force (N)")
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        n = len(joints)
+        new_figure(f, (3.6 * min(n, 3), 2.9 * int(np.ceil(n / 3)) + 0.6), nrows=int(np.ceil(n / 3)), ncols=min(n, 3),
+                   left=0.75, right=0.15, top=0.6, bottom=0.5, hspace=0.45, wspace=0.45)
+        axes = grid(f, n, min(n, 3), sharex=True)
+        for a, j in zip(axes, joints):
+            for m in jr.methods:
+                x = tl.to_x(jr.time[m])
+                keep = (x >= tl.xlim[0] - 1e-9) & (x <= tl.xlim[1] + 1e-9)
+                a.plot(x[keep], jr.resultant_bw(m, j)[keep], lw=1.6 if m == "physiological" else 1.2,
+                       ls="-" if m == "physiological" else "--",
+                       color=plots.PHASE2_COLOR if m == "physiological" else plots.CLASSICAL_COLOR, label=m)
+            if "knee" in j.lower():
+                a.axhspan(*IN_VIVO_KNEE_PEAK_BW, color="tab:green", alpha=0.15, lw=0,
+                          label="in vivo knee peak, implants (1.8–3.0 BW)")
+            a.set_title(j, fontsize=9)
+            a.set_ylim(bottom=0)
+            decorate(a, tl)
+        axes[0].set_ylabel("resultant (body weights)")
+        handles: dict[str, Any] = {}
+        for a in axes:
+            for h, lab in zip(*a.get_legend_handles_labels()):
+                handles.setdefault(lab, h)
+        f.legend(list(handles.values()), list(handles), loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=3,
+                 fontsize=8, frameon=False)
 
-    fig = _figure(draw, "joint contact forces", "Joint contact (reaction) force components from "
-                  f"{esc(path.name)}. " + esc(axis_caption(ctx.analysis.timeline)), "fig-contact")
-    return f'<section id="contact"><h2>Joint contact forces</h2>{tab}{fig}</section>'
+    fig = _figure(draw, "joint contact forces", "Resultant joint reaction (contact) force in body weights "
+                  f"(OpenSim JointReaction, from {esc(path.name)}; body mass {jr.body_mass_kg:.4g} kg) for the "
+                  "physiological and the classical inverse. " + esc(axis_caption(tl)), "fig-contact")
+    return (f'<section id="contact"><h2>Joint contact forces</h2><p>Instrumented knee implants measure 1.8–3.0 BW '
+            "peak knee contact force in walking; effort-minimizing estimates are known to over-predict it.</p>"
+            f"{tab}{fig}</section>")
 
 
 # ----------------------------------------------------------------------------- random starts
@@ -370,8 +398,8 @@ def provenance_section(ctx: ReportContext) -> str:
     inputs = table(["input", "path", "sha256 (first 16)", "bytes"], rows, numeric=(3,)) if rows else ""
     facts = [(k, prov[k]) for k in ("source", "tool", "created_utc", "opensim_version", "body_mass_kg", "grf_body_names",
                                     "emg_source") if k in prov]
-    facts_tab = table(["item", "value"], [[k, json.dumps(v) if isinstance(v, list) else v] for k, v in facts],
-                      css_class="kv") if facts else ""
+    show = lambda v: json.dumps(v) if isinstance(v, list) else (fmt(v, ".6g") if isinstance(v, float) else v)  # noqa: E731
+    facts_tab = table(["item", "value"], [[k, show(v)] for k, v in facts], css_class="kv") if facts else ""
     vers = table(["package", "version"], list((s.get("versions") or {}).items()), css_class="kv")
     notes = ("<details><summary>import notes (" + str(len(a.import_notes)) + ")</summary><ul>"
              + "".join(f"<li>{esc(n)}</li>" for n in a.import_notes) + "</ul></details>") if a.import_notes else ""

@@ -11,7 +11,7 @@ def dask_address() -> Iterator[str]:
     """Scheduler address of a LocalCluster(processes=True, n_workers=2, threads_per_worker=1)."""
     from distributed import LocalCluster
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
     try:
         yield cluster.scheduler_address
     finally:

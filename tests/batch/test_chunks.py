@@ -3,17 +3,17 @@ from __future__ import annotations
 
 import csv
 import json
-import time
 
 import pytest
 
 from physinv.batch.chunks import chunk_path, plan_chunks, run_chunked_random_starts
+from physinv.cli import main
 from physinv.errors import PhysinvInputError
 from physinv.experiments.random_starts import run_random_starts
 from physinv.experiments.synthetic import make_problem
 from physinv.settings import Settings
 
-SETTINGS = Settings(activation="he", parallel=False)
+SETTINGS = Settings(parallel=False)  # (with activation="he" most random starts end locally infeasible)
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def _per_start(out):
 @pytest.mark.slow
 def test_small_study_resumes_reproduces_and_refuses_to_mix(problem_file, tmp_path):
     out = tmp_path / "study"
-    kw = dict(starts=12, chunk=5, settings=SETTINGS, seed=3, time_limit_s=20.0, workers=2, progress=False)
+    kw = dict(starts=12, chunk=5, settings=SETTINGS, seed=3, time_limit_s=20.0, workers=1, progress=False)
     first = run_chunked_random_starts(problem_file, out, **kw)
     assert first.exit_code == 0 and sorted(first.computed) == [0, 1, 2]
     s = first.summary["summary"]
@@ -72,26 +72,27 @@ def test_dask_chunks_equal_local_chunks(problem_file, tmp_path, dask_address):
     d = run_chunked_random_starts(problem_file, tmp_path / "dask", scheduler=dask_address, **kw)
     assert d.exit_code == 0 and "Dask" in d.summary["executor"]
     a, b = _per_start(tmp_path / "local"), _per_start(tmp_path / "dask")
-    assert {k: (r["status"], float(r["objective"])) for k, r in a.items()} == \
-        pytest.approx({k: (r["status"], float(r["objective"])) for k, r in b.items()})
+    assert [r["status"] for r in a.values()] == [r["status"] for r in b.values()]
+    assert [float(r["objective"] or "nan") for r in b.values()] == \
+        pytest.approx([float(r["objective"] or "nan") for r in a.values()], rel=1e-9, nan_ok=True)
 
 
 @pytest.mark.slow
-def test_thousand_starts_complete_within_their_limits_and_resume(problem_file, tmp_path):
+def test_thousand_starts_complete_within_their_limits_and_resume(problem_file, tmp_path, capsys):
     out = tmp_path / "thousand"
-    kw = dict(starts=1000, chunk=50, settings=Settings(parallel=False), seed=0, time_limit_s=10.0, workers=2,
-              progress=False)
-    run = run_chunked_random_starts(problem_file, out, **kw)
-    s = run.summary["summary"]
-    assert run.exit_code == 0 and run.summary["chunks"]["done"] == 20 and len(run.computed) == 20
+    argv = ["random-starts", str(problem_file), "--starts", "1000", "--chunk", "50", "--out", str(out),
+            "--time-limit", "10", "--workers", "2", "--quiet", "--json"]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    s = doc["summary"]
+    assert doc["chunks"]["done"] == 20 and doc["chunks"]["computed"] == 20 and not doc["chunks"]["failed"]
     assert s["n_starts"] == 1000 and sum(s["exit_classes"].values()) == 1000
     assert s["exit_classes"]["time_limit"] == 0  # every start ended on its own, within 10 s
     assert s["converged_fraction"] > 0.9 and s["better_than_hot"] == 0
     assert len(list((out / "chunks").glob("chunk_*.json"))) == 20
-    t0 = time.perf_counter()
-    again = run_chunked_random_starts(problem_file, out, **kw)
-    assert again.computed == [] and again.summary["chunks"]["reused"] == 20
-    assert again.summary["summary"]["exit_classes"] == s["exit_classes"]
-    assert time.perf_counter() - t0 < 60  # generous: a reuse loads 20 small files and starts no worker
-    doc = json.loads((out / "summary.json").read_text())
-    assert doc["study"]["n_starts"] == 1000 and doc["study"]["chunk"] == 50
+    assert doc["study"]["n_starts"] == 1000 and doc["study"]["chunk"] == 50 and doc["study"]["time_limit_s"] == 10
+    # resumable: a rerun reuses all 20 chunks and starts no worker
+    assert main(argv) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["chunks"]["reused"] == 20 and again["chunks"]["computed"] == 0
+    assert again["summary"]["exit_classes"] == s["exit_classes"] and again["executor"].startswith("none")

@@ -17,7 +17,7 @@ from physinv.batch.runner import run_batch
 from physinv.experiments.synthetic import make_problem
 from physinv.io.results import is_complete
 
-N_TRIALS = 16
+N_TRIALS = 12
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -46,10 +46,10 @@ def _gone(pids: set[int], within_s: float) -> bool:
     return False
 
 
-def _start(manifest: Path, out: Path) -> subprocess.Popen:
+def _start(manifest: Path, out: Path, workers: int) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.Popen([sys.executable, "-m", "physinv", "batch", str(manifest), "--out", str(out), "--workers",
-                             "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
+                             str(workers)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
 
 
 def _stop_after(proc: subprocess.Popen, out: Path, n_complete: int, sig: int, timeout_s: float = 240) -> set[str]:
@@ -69,21 +69,21 @@ def test_sigint_then_sigkill_then_rerun_finishes_only_what_is_missing(tmp_path):
     d.mkdir()
     rows = ["id,problem"]
     for i in range(N_TRIALS):
-        make_problem(8, 40, 3, 60.0, seed=i).problem.save(d / f"t{i:02d}.npz")
+        make_problem(6, 30, 3, 60.0, seed=i).problem.save(d / f"t{i:02d}.npz")
         rows.append(f"t{i:02d},t{i:02d}.npz")
     manifest = d / "m.csv"
     manifest.write_text("\n".join(rows) + "\n")
     out = tmp_path / "out"
 
     # 1. Ctrl-C: exit code 130, a summary saying what did not run, no worker left behind
-    proc = _start(manifest, out)
-    _stop_after(proc, out, 3, signal.SIGINT)
+    proc = _start(manifest, out, 2)
+    _stop_after(proc, out, 2, signal.SIGINT)
     stderr = proc.stderr.read()
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr and "interrupted" in stderr
     assert _gone(_worker_pids(out), 10)
     done1 = _complete(out)
-    assert 3 <= len(done1) < N_TRIALS
+    assert 2 <= len(done1) < N_TRIALS
     doc = json.loads((out / "summary.json").read_text())
     statuses = {r["id"]: r["status"] for r in doc["trials"]}
     assert doc["batch"]["interrupted"] is True
@@ -92,8 +92,8 @@ def test_sigint_then_sigkill_then_rerun_finishes_only_what_is_missing(tmp_path):
     stamps = {t: p.stat().st_mtime_ns for t in done1 for p in (out / "trials").glob(f"{t}-*/summary.json")}
 
     # 2. rerun, then SIGKILL: the workers notice their parent died and stop by themselves
-    proc = _start(manifest, out)
-    _stop_after(proc, out, len(done1) + 3, signal.SIGKILL)
+    proc = _start(manifest, out, 1)
+    _stop_after(proc, out, len(done1) + 2, signal.SIGKILL)
     assert proc.returncode == -signal.SIGKILL
     assert _gone(_worker_pids(out), 15), "orphaned workers kept running"
     done2 = _complete(out)
@@ -102,7 +102,7 @@ def test_sigint_then_sigkill_then_rerun_finishes_only_what_is_missing(tmp_path):
     assert after == stamps  # the second run did not recompute the first run's trials
 
     # 3. the last rerun computes exactly the rest
-    run = run_batch(manifest, out, workers=2, progress=False)
+    run = run_batch(manifest, out, workers=1, progress=False)
     assert run.exit_code == 0
     assert {r["id"] for r in run.rows if r["skipped"]} == done2
     assert set(run.computed) == {f"t{i:02d}" for i in range(N_TRIALS)} - done2

@@ -132,3 +132,14 @@ def test_worker_plan_is_memory_aware():
 def test_muscle_samples_from_the_zip_directory(pfile, tmp_path):
     assert muscle_samples(pfile) == 6 * 12
     assert muscle_samples(write(tmp_path / "x.npz", "not a zip")) is None
+
+
+def test_time_limits_reach_the_solver_settings_and_the_wall_clock(tmp_path, pfile):
+    from physinv.batch.runner import _plan, wall_limit
+
+    a, b = read_manifest(write(tmp_path / "m.csv", "id,problem,time_limit\na,data/p.npz,5\nb,data/p.npz,\n"))
+    (_, ta), (_, tb) = (_plan(s, tmp_path / "out", 100.0, force=False, retry_failed=False) for s in (a, b))
+    assert ta.arg.settings.time_limit_s == 5.0 and ta.limit_s == wall_limit(5.0) == pytest.approx(5.0 * 1.1 + 15)
+    assert tb.arg.settings.time_limit_s == 100.0 and tb.limit_s == wall_limit(100.0)
+    assert ta.arg.settings.parallel is False and ta.arg.input_hash == tb.arg.input_hash  # limits are not in the key
+    assert wall_limit(None) is None

@@ -17,15 +17,17 @@ from tests.report.helpers import gait_problem  # noqa: E402
 
 
 @pytest.fixture(scope="session")
-def demo_run(tmp_path_factory, worker_id) -> Path:
+def demo_run(tmp_path_factory, request) -> Path:
     """`physinv demo --report` on the embedded trial (about 10–20 s), run once even when pytest-xdist
     spreads the tests that use it over several workers (they share the folder under a file lock)."""
-    if worker_id == "master":
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: each worker runs its own
+        fcntl = None
+    if not hasattr(request.config, "workerinput") or fcntl is None:
         out = tmp_path_factory.mktemp("report_demo") / "demo"
         assert main(["demo", "--out", str(out), "--quiet", "--report"]) == 0
         return out
-    import fcntl
-
     root = tmp_path_factory.getbasetemp().parent  # shared by the workers of this run
     out = root / "report_demo" / "demo"
     with open(root / "report_demo.lock", "w") as lock:

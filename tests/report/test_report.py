@@ -71,22 +71,33 @@ def test_demo_report_tables_match_the_analysis_of_the_folder(demo_run):
 
 
 def test_hooks_joint_reactions_and_random_starts(gait_run, random_study, tmp_path):
+    from physinv.io.opensim.joint_reactions import JointReactionResult, write_joint_reactions
+
     run = tmp_path / "run"
     shutil.copytree(gait_run, run)
     t = read_result(run).time
-    jr = "time,knee_r_on_tibia_r_fy,hip_r_on_pelvis_fy\n" + "\n".join(
-        f"{x:.6f},{-2000 - 500 * np.sin(6 * x):.3f},{-1500.0:.1f}" for x in t)
-    (run / "joint_reactions.csv").write_text(jr)
+    F = np.zeros((t.size, 2, 3))
+    F[:, 0, 1] = -2000 - 500 * np.sin(6 * t)  # knee: peak 2500 N
+    F[:, 1, 1] = -1500.0
+    jr = JointReactionResult(("walker_knee_r", "hip_r"), ("physiological",), {"physiological": t},
+                             {"physiological": F}, {"physiological": np.zeros_like(F)}, ("tibia_r", "femur_r"),
+                             ("tibia_r", "femur_r"), body_mass_kg=71.4)
+    write_joint_reactions(jr, run)
     (run / "random_starts.json").write_text(json.dumps(random_study))
     path = write_report(run)
     doc = parse(path.read_text(encoding="utf-8"))
-    contact = table_with(doc, "component", "peak |value| (N)")
-    assert contact[1][0] == "knee_r_on_tibia_r_fy" and float(contact[1][2]) == pytest.approx(2500 / (9.80665 * 71.4), abs=0.02)
+    contact = table_with(doc, "joint", "method")
+    assert contact[1][:2] == ["walker_knee_r", "physiological"]
+    assert float(contact[1][2]) == pytest.approx(2500 / (9.80665 * 71.4), abs=0.01) and contact[1][4].endswith("%")
     assert "random" in doc.ids and "fig-random" in doc.ids and "fig-contact" in doc.ids
     # the synthetic run has two full right cycles: the tables use % of the cycle
     onoff = table_with(doc, "EMG channel", "EMG onsets (% cycle)")
     assert len(onoff) == 3  # ch_a, ch_b (ch_none maps to no muscle)
     assert "Channels mapped to no muscle (not compared): ch_none." in path.read_text(encoding="utf-8")
+    # a joint_reactions.csv of another format is reported as unreadable, not a crash
+    (run / "joint_reactions.csv").write_text("time,x\n0,1\n")
+    (run / "joint_reactions.json").unlink()
+    assert "could not be read" in write_report(run).read_text(encoding="utf-8")
 
 
 def test_cli_report_of_a_batch_folder_writes_each_trial_and_the_batch_page(gait_run, tmp_path, capsys):
@@ -116,3 +127,39 @@ def test_cli_report_errors(tmp_path, capsys):
     assert main(["report", str(tmp_path / "empty")]) == 1
     err = capsys.readouterr().err
     assert "not a complete physinv run" in err and "--out" in err
+
+
+def test_report_flag_only_where_it_is_honoured():
+    from physinv.cli import build_parser
+
+    ap = build_parser()
+    sub = next(a for a in ap._actions if a.__class__.__name__ == "_SubParsersAction").choices
+    for cmd in ("demo", "run"):
+        assert sub[cmd].parse_args(["--report"] if cmd == "demo" else ["p.npz", "--report"]).report is True
+    if "random-starts" in sub:  # its own output; `physinv report` does not read it
+        assert "--report" not in sub["random-starts"].format_help()
+
+
+def test_report_of_a_partly_failed_run_renders_and_says_so(gait_result, tmp_path):
+    import copy
+
+    from physinv.io.results import write_result
+
+    r = copy.deepcopy(gait_result)
+    blk = next(b for b in r.blocks if "m0" in b.muscles)  # the block of EMG channel ch_a
+    blk.phases["phase2"].status = "iteration_limit"
+    cols = [r.muscle_names.index(m) for m in blk.muscles]
+    for arr in (r.excitation, r.activation, r.force):
+        arr[:, cols] = np.nan
+    write_result(r, tmp_path / "run")
+    text = write_report(tmp_path / "run").read_text(encoding="utf-8")
+    assert ">iteration_limit</span>" in text  # the status badge
+    assert f"block {blk.label}: phase2 ended &#x27;iteration_limit&#x27;" in text
+    failed = [c for c, ms in r.emg["muscle_map"].items() if ms and set(ms) & set(blk.muscles)]
+    kept = [c for c, ms in r.emg["muscle_map"].items() if ms and not set(ms) & set(blk.muscles)]
+    assert "ch_a" in failed and f"EMG channel(s) {', '.join(failed)} not compared" in text
+    if kept:
+        rows = table_with(parse(text), "EMG channel", "muscles (excitation averaged)")[1:-1]
+        assert [row[0] for row in rows] == [c.replace("_", " ") for c in kept]
+    else:
+        assert "none of its muscles has an excitation to compare with" in text
