@@ -7,9 +7,10 @@ Trials are synthetic problem files (make_problem(8, 40, 3, 60 Hz), seeds 0..N-1;
 ~0.3-0.6 s of solving each once a worker is warm). For each executor and worker count a fresh output
 folder is used, so every trial is computed. Reported per configuration:
 
-* wall_s: the whole ``run_batch`` call: starting the workers (local processes are spawned and import
-  the solver libraries; on Dask the libraries are imported on the already running workers), the
-  trials, the summaries;
+* wall_s: the whole ``physinv batch MANIFEST --out DIR --workers N [--scheduler ADDRESS]`` command in
+  a fresh process, as a user runs it: Python start-up, starting the workers (locally a forkserver
+  imports the solver libraries once and forks the workers; on Dask the libraries are imported on
+  the already running workers), the trials, the summaries;
 * trials_per_min = trials / wall_s · 60, and steady_trials_per_min from the spread of the trials'
   finishing times (start-up excluded);
 * mean_trial_s: mean wall time of a trial inside its worker (the first trial of each worker pays
@@ -27,6 +28,7 @@ import argparse
 import json
 import os
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -36,7 +38,6 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 from physinv.batch.executors import DaskExecutor, LocalExecutor  # noqa: E402
-from physinv.batch.runner import run_batch  # noqa: E402
 from physinv.batch.supervise import Task, supervise  # noqa: E402
 from physinv.experiments.synthetic import make_problem  # noqa: E402
 
@@ -57,15 +58,23 @@ def make_trials(folder: Path, n: int) -> Path:
 
 
 def time_batch(manifest: Path, out: Path, workers: int, scheduler: str | None) -> dict:
+    """``physinv batch`` in a fresh process, as a user runs it (start-up and imports included)."""
+    cmd = [sys.executable, "-m", "physinv", "batch", str(manifest), "--out", str(out), "--workers", str(workers)]
+    if scheduler:
+        cmd += ["--scheduler", scheduler]
     t0 = time.perf_counter()
-    run = run_batch(manifest, out, scheduler=scheduler, workers=workers, progress=False)
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=HERE.parent)
     wall = time.perf_counter() - t0
-    ok = [r for r in run.rows if r.get("success")]
-    finish = sorted(r["finished_unix"] for r in ok if r.get("finished_unix"))
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr[-2000:]}")
+    rows = json.loads((out / "summary.json").read_text())["trials"]
+    ok = [r for r in rows if r.get("success")]
+    finish = sorted(json.loads((Path(r["output_dir"]) / "summary.json").read_text())["batch"]["finished_unix"]
+                    for r in ok)
     steady = (len(finish) - 1) / (finish[-1] - finish[0]) * 60 if len(finish) > 1 and finish[-1] > finish[0] else None
     return {"executor": "dask LocalCluster" if scheduler else "local processes", "workers": workers,
-            "trials": len(run.rows), "succeeded": len(ok), "wall_s": round(wall, 3),
-            "trials_per_min": round(len(run.rows) / wall * 60, 2),
+            "trials": len(rows), "succeeded": len(ok), "wall_s": round(wall, 3),
+            "trials_per_min": round(len(rows) / wall * 60, 2),
             "steady_trials_per_min": round(steady, 2) if steady else None,
             "mean_trial_s": round(sum(r["wall_s"] for r in ok) / max(len(ok), 1), 4),
             "objectives": {r["id"]: r["objective"] for r in ok}}
@@ -89,6 +98,7 @@ def main() -> int:
     args = ap.parse_args()
     from distributed import LocalCluster
 
+    load_start = list(os.getloadavg())
     configs, noop_s, cluster_start = [], {}, {}
     with tempfile.TemporaryDirectory(prefix="physinv-batch-bench-") as tmp:
         tmp = Path(tmp)
@@ -128,7 +138,7 @@ def main() -> int:
         c.pop("objectives")
     doc = {"command": "python benchmarks/batch_throughput.py " + " ".join(sys.argv[1:]),
            "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version(),
-                       "load_average_at_end": list(os.getloadavg())},
+                       "load_average_at_start": load_start, "load_average_at_end": list(os.getloadavg())},
            "trial": "make_problem(8, 40, 3, 60 Hz): 8 muscles, 40 samples, 3 dofs; phases phase1, phase2",
            "configs": configs, "dask_cluster_start_s": cluster_start, "overhead": overhead,
            "identical_objectives_across_configs": same}

@@ -37,7 +37,7 @@ def main() -> None:
     emg_path = shared / "data" / "opensim" / "moco3dwalking" / "electromyography.sto"
     emg = read_table(emg_path) if emg_path.exists() else None
     rows = []
-    for scheme in ("trapezoidal", "exact_zoh"):
+    for scheme in ("backward_euler", "trapezoidal", "exact_zoh"):
         for fs in (60.0, 100.0, 200.0):
             r = identify_activation(fs, model=he, scheme=scheme)
             row = {"fs": fs, "scheme": scheme, "preferred_order": r.preferred_order, "models": r.candidates}

@@ -165,12 +165,16 @@ def figure(path: Path, studies: dict[str, dict[str, Any]]) -> None:
         ax.axvline(1, color="k", lw=0.8)
         ax.plot([1], [0], marker="*", ms=16, color="gold", mec="k", ls="none", label="hot start (Phase I optimum)")
         ax.set_xscale("log")
-        ax.set_xlabel("Phase II time relative to the hot start (log)", fontsize=9)
-        ax.set_ylabel("objective relative to the hot start (%)", fontsize=9)
+        ax.set_yscale("symlog", linthresh=0.1, linscale=0.6)
+        ax.set_xlabel("Phase II time relative to the hot start of the same worker task (log)", fontsize=9)
+        ax.set_ylabel("objective relative to the hot start (%)\n(symmetric log, linear within ±0.1 %)", fontsize=9)
         s_any = next(studies[f"{rate}_{v}"] for v in variants if f"{rate}_{v}" in studies)
         ax.set_title(f"right leg, {s_any['muscles']} muscles, {s_any['samples']} samples "
                      f"({s_any['sample_rate_hz']:.0f} Hz)", fontsize=10)
-        ax.legend(fontsize=8, loc="upper right")
+        ymax = max([100 * x["relative_objective"] for v in variants if f"{rate}_{v}" in studies
+                    for x in studies[f"{rate}_{v}"]["starts"] if x["relative_objective"] is not None] + [1.0])
+        ax.set_ylim(-0.5, ymax * 2.5)
+        ax.legend(fontsize=8, loc="lower right")
         ax.grid(alpha=0.3, which="both")
         w = 0.8 / max(1, len(variants))
         for i, v in enumerate(variants):
@@ -210,7 +214,15 @@ def main() -> None:
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--no-physiology", action="store_true", help="skip the classical/Phase I comparison")
     ap.add_argument("--smoke", action="store_true", help="2 starts, 60 Hz, dgf, time limit 30 s, chunk 1")
+    ap.add_argument("--replot", action="store_true", help="only redraw DIR/random_starts.png from DIR/random_starts.json")
     args = ap.parse_args()
+    if args.replot:
+        import json
+
+        d = json.loads((Path(args.out) / "random_starts.json").read_text())
+        figure(Path(args.out) / "random_starts.png", d["studies"])
+        print(f"wrote {Path(args.out) / 'random_starts.png'}")
+        return
     if args.smoke:
         args.starts, args.rates, args.variants, args.time_limit, args.chunk = 2, "60", "dgf", 30.0, 1
     from benchmarks.physiology_comparison import rates_of

@@ -62,7 +62,7 @@ def _add_solve_options(p: argparse.ArgumentParser, report: bool = False) -> None
                    help="activation and deactivation time constants (s) for every muscle (default: the problem's)")
     g.add_argument("--smoothing", type=float, default=0.1,
                    help="tanh smoothing b of the DeGrooteFregly activation dynamics (OpenSim 4.6 default 0.1)")
-    g.add_argument("--scheme", default="trapezoidal", choices=["trapezoidal", "backward_euler", "exact_zoh"],
+    g.add_argument("--scheme", default="backward_euler", choices=["backward_euler", "trapezoidal", "midpoint", "exact_zoh"],
                    help="discretization of the activation dynamics, shared by identification and Phase II")
     g.add_argument("--initial", default="steady", choices=["steady", "free", "periodic"],
                    help="initial condition: steady a(t0)=u(t0) (as MocoInverse), free, or periodic a(t0)=a(t1)")
@@ -343,7 +343,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     for m in d["models"]:
         lm = ident.models[m["order"]]
         print(f"  order {m['order']}: {lm!r}  poles {np.round(np.real_if_close(lm.poles), 4).tolist()}  "
-              f"DC gain {m['dc_gain']:.12g}  RMS fit {m['rms_fit']:.4f}  RMS validation {m['rms_validation']:.4f}")
+              f"DC gain {m['dc_gain']:.12g}  RMS fit {m['rms_fit']:.4f}  RMS validation {m['rms_validation']:.4f}"
+              + ("" if m["stable"] else "  (UNSTABLE: not used)"))
     print(f"  preferred: order {d['preferred_order']} (a higher order must cut the validation RMS by > 10 %)")
     return 0
 
@@ -433,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tau-act", type=float, default=None, help="activation time constant (s)")
     p.add_argument("--tau-deact", type=float, default=None, help="deactivation time constant (s)")
     p.add_argument("--smoothing", type=float, default=0.1, help="DeGrooteFregly tanh smoothing b")
-    p.add_argument("--scheme", default="trapezoidal", choices=["trapezoidal", "backward_euler", "exact_zoh"],
+    p.add_argument("--scheme", default="backward_euler", choices=["backward_euler", "trapezoidal", "midpoint", "exact_zoh"],
                    help="discretization (the one Phase II uses)")
     p.add_argument("--seed", type=int, default=0, help="seed of the designed excitation signals")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

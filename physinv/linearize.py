@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import functools
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -42,9 +43,10 @@ envelopes (``python benchmarks/identification.py``)."""
 
 def numerator_order(order: int, scheme: str) -> int:
     """Numerator degree matching the discretization: with trapezoidal or backward Euler, a(i+1)
-    depends on u(i+1) (direct feedthrough, m = n); with the exact zero-order hold only on u(i)
-    (one-sample delay, m = n − 1, the form of [P08]'s R1 = 0.557/(q − 0.443))."""
-    return order - 1 if scheme == "exact_zoh" else order
+    depends on u(i+1) (direct feedthrough, m = n); with a held excitation (midpoint, exact
+    zero-order hold) only on u(i) (one-sample delay, m = n − 1, the form of [P08]'s
+    R1 = 0.557/(q − 0.443))."""
+    return order - 1 if scheme in discretization.HELD_SCHEMES else order
 
 
 @dataclass
@@ -135,8 +137,12 @@ def identify_activation(
     u_fit, u_val = signals[idx[:half]], signals[idx[half:]]
     a_fit = discretization.simulate(model, u_fit.T, ts, scheme=scheme).T
     a_val = discretization.simulate(model, u_val.T, ts, scheme=scheme).T
-    sel = select_order(u_fit, a_fit, u_val, a_val, orders=orders, ts=ts, dc_gain=1.0,
-                       feedthrough=numerator_order(1, scheme) == 1)
+    with warnings.catch_warnings():
+        # An unstable higher-order optimum is reported per candidate ("stable": false) and never
+        # preferred; the estimator's RuntimeWarning would only repeat that.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        sel = select_order(u_fit, a_fit, u_val, a_val, orders=orders, ts=ts, dc_gain=1.0,
+                           feedthrough=numerator_order(1, scheme) == 1)
     cands, models = [], {}
     for c in sel.candidates:
         d = c.model.to_dict()

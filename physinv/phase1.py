@@ -55,6 +55,12 @@ def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int,
     return sp.csr_matrix(Da), sp.csr_matrix(Du)
 
 
+def _delay(model: Any) -> bool:
+    """True when the models have a one-sample delay (numerator order < order)."""
+    m = model if isinstance(model, LinearModel) else list(model)[0]
+    return m.numerator_order < m.order
+
+
 def _bounds_implied(model: Any) -> bool:
     """True when every muscle's model is first order with nonnegative coefficients (and unit DC
     gain): then a(i+1) = −c1 a(i) + d·u is a convex combination and 0 ≤ u ≤ 1 keeps a in [0, 1]."""
@@ -134,6 +140,8 @@ class Phase1:
                 raise PhysinvInputError("Phase I with dynamics needs an identified linear activation model")
             Da, Du = linear_dynamics_matrices(model, K, J)
             cons.append(Da @ self.a == Du @ self.u)
+            if _delay(model):  # u(K-1) acts on no activation: hold it (it is unique then)
+                cons.append(self.u[(K - 1) * J:] == self.u[(K - 2) * J:(K - 1) * J])
             if initial == "steady":
                 cons.append(self.a[:J] == self.u[:J])
             elif initial == "periodic":

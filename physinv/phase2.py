@@ -2,7 +2,7 @@
 
 The program is Phase I's with the identified linear activation model replaced by the exact
 nonlinear activation dynamics, discretized with the same scheme the identification used
-(``physinv.physiology.discretization``; trapezoidal by default). The affine contraction model is
+(``physinv.physiology.discretization``; backward Euler by default). The affine contraction model is
 kept, as in [P08] (exact for rigid tendons).
 
 Formulation choices (each measured on this project's 2-core machines, METHOD.md §5):
@@ -124,6 +124,8 @@ class Phase2:
         dyn = discretization.residual(activation_model, scheme, aK[:-1, :], aK[1:, :], uK[:-1, :], uK[1:, :],
                                       tr.problem.sample_period)
         g = [ca.vec(dyn.T)]  # sample-major, like the variables
+        if scheme in discretization.HELD_SCHEMES:  # u(K-1) acts on nothing: hold it
+            g.append(u[(K - 1) * J:] - u[(K - 2) * J:(K - 1) * J])
         off, slope = tr.force_normalized_parts()
         eq_a, rhs = tr.eq_a, tr.eq_rhs
         force_n = ca.DM(off) + ca.DM(slope) * a

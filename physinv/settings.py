@@ -62,7 +62,7 @@ class Settings:
         if self.scheme not in SCHEMES:
             raise PhysinvInputError(f"scheme must be one of {SCHEMES}, got {self.scheme!r}")
         if self.scheme == "exact_zoh" and self.activation == "degroote_fregly":
-            raise PhysinvInputError("scheme 'exact_zoh' has no closed form for the DeGrooteFregly model; use 'trapezoidal'")
+            raise PhysinvInputError("scheme 'exact_zoh' has no closed form for the DeGrooteFregly model; use 'backward_euler' or 'midpoint'")
         if self.initial not in ("steady", "free", "periodic"):
             raise PhysinvInputError(f"initial must be 'steady', 'free' or 'periodic', got {self.initial!r}")
         if self.identification_order not in (1, 2):

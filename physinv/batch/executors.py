@@ -5,9 +5,11 @@ wait for some to finish, read an outcome, abandon a running task that overran it
 limit, and close. Neither schedules anything itself: ``ProcessPoolExecutor`` and the Dask
 scheduler do.
 
-Local processes are started with ``spawn`` (no state inherited from the parent), ignore SIGINT
-(the parent handles Ctrl-C and stops them), import the solver libraries once at start, and exit
-by themselves when the parent process dies (SIGKILL included), so no orphan keeps computing.
+Local processes are forked from a ``forkserver`` that imported the solver libraries once (``spawn``
+where there is no forkserver): no state is inherited from the batch process, and starting (or
+replacing) a worker costs milliseconds, not seconds of imports. Workers ignore SIGINT (the parent
+handles Ctrl-C and stops them) and exit by themselves when the batch process dies (SIGKILL
+included), so no orphan keeps computing.
 Abandoning a task kills its worker process (and that process's children, e.g. an OpenSim import);
 ``ProcessPoolExecutor`` then fails every task of that pool with ``BrokenProcessPool``, the pool is
 replaced, and the supervisor resubmits the innocent ones.
@@ -28,6 +30,9 @@ import time
 from typing import Any, Callable, Iterable, Sequence
 
 ORPHAN_POLL_S = 1.0
+FORKSERVER_PRELOAD = ("physinv.pipeline", "physinv.experiments.random_starts", "physinv.io.results",
+                      "physinv.batch.trial", "physinv.batch.chunks", "physinv.batch.supervise")
+"""Modules the forkserver imports once for every local worker (solver libraries included)."""
 
 
 class Outcome:
@@ -45,17 +50,39 @@ def preload_modules(modules: Sequence[str]) -> None:
         importlib.import_module(m)
 
 
-def _watch_parent(parent_pid: int) -> None:
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _watch_parent(batch_pid: int, first_ppid: int) -> None:
     while True:
         time.sleep(ORPHAN_POLL_S)
-        if os.getppid() != parent_pid:
+        if os.getppid() != first_ppid or not _alive(batch_pid):
             os._exit(3)  # the batch process died (e.g. SIGKILL): stop computing for nobody
 
 
-def _init_local_worker(modules: Sequence[str], parent_pid: int) -> None:
+def _init_local_worker(modules: Sequence[str], batch_pid: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True, name="physinv-orphan-watch").start()
+    threading.Thread(target=_watch_parent, args=(batch_pid, os.getppid()), daemon=True,
+                     name="physinv-orphan-watch").start()
     preload_modules(modules)
+
+
+def mp_context() -> Any:
+    """The forkserver context with `FORKSERVER_PRELOAD` (spawn where there is no forkserver)."""
+    import multiprocessing as mp
+
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(list(FORKSERVER_PRELOAD))
+        return ctx
+    return mp.get_context("spawn")
 
 
 def kill_process_tree(pid: int) -> bool:
@@ -77,7 +104,7 @@ def kill_process_tree(pid: int) -> bool:
 
 
 class LocalExecutor:
-    """Trials in ``workers`` local processes (``concurrent.futures.ProcessPoolExecutor``, spawn)."""
+    """Trials in ``workers`` local processes (``concurrent.futures.ProcessPoolExecutor``, forkserver)."""
 
     name = "local"
 
@@ -91,9 +118,7 @@ class LocalExecutor:
         self._pool = self._new_pool()
 
     def _new_pool(self) -> cf.ProcessPoolExecutor:
-        import multiprocessing as mp
-
-        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+        return cf.ProcessPoolExecutor(max_workers=self.workers, mp_context=mp_context(),
                                       initializer=_init_local_worker, initargs=(self.preload, os.getpid()))
 
     @property
@@ -102,9 +127,11 @@ class LocalExecutor:
         return self.workers
 
     def describe(self) -> str:
+        """What runs the tasks, for messages and summaries."""
         return f"{self.workers} local process(es)"
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> cf.Future:
+        """Submit ``fn(*args)`` (replacing a broken pool first)."""
         if self._dirty:
             self.recover()
         try:
@@ -144,6 +171,7 @@ class LocalExecutor:
         self._dirty = False
 
     def wait(self, futures: Iterable[cf.Future], timeout: float) -> set[cf.Future]:
+        """The futures done within ``timeout`` s (returns at the first completion)."""
         futures = list(futures)
         if not futures:
             return set()
@@ -152,6 +180,7 @@ class LocalExecutor:
         return done
 
     def outcome(self, future: cf.Future) -> Outcome:
+        """The value of a done future, its error, or lost (its pool broke)."""
         try:
             return Outcome(value=future.result())
         except (cf.process.BrokenProcessPool, cf.CancelledError):
@@ -226,12 +255,15 @@ class DaskExecutor:
         return self._slots_cache[1]
 
     def describe(self) -> str:
+        """What runs the tasks, for messages and summaries."""
         return f"Dask cluster {self.address} ({self.slots} worker thread(s))"
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """Submit ``fn(*args)`` as a Dask task (never deduplicated, not retried by Dask)."""
         return self.client.submit(fn, *args, pure=False, retries=0)
 
     def wait(self, futures: Iterable[Any], timeout: float) -> set[Any]:
+        """The futures done within ``timeout`` s (returns at the first completion)."""
         futures = list(futures)
         if not futures:
             return set()
@@ -243,6 +275,7 @@ class DaskExecutor:
             return {f for f in futures if f.done()}
 
     def outcome(self, future: Any) -> Outcome:
+        """The value of a done future, its error (a worker died repeatedly: KilledWorker), or lost."""
         from distributed import KilledWorker
 
         try:

@@ -76,6 +76,7 @@ class BatchProgress:
                                                  + (f" | running {run}" if run else ""))
 
     def close(self) -> None:
+        """Stop the bar (idempotent)."""
         if self._bar is not None:
             self._bar.stop()
             self._bar = None

@@ -64,6 +64,8 @@ class TaskOutcome:
 
 @dataclass
 class SupervisedRun:
+    """Every task's outcome, in the order they came, and whether Ctrl-C stopped the run."""
+
     outcomes: list[TaskOutcome] = field(default_factory=list)
     interrupted: bool = False
 

@@ -16,23 +16,32 @@ Schemes (``SCHEMES``)
                     (its rate constant depends on a): a clear PhysinvInputError says to use
                     'trapezoidal'.
 
-Why ``DEFAULT_SCHEME = "trapezoidal"``
---------------------------------------
-* Second order: at the sample rates of gait data it is much closer to the continuous dynamics
-  than backward Euler for the same grid (measured orders in the tests: 1 for backward Euler,
-  2 for trapezoidal against a fine-step ODE reference with linearly interpolated excitation).
-* A-stable and, for the He model at 60 Hz, free of overshoot: at 60 Hz Ts/tau_act = 16.7/11 ~
-  1.5, where explicit Euler jumps from a = 0 to 1.5 on a unit excitation step (the test
-  demonstrates it). For a locally linear step ``a1 - u = R (a0 - u)`` the trapezoidal factor is
-  ``R = (1 - z/2)/(1 + z/2)`` with ``z = ts * c``, which stays in [0, 1) -- no overshoot -- as
-  long as ``z <= 2``; He's largest rate constant is 1/tau_act (z = 1.5 at 60 Hz). (With
-  DeGrooteFregly and a steep smoothing b = 10 the rate constant at a = 0 is
-  1/(0.5 tau_act) = 133/s, z = 2.2 at 60 Hz, beyond that linear bound; but it falls quickly
-  as a rises, and unit steps 0 -> 1 -> 0 at 60 Hz stay in [0, 1] (peak 0.998 for 15/60 ms,
-  0.99992 for 10/40 ms; checked in the tests). Backward Euler is the fully safe choice.)
-* One stencil for every activation model (exact_zoh exists only for He and linear).
-* It treats u as a continuous (piecewise-linear) signal, like the collocation of MocoInverse,
-  rather than as a held (piecewise-constant) one.
+``midpoint``        ``a1 = a0 + ts * rate((a0 + a1)/2, u0)``: the implicit midpoint rule with the
+                    excitation held over the interval; second order, A-stable, any model.
+
+Why ``DEFAULT_SCHEME = "backward_euler"``
+-----------------------------------------
+In the programs the excitation is a free variable that only the dynamics tie to the activation.
+The scheme then decides whether the excitations are well defined:
+
+* backward Euler ties u(k+1) to (a(k), a(k+1)) alone: given the activations, the excitations
+  are unique (every rate here is monotone in u for DeGrooteFregly and linear models), so Phase II
+  returns smooth excitations whatever the cost;
+* the trapezoidal rule ties only the pair u(k), u(k+1): an alternating (zig-zag) excitation
+  pattern is nearly free, and with a cost that does not penalize u (the default Σ (F/Fmax)²) the
+  optimizer uses it — on the embedded walking trial the median total variation of the
+  excitations is 1.83 with trapezoidal vs 0.63 with backward Euler (rectus femoris 11.3 vs 1.5),
+  for a 0.12 % difference in the objective (124.34 vs 124.49);
+* held-excitation schemes (midpoint, exact_zoh) delay the excitation's effect by one sample:
+  at 100 Hz with 10 ms activation the stress objective of the same trial rises by 21 %.
+
+Backward Euler is first order (tests: observed order 1; trapezoidal 2) and L-stable: it never
+overshoots or leaves [0, 1] (at 60 Hz Ts/tau_act ~ 1.5, where explicit Euler jumps from 0 to 1.5
+on a unit step). Its error is a slight extra lag, which the identified linear model absorbs since
+identification uses the same scheme. With MocoInverse's cost on MocoInverse's grid it gives an
+objective 3.7 % below MocoInverse's (trapezoidal: 4.7 %) and median activation correlation 0.991.
+The other schemes stay available (``Settings(scheme=...)``, ``--scheme``), and every part of
+physinv uses the one chosen.
 
 All functions take the model (an :class:`~physinv.physiology.activation.ActivationModel`) and
 work on arrays whose *first* axis is time where a history is involved. ``residual`` also works on
@@ -56,8 +65,11 @@ from physinv.physiology.backend import match_params
 
 __all__ = ["SCHEMES", "DEFAULT_SCHEME", "residual", "step", "simulate", "simulate_reference"]
 
-SCHEMES: tuple[str, ...] = ("backward_euler", "trapezoidal", "exact_zoh")
-DEFAULT_SCHEME = "trapezoidal"
+SCHEMES: tuple[str, ...] = ("backward_euler", "trapezoidal", "midpoint", "exact_zoh")
+HELD_SCHEMES: tuple[str, ...] = ("midpoint", "exact_zoh")
+"""Schemes that hold the excitation over each interval (u_k on [t_k, t_k+1)): a(k+1) depends on
+u(k) only, so the last sample's excitation does not act and the programs hold it (u_K = u_K-1)."""
+DEFAULT_SCHEME = "backward_euler"
 
 _THETA = {"backward_euler": 1.0, "trapezoidal": 0.5}
 # Excitations/activations this close outside [0, 1] (solver tolerance) are clipped silently.
@@ -115,6 +127,8 @@ def residual(model: ActivationModel, scheme: str, a0: Any, a1: Any, u0: Any, u1:
         return a1 - a0 - ts * model.rate(a1, u1)
     if scheme == "trapezoidal":
         return a1 - a0 - 0.5 * ts * (model.rate(a0, u0) + model.rate(a1, u1))
+    if scheme == "midpoint":
+        return a1 - a0 - ts * model.rate(0.5 * (a0 + a1), u0)
     return a1 - model.exact_zoh_step(a0, u0, ts)
 
 
@@ -132,6 +146,17 @@ def step(model: ActivationModel, scheme: str, a0: Any, u0: Any, u1: Any, ts: flo
     a0, u0, u1 = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (a0, u0, u1)))
     if scheme == "exact_zoh":
         return np.asarray(model.exact_zoh_step(a0, u0, ts), dtype=float)
+    if scheme == "midpoint":
+        def fun_mid(x, active):
+            m = 0.5 * (a0 + x)
+            return x - a0 - ts * model.rate(m, u0), 1.0 - 0.5 * ts * model.d_rate_da(m, u0)
+
+        # The midpoint lies between a0 and u0 (the rate has the sign of u - a), so a1 lies
+        # between a0 and 2 u0 - a0.
+        lo, hi = np.minimum(a0, 2 * u0 - a0), np.maximum(a0, 2 * u0 - a0)
+        lo = np.maximum(lo, 2 * (model.activation_floor + 1e-12) - a0)
+        x, _, _ = bracketed_root(fun_mid, lo, hi, x0=a0, ftol=1e-14, xtol=1e-16)
+        return x
     theta = _THETA[scheme]
     rhs = a0 + (1.0 - theta) * ts * model.rate(a0, u0) if theta < 1.0 else a0.copy()
 

@@ -50,16 +50,17 @@ def test_small_study_resumes_reproduces_and_refuses_to_mix(problem_file, tmp_pat
     assert float(rows[7]["objective"]) == pytest.approx(alone.objective, rel=1e-9)
     assert int(rows[7]["iterations"]) == alone.iterations
 
-    # rerun: nothing to do; lose one chunk: only it is recomputed, with the same outcome
+    # rerun: nothing to do
     assert run_chunked_random_starts(problem_file, out, **kw).computed == []
+    # lose chunk 1 and ask for 14 starts: chunk 0 is reused, chunk 1 redone (same outcome), chunk 2
+    # (now starts 10-13) redone
     stamp = chunk_path(out, 0).stat().st_mtime_ns
     chunk_path(out, 1).unlink()
-    again = run_chunked_random_starts(problem_file, out, **kw)
-    assert again.computed == [1] and chunk_path(out, 0).stat().st_mtime_ns == stamp
-    assert {k: r["objective"] for k, r in _per_start(out).items()} == {k: r["objective"] for k, r in rows.items()}
-    # more starts later: the complete chunks are reused, the last one (other start indices) is redone
     more = run_chunked_random_starts(problem_file, out, **{**kw, "starts": 14})
-    assert more.computed == [2] and more.summary["summary"]["n_starts"] == 14
+    assert sorted(more.computed) == [1, 2] and chunk_path(out, 0).stat().st_mtime_ns == stamp
+    assert more.summary["summary"]["n_starts"] == 14
+    again = _per_start(out)
+    assert {k: again[k]["objective"] for k in rows} == {k: r["objective"] for k, r in rows.items()}
     # another seed in the same folder would mix two studies: refused
     with pytest.raises(PhysinvInputError, match="holds a random-start study of other inputs or settings"):
         run_chunked_random_starts(problem_file, out, **{**kw, "seed": 4})

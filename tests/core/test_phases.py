@@ -34,7 +34,7 @@ def test_phase2_meets_dynamics_equilibrium_and_bounds(redundant, redundant_resul
     assert r.status == "optimal"
     p = redundant.problem
     model = HeActivation(p.activation_time_constant, p.deactivation_time_constant)
-    dyn = discretization.residual(model, "trapezoidal", r.activation[:-1], r.activation[1:],
+    dyn = discretization.residual(model, HE.scheme, r.activation[:-1], r.activation[1:],
                                   r.excitation[:-1], r.excitation[1:], p.sample_period)
     assert np.max(np.abs(dyn)) < 1e-6
     assert np.max(np.abs(r.equilibrium_residual)) < 1e-6  # N·m
@@ -213,3 +213,18 @@ def test_exact_compliant_contraction_in_phase2():
     j = right.muscle_index("soleus_r")
     # the exact and linearized compliant models give close but different soleus forces
     assert 0 < np.max(np.abs(r.force[:, j] - affine.force[:, j])) < 0.5 * np.max(affine.force[:, j])
+
+
+def test_default_scheme_gives_unique_smooth_excitations():
+    """Why backward Euler is the default: with a force cost, trapezoidal dynamics leave a
+    zig-zag excitation pattern almost free and the optimizer uses it."""
+    from physinv.experiments.random_starts import nervousness
+
+    sp = make_problem(12, 65, 4, 60.0, seed=3)
+    K, J = sp.truth.excitation.shape
+    truth = nervousness(sp.truth.excitation, K, J)
+    be = solve(sp.problem, Settings(parallel=False))
+    trap = solve(sp.problem, Settings(scheme="trapezoidal", parallel=False))
+    assert be.settings["scheme"] == "backward_euler"
+    assert nervousness(be.excitation, K, J) < 2 * truth
+    assert nervousness(trap.excitation, K, J) > 5 * nervousness(be.excitation, K, J)

@@ -36,7 +36,7 @@ def _cases(model):
 
 
 def test_default_scheme():
-    assert DEFAULT_SCHEME == "trapezoidal" and DEFAULT_SCHEME in SCHEMES
+    assert DEFAULT_SCHEME == "backward_euler" and DEFAULT_SCHEME in SCHEMES
 
 
 @pytest.mark.parametrize("model", MODELS, ids=IDS)
@@ -61,7 +61,7 @@ def test_step_solves_residual(model, ts):
         # 1e-14 relative to the size of the terms (the residual's own round-off at ts = 0.1)
         scale = 1.0 + ts * (np.abs(model.rate(a0, u0)) + np.abs(model.rate(a1, u1)))
         assert np.max(np.abs(residual(model, scheme, a0, a1, u0, u1, ts)) / scale) <= 1e-14
-        assert np.all((a1 >= 0) & (a1 <= 1)) or scheme == "trapezoidal"
+        assert np.all((a1 >= 0) & (a1 <= 1)) or scheme in ("trapezoidal", "midpoint")  # A- but not L-stable
 
 
 def test_backward_euler_he_closed_form():
@@ -190,3 +190,17 @@ def test_residual_casadi_shape_guard_and_dm():
     y = RNG.uniform(0, 1, (6, J))
     dm = residual(m, "backward_euler", ca.DM(x[:-1]), ca.DM(x[1:]), ca.DM(y[:-1]), ca.DM(y[1:]), 0.01)
     np.testing.assert_allclose(np.array(dm), residual(m, "backward_euler", x[:-1], x[1:], y[:-1], y[1:], 0.01), rtol=1e-14)
+
+
+def test_midpoint_is_second_order_with_held_excitation():
+    from physinv.physiology.activation import DeGrooteFreglyActivation as DGF
+
+    m = DGF(0.01, 0.04, 0.1)
+    errs = []
+    for ts in (0.02, 0.01, 0.005):
+        t = np.arange(0, 1, ts)
+        u = 0.5 + 0.4 * np.sin(2 * np.pi * 2 * t)
+        ref = simulate_reference(m, u, ts, hold="zoh")
+        errs.append(np.abs(simulate(m, u, ts, scheme="midpoint") - ref).max())
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 1.9), orders
