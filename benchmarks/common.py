@@ -218,7 +218,8 @@ def git_state() -> dict[str, Any]:
     """HEAD commit and whether the work tree has changes (benchmarks run on uncommitted code)."""
     def run(*a: str) -> str:
         try:
-            return subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True, timeout=30).stdout.strip()
+            return subprocess.run(["git", *a], cwd=REPO, capture_output=True, text=True, timeout=30).stdout
         except Exception:
             return ""
-    return {"head": run("rev-parse", "HEAD"), "dirty_files": [ln[3:] for ln in run("status", "--porcelain").splitlines()]}
+    return {"head": run("rev-parse", "HEAD").strip(),
+            "dirty_files": [ln[3:] for ln in run("status", "--porcelain").splitlines() if len(ln) > 3]}

@@ -303,13 +303,14 @@ def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscle
         tr, model, _ = prepare_block(blk.problem, s_hs)
         mi = [muscles.index(m) for m in blk.problem.muscle_names]
         ai = [actuators.index(a) for a in blk.problem.actuators.names]
-        r = np.asarray(discretization.residual(model, "trapezoidal", Am[:-1, mi], Am[1:, mi], U[:-1, mi], U[1:, mi], ts))
+        r = np.asarray(discretization.residual(model, Settings().scheme, Am[:-1, mi], Am[1:, mi], U[:-1, mi], U[1:, mi], ts))
         eq = tr.equilibrium_residual(Am[:, mi].ravel(), C[:, ai].ravel())
         x0 = np.concatenate([Am[:, mi].ravel(), U[:, mi].ravel(), C[:, ai].ravel()])
         hs = hermite_simpson_block(tr, model, x0) if K % 2 == 1 else {"skipped": "even number of samples"}
         hs_total += hs.get("objective", float("nan"))
-        per_block.append({"block": blk.label, "moco_trapezoidal_residual_max": float(np.abs(r).max()),
-                          "moco_trapezoidal_residual_rms": float(np.sqrt(np.mean(r**2))),
+        per_block.append({"block": blk.label, "physinv_scheme": Settings().scheme,
+                          "moco_physinv_scheme_residual_max": float(np.abs(r).max()),
+                          "moco_physinv_scheme_residual_rms": float(np.sqrt(np.mean(r**2))),
                           "moco_equilibrium_residual_max_Nm": float(np.abs(eq).max()), "hermite_simpson": hs})
     qs = quadrature_weights("simpson", K, ts)
     only_cost = float(np.sum(qs[:, None] * only.controls**2))
@@ -319,12 +320,15 @@ def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscle
     # physinv itself with other settings (objective always the trapezoidal ∫Σu², on its own grid)
     variants = {}
     base = Settings(objective=Objective.mocoinverse(), parallel=False)
+    dflt = base.scheme
+    other = "trapezoidal" if dflt != "trapezoidal" else "backward_euler"
+    tol3 = {"tol": 1e-3, "constr_viol_tol": 1e-3}
     cases = {
-        "default (IPOPT tol 1e-8, trapezoidal, 115 points)": (p, base),
-        "IPOPT tol 1e-3 (MocoInverse's tolerance)": (p, base.replace(ipopt_options={"tol": 1e-3, "constr_viol_tol": 1e-3})),
-        "backward Euler": (p, base.replace(scheme="backward_euler")),
-        f"every other sample only ({(K + 1) // 2} points, {2 * ts:.4g} s)": (p.resample(1.0 / (2 * ts)), base),
-        "finer grid (200 Hz, interpolated arrays)": (p.resample(200.0), base),
+        f"default ({dflt}, IPOPT tol 1e-8, {K} points)": (p, base),
+        f"IPOPT tol 1e-3 (MocoInverse's tolerance), {dflt}": (p, base.replace(ipopt_options=tol3)),
+        f"{other} instead of {dflt}": (p, base.replace(scheme=other)),
+        f"every other sample only ({(K + 1) // 2} points, {2 * ts:.4g} s), {dflt}": (p.resample(1.0 / (2 * ts)), base),
+        f"finer grid (200 Hz, interpolated arrays), {dflt}": (p.resample(200.0), base),
     }
     for name, (pp, s) in cases.items():
         t0 = time.perf_counter()
@@ -343,8 +347,8 @@ def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscle
     lines = [
         f"Quadrature: MocoInverse's solution costs {qd['moco_solution_simpson']:.5f} with Simpson (its own number) "
         f"and {qd['moco_solution_trapezoidal']:.5f} with the trapezoidal rule ({q_pct:+.2f} %): not the gap.",
-        "MocoInverse's solution violates physinv's trapezoidal activation dynamics by up to "
-        f"{max(b['moco_trapezoidal_residual_max'] for b in per_block):.3g} (activation units) but satisfies the "
+        f"MocoInverse's solution violates physinv's ({Settings().scheme}) activation dynamics by up to "
+        f"{max(b['moco_physinv_scheme_residual_max'] for b in per_block):.3g} (activation units) but satisfies the "
         "Hermite–Simpson transcription built here on physinv's arrays to "
         f"{max(b['hermite_simpson'].get('start_defect_max', float('nan')) for b in per_block):.2g}, and physinv's "
         f"equilibrium to {max(b['moco_equilibrium_residual_max_Nm'] for b in per_block):.2g} N·m: the arrays and "
@@ -357,11 +361,11 @@ def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscle
     ]
     v = variants
     vd = {k: 100 * (x["objective"] - phys_obj) / phys_obj for k, x in v.items()}
-    names = list(v)
+    names = list(v)  # [default, tol 1e-3, other scheme, coarser grid, finer grid]
     lines.append("physinv's own discretization moves its optimum by " + ", ".join(
-        f"{vd[n]:+.1f} % ({n})" for n in names[2:]) + "; with IPOPT tol 1e-3 physinv stops at "
-        f"{v[names[1]]['objective']:.4f} ({vd[names[1]]:+.1f} %): in this problem a 1e-3 tolerance stops far from the "
-        "optimum, whichever solver.")
+        f"{vd[n]:+.1f} % ({n})" for n in (names[0], names[2], names[3], names[4])) +
+        f"; with IPOPT tol 1e-3 physinv stops at {v[names[1]]['objective']:.4f} ({vd[names[1]]:+.1f} %): in this "
+        "problem a 1e-3 tolerance stops far from the optimum, whichever solver.")
     if moco_tight:
         lines.append(f"MocoInverse itself with tolerance {moco_tight['tolerance']:g}: objective "
                      f"{moco_tight['objective']:.5f} ({100 * rel(moco_tight['objective']):+.2f} % vs its default run), "
@@ -731,8 +735,10 @@ def main() -> None:
         "git": git_state(),
         "physinv_input": (f"Problem.from_bundle({bundle}): arrays exported from OpenSim 4.6 with MocoInverse's model "
                           "processing on MocoInverse's own time grid"),
-        "settings": {"physinv": "Settings(objective=Objective.mocoinverse()) — DeGrooteFregly activation, trapezoidal, "
-                                "a(t0)=u(t0), IPOPT tol 1e-8",
+        "physinv_scheme": pst.get("scheme"),
+        "settings": {"physinv": f"Settings(objective=Objective.mocoinverse()) — DeGrooteFregly activation, "
+                                f"{pst.get('scheme')} discretization (physinv's default at run time), a(t0)=u(t0), "
+                                "IPOPT tol 1e-8",
                      "mocoinverse": "mesh 0.02 s, Hermite–Simpson, tolerances 1e-3, exampleMocoInverse model processing",
                      "static_optimization": "AnalyzeTool, activation exponent 2, muscle physiology on, every 10th frame"},
         "speedup_vs_mocoinverse": sp["median"], "speedup_vs_mocoinverse_range": [sp["min"], sp["max"]],

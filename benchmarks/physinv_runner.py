@@ -95,6 +95,7 @@ def main() -> None:
         problem = Problem.from_bundle(arrays, name=f"{args.trial}_imported")
         np.savez_compressed(out / "imported_bundle.npz", **arrays)
     settings = Settings(objective=Objective.mocoinverse())
+    stats["scheme"] = settings.scheme
     w0, c0 = time.perf_counter(), time.process_time()
     res = solve(problem, settings)
     stats["pipeline_wall_s"] = time.perf_counter() - w0

@@ -214,7 +214,7 @@ def compare(problem, label: str, grf, variant: str = "dgf") -> dict[str, Any]:
         "force_right": corr_summary(res.phase1["force"][:, right], Fp[:, right], [names[j] for j in right]),
         "identified_model": (b_right.identified_model or {}).get("runs", [None])[0],
     }
-    return {"label": label, "variant": variant, "settings": VARIANTS[variant][0], "samples": problem.n_samples, "sample_rate_hz": problem.sample_rate, "solve_wall_s": wall,
+    return {"label": label, "variant": variant, "settings": VARIANTS[variant][0], "scheme": settings.scheme, "samples": problem.n_samples, "sample_rate_hz": problem.sample_rate, "solve_wall_s": wall,
             "status": res.status, "objective": res.objective, "muscles": muscles, "antagonist": antagonist,
             "right_leg": right_leg, "phase1_vs_phase2": phase, "right_toe_off_s": toe_off,
             "_arrays": {"t": t, "names": names, "Fc": Fc, "Fp": Fp, "U1": U1, "U2": U2,

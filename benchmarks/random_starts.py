@@ -16,7 +16,7 @@ measured in the same process under the same load (time ratio = random / hot of i
 
 Variants (``--variants``):
 * ``dgf``: the project's default physiology, ``Settings()`` (OpenSim's DeGrooteFregly activation,
-  15/60 ms, objective Σ (F/Fmax)² + Σ reserve²);
+  15/60 ms, objective Σ (F/Fmax)² + Σ reserve², physinv's default discretization unless ``--scheme``);
 * ``he``: the paper's physiology, ``Settings(activation="he", time_constants=(0.011, 0.068))``.
 
 Output: ``DIR/random_starts.json`` (per study: exit classes, converged fraction, hot and random
@@ -47,10 +47,11 @@ from benchmarks.physiology_comparison import VARIANTS  # noqa: E402
 AT_OPTIMUM_TOL = 1e-4  # |f - f_hot| / f_hot below this counts as "at the hot-start optimum"
 
 
-def settings_of(variant: str):
+def settings_of(variant: str, scheme: str | None = None):
     from physinv.settings import Settings
 
-    return Settings(**VARIANTS[variant][1])
+    s = Settings(**VARIANTS[variant][1])
+    return s if scheme is None else s.replace(scheme=scheme)
 
 
 def problem_at(shared: str, rate: float | None):
@@ -62,16 +63,18 @@ def problem_at(shared: str, rate: float | None):
 
 
 def run_chunk(shared: str, rate: float | None, variant: str, indices: list[int], seed: int,
-              time_limit: float) -> dict[str, Any]:
+              time_limit: float, scheme: str | None = None) -> dict[str, Any]:
     """One worker task: hot start + the random starts ``indices`` (a fresh Phase I/II compile)."""
     from physinv.experiments.random_starts import run_random_starts
 
     p, _ = problem_at(shared, rate)
     t0 = time.perf_counter()
-    st = run_random_starts(p, settings_of(variant), block="right", n_starts=len(indices), seed=seed,
+    settings = settings_of(variant, scheme)
+    st = run_random_starts(p, settings, block="right", n_starts=len(indices), seed=seed,
                            time_limit_s=time_limit, start_indices=indices)
     d = st.to_dict()
     d["chunk_wall_s"] = time.perf_counter() - t0
+    d["scheme"] = settings.scheme
     d["indices"] = indices
     return d
 
@@ -210,6 +213,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--chunk", type=int, default=10, help="starts per worker task (each with its own hot start)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scheme", default=None, help="discretization (default: physinv's default Settings().scheme)")
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--no-physiology", action="store_true", help="skip the classical/Phase I comparison")
@@ -248,7 +252,7 @@ def main() -> None:
     results: dict[str, list[dict[str, Any]]] = {}
     nreq: dict[str, int] = {}
     with ProcessPoolExecutor(max_workers=args.workers, mp_context=mp.get_context("spawn")) as ex:
-        futs = {ex.submit(run_chunk, args.shared, rate, v, idx, args.seed, args.time_limit): (tag, v, idx, n)
+        futs = {ex.submit(run_chunk, args.shared, rate, v, idx, args.seed, args.time_limit, args.scheme): (tag, v, idx, n)
                 for tag, rate, v, idx, n in jobs}
         for f in as_completed(futs):
             tag, v, idx, n = futs[f]
@@ -265,7 +269,7 @@ def main() -> None:
     for key, chunks in results.items():
         tag, v = key.rsplit("_", 1)
         s = summarize(chunks, nreq[key], args.time_limit)
-        s.update(rate_tag=tag, variant=v, settings=VARIANTS[v][0])
+        s.update(rate_tag=tag, variant=v, settings=VARIANTS[v][0], scheme=sorted({c["scheme"] for c in chunks}))
         studies[key] = s
     print()
     print(f"{'study':<12}{'conv':>9}{'f_hot':>11}{'best rand':>11}{'rel obj med [min,max] %':>26}"
@@ -296,6 +300,7 @@ def main() -> None:
         "benchmark": "random_starts", "command": cmd, "input": source, "block": "right",
         "what_ran": {"starts_per_study": {k: s["n_starts"] for k, s in studies.items()}, "time_limit_s": args.time_limit,
                      "workers": args.workers, "chunk": args.chunk, "seed": args.seed, "rates": args.rates,
+                     "scheme": args.scheme or settings_of("dgf").scheme,
                      "variants": {v: VARIANTS[v][0] for v in variants}},
         "main_study": main_key,
         "hot_time_s": m["hot_time_s"], "median_random_time_s": m["median_random_time_s"],

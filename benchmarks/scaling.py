@@ -17,14 +17,17 @@ the number of distinct time constants), ``Phase1(tr, lin_models).solve()`` (buil
 ``Phase2(tr, model).solve(ph1.a, ph1.u, ph1.c)`` (build + solve), ``solve_classical(tr)``.
 
 Growth exponents: least-squares slope of log(time) on log(K) (or log(J)), and the local slopes
-between consecutive sizes. Output ``DIR/scaling.json`` and ``DIR/scaling.png``. No timing is
+between consecutive sizes, for wall time and (less sensitive to other load) the process CPU time of
+each phase. Output ``DIR/scaling.json`` and ``DIR/scaling.png``. No timing is
 asserted anywhere; the machine is shared, so the exponents carry noise (see the ranges).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -61,21 +64,25 @@ def worker(J: int, K: int, N: int, repeat: int, out: Path) -> None:
     ident = time.perf_counter() - t0
     rec: dict[str, Any] = {"J": J, "K": K, "N": N, "fs": FS, "import_s": t_imp, "identification_s": ident,
                            "prepare_s": [], "phase1_s": [], "phase2_s": [], "classical_s": [],
-                           "phase1_iterations": [], "phase2_iterations": [], "classical_iterations": []}
+                           "phase1_iterations": [], "phase2_iterations": [], "classical_iterations": [],
+                           "phase1_cpu_s": [], "phase2_cpu_s": [], "classical_cpu_s": []}
     for _ in range(repeat):
         t0 = time.perf_counter()
         tr, model, _ = prepare_block(p, settings)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         ph1 = Phase1(tr, lin_models, initial=settings.initial).solve()
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial).solve(ph1.a, ph1.u, ph1.c)
-        t3 = time.perf_counter()
+        t3, c3 = time.perf_counter(), time.process_time()
         cl = solve_classical(tr)
-        t4 = time.perf_counter()
+        t4, c4 = time.perf_counter(), time.process_time()
         rec["prepare_s"].append(t1 - t0)
         rec["phase1_s"].append(t2 - t1)
         rec["phase2_s"].append(t3 - t2)
         rec["classical_s"].append(t4 - t3)
+        rec["phase1_cpu_s"].append(c2 - c1)
+        rec["phase2_cpu_s"].append(c3 - c2)
+        rec["classical_cpu_s"].append(c4 - c3)
         rec["phase1_iterations"].append(ph1.report.iterations)
         rec["phase2_iterations"].append(ph2.report.iterations)
         rec["classical_iterations"].append(cl.report.iterations)
@@ -108,7 +115,17 @@ def main() -> None:
     ap.add_argument("--worker", nargs=4, metavar=("J", "K", "N", "REPEAT"), help=argparse.SUPPRESS)
     ap.add_argument("--worker-out", help=argparse.SUPPRESS)
     ap.add_argument("--baseline", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--replot", action="store_true", help="only redraw DIR/scaling.png from DIR/scaling.json")
     args = ap.parse_args()
+    if args.replot:
+        d = json.loads((Path(args.out) / "scaling.json").read_text())
+        ks = [r for r in d["rows"] if r["sweep"] == "K"]
+        js = [r for r in d["rows"] if r["sweep"] == "J"]
+        args.k_muscles = ks[0]["J"] if ks else args.k_muscles
+        args.j_samples = js[0]["K"] if js else args.j_samples
+        plot(Path(args.out) / "scaling.png", d["rows"], d["fits"], args)
+        print(f"wrote {Path(args.out) / 'scaling.png'}")
+        return
     if args.baseline:
         import physinv.phase1  # noqa: F401
         import physinv.phase2  # noqa: F401
@@ -124,25 +141,25 @@ def main() -> None:
     js = [int(x) for x in args.j.split(",") if x]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    tmp = out / ".scaling_tmp"
-    tmp.mkdir(exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="physinv_scaling_"))
     cmd = "python benchmarks/scaling.py " + " ".join(sys.argv[1:])
     t_start = time.perf_counter()
     base = run_child([PYTHON, __file__, "--baseline"], log=tmp / "baseline.log")
     print(f"baseline (import only): peak RSS {base.peak_rss_mb:.0f} MB", flush=True)
     configs = [("K", args.k_muscles, k, dofs_for(args.k_muscles)) for k in ks] + \
               [("J", j, args.j_samples, dofs_for(j)) for j in js]
+    print(f"{len(configs)} configurations, each in its own process, {args.repeat} repeat(s)", flush=True)
     rows = []
     for sweep, J, K, N in configs:
-        f = tmp / f"J{J}_K{K}.json"
-        r = run_child([PYTHON, __file__, "--worker", J, K, N, args.repeat, "--worker-out", f], log=tmp / f"J{J}_K{K}.log",
+        f = tmp / f"{sweep}_J{J}_K{K}.json"
+        r = run_child([PYTHON, __file__, "--worker", J, K, N, args.repeat, "--worker-out", f], log=tmp / f"{sweep}_J{J}_K{K}.log",
                       timeout_s=1800)
         if r.returncode != 0:
             sys.exit(f"scaling worker J={J} K={K} failed; see {r.log}")
         rec = json.loads(f.read_text())
         rec.update(sweep=sweep, peak_rss_mb=r.peak_rss_mb, rss_above_baseline_mb=r.peak_rss_mb - base.peak_rss_mb,
                    process_wall_s=r.wall_s)
-        for key in ("prepare_s", "phase1_s", "phase2_s", "classical_s"):
+        for key in ("prepare_s", "phase1_s", "phase2_s", "classical_s", "phase1_cpu_s", "phase2_cpu_s", "classical_cpu_s"):
             rec[key + "_stats"] = median_range(rec[key])
         rows.append(rec)
         print(f"  {sweep}-sweep J={J:4d} K={K:5d} N={N:3d}: Phase I {rec['phase1_s_stats']['median']:.3f} s, "
@@ -157,6 +174,8 @@ def main() -> None:
         x = [r[var] for r in sel]
         fits[sweep] = {ph: fit(x, [r[f"{ph}_s_stats"]["median"] for r in sel])
                        for ph in ("phase1", "phase2", "classical", "prepare")}
+        for ph in ("phase1", "phase2", "classical"):
+            fits[sweep][ph + "_cpu"] = fit(x, [r[f"{ph}_cpu_s_stats"]["median"] for r in sel])
         fits[sweep]["rss_above_baseline"] = fit(x, [max(r["rss_above_baseline_mb"], 1.0) for r in sel])
         fits[sweep]["phase2_iterations"] = [int(np.median(r["phase2_iterations"])) for r in sel]
     checks = {}
@@ -164,6 +183,7 @@ def main() -> None:
         for ph in ("phase1", "phase2", "classical"):
             f = fits["K"][ph]
             checks[f"{ph}_exponent_in_K"] = f["exponent"]
+            checks[f"{ph}_cpu_exponent_in_K"] = fits["K"][ph + "_cpu"]["exponent"]
             checks[f"{ph}_no_super_quadratic_growth_in_K"] = bool(f["exponent"] <= 2.0)
     print()
     for sweep in fits:
@@ -179,9 +199,7 @@ def main() -> None:
     print(f"wrote {path}")
     plot(out / "scaling.png", rows, fits, args)
     print(f"wrote {out / 'scaling.png'}")
-    for p in tmp.iterdir():
-        p.unlink()
-    tmp.rmdir()
+    shutil.rmtree(tmp, ignore_errors=True)
 
 
 def plot(path: Path, rows: list[dict[str, Any]], fits: dict[str, Any], args) -> None:
@@ -224,6 +242,9 @@ def plot(path: Path, rows: list[dict[str, Any]], fits: dict[str, Any], args) -> 
             ax.plot([r["J"] * r["K"] for r in sel], [r["peak_rss_mb"] for r in sel], marker="o", color=c,
                     label=f"{var} sweep")
     ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter
+
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("muscle-samples J·K", fontsize=9)
     ax.set_ylabel("peak RSS of the process (MB)", fontsize=9)
     ax.set_title("memory (import-only baseline subtracted in the JSON)", fontsize=9)

@@ -500,7 +500,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_batch)
     p = sub.add_parser("random-starts", help="Phase II from N random starts vs the hot start, in resumable chunks",
                        description="Splits N random starts of Phase II on one block into chunks (one task each, "
-                                   "DIR/chunks/chunk_XXXX.json), on local processes or Dask; a rerun computes only "
+                                   "DIR/chunks/chunk_XXXX.json), on local processes or Dask; --time-limit S "
+                                   "limits each Phase II solve (default 60 s); a rerun computes only "
                                    "missing chunks; DIR/summary.json and DIR/starts.csv hold the merged study.")
     p.add_argument("problem", help="problem file (.npz)")
     p.add_argument("--starts", type=int, default=100, help="number of random starts N (default 100)")

@@ -755,10 +755,11 @@ class Problem:
             source = source or str(bundle)
             name = name or Path(bundle).stem
             try:
-                with np.load(bundle, allow_pickle=False) as z:
+                with open(bundle, "rb") as f, np.load(f, allow_pickle=False) as z:
                     bundle = {k: z[k] for k in z.files}
-            except (FileNotFoundError, zipfile.BadZipFile, OSError, ValueError) as exc:
-                raise PhysinvInputError(f"cannot read bundle {source}: {exc}") from None
+            except (FileNotFoundError, zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error, KeyError,
+                    AttributeError) as exc:
+                raise PhysinvInputError(f"cannot read bundle {source} (corrupt or truncated?): {exc}") from None
         b = bundle
         try:
             params = MuscleParameters.from_arrays({

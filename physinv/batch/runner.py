@@ -88,6 +88,8 @@ def run_batch(manifest: str | Path, out: str | Path, *, scheduler: str | None = 
         raise PhysinvInputError(f"--time-limit must be positive seconds, got {time_limit_s}")
     if workers is not None and workers < 1:
         raise PhysinvInputError(f"--workers must be at least 1, got {workers}")
+    if memory_per_trial_gb is not None and not memory_per_trial_gb > 0:
+        raise PhysinvInputError(f"--memory-per-trial must be positive GB, got {memory_per_trial_gb}")
     specs = read_manifest(manifest)
     out = Path(out)
     try:

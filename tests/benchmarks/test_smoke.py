@@ -66,7 +66,7 @@ def test_random_starts_smoke(tmp_path):
     assert d["per_rate"]["60hz_dgf"]["n_starts"] == 2
     assert (tmp_path / "random_starts.png").is_file()
     p = load(tmp_path / "physiology_comparison.json")
-    assert "60hz" in p["studies"]
+    assert "60hz_dgf" in p["studies"]
 
 
 @pytest.mark.slow
