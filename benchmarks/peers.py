@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))  # before benchmarks/: benchmarks/identification.py shadows the package
+sys.path.insert(0, str(REPO))  # the repository first, before the scripts folder
 from benchmarks.common import (DEFAULT_SHARED, PYTHON, corr_summary, fmt_mr, git_state, jsonable,  # noqa: E402
                                machine_info, median_range, onset_agreement, opensim_version, python_versions,
                                run_child, write_json)

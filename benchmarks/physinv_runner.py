@@ -26,7 +26,7 @@ import sys
 import time
 from pathlib import Path
 
-# repo root first: benchmarks/identification.py would otherwise shadow the ``identification`` package
+# the repository first, before the scripts folder
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from benchmarks.common import jsonable, self_usage, write_json  # noqa: E402
 

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))  # before benchmarks/: benchmarks/identification.py shadows the package
+sys.path.insert(0, str(REPO))  # the repository first, before the scripts folder
 from benchmarks.common import (PYTHON, git_state, machine_info, median_range, python_versions, run_child,  # noqa: E402
                                write_json)
 

@@ -38,7 +38,7 @@ uniform in [0, 1], no full-range steps (mean level 0.26 vs 0.28 for the trial's 
 linear approximation depends on the input: with rest near 0 and frequent 0→1 steps — where the
 asymmetric He dynamics is least linear — the order-1 validation RMS at 60 Hz rises from 0.019 to
 0.03–0.04. The model identified on this design validates at RMS 0.024 on the trial's 10 measured
-envelopes (``python benchmarks/identification.py``)."""
+envelopes (``python benchmarks/identification_paper.py``)."""
 
 
 def numerator_order(order: int, scheme: str) -> int:

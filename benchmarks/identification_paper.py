@@ -1,7 +1,7 @@
 """The paper's identification (§4–5) reproduced: activation models at 60/100/200 Hz, validation on
 the walking trial's measured EMG envelopes, and the contraction lines' R² on real gait data.
 
-    python benchmarks/identification.py [--shared ../shared] [--out benchmarks/results/identification.json]
+    python benchmarks/identification_paper.py [--shared ../shared] [--out benchmarks/results/identification.json]
 """
 from __future__ import annotations
 
@@ -71,7 +71,7 @@ def main() -> None:
               f"{contraction['compliant']['min']:.4f}, 1 % {contraction['compliant']['p01']:.4f}, "
               f"median {contraction['compliant']['median']:.5f}, ≥ 0.96 for "
               f"{100 * contraction['compliant']['fraction_above_0.96']:.1f} % of (sample, muscle) pairs (paper: 0.96–1.00)")
-    out = {"command": "python benchmarks/identification.py", "paper": PAPER, "activation": rows,
+    out = {"command": "python benchmarks/identification_paper.py", "paper": PAPER, "activation": rows,
            "contraction": contraction}
     path = Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
