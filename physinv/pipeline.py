@@ -262,7 +262,7 @@ def solve(problem: Problem, settings: Settings | None = None, *,
 def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], only: Any,
           settings: Settings) -> Result:
     """Stitch the blocks' solutions and the closed-form dofs back into whole-problem arrays."""
-    K, J, A, N = problem.n_samples, problem.n_muscles, len(problem.actuators), problem.n_dofs
+    K, J, A = problem.n_samples, problem.n_muscles, len(problem.actuators)
     nan = lambda *s: np.full(s, np.nan)  # noqa: E731
     arrays = {ph: {"a": nan(K, J), "u": nan(K, J), "c": nan(K, A), "F": nan(K, J)}
               for ph in ("final", "phase1", "classical")}

@@ -827,7 +827,7 @@ class Problem:
             f"(t = {self.time[0]:.4g}..{self.time[-1]:.4g} s), N={self.n_dofs} dofs, J={self.n_muscles} muscles, "
             f"A={len(self.actuators)} actuators ({int(self.actuators.is_reserve.sum())} reserves)",
             f"  dofs: {', '.join(self.dof_names)}",
-            f"  max |joint moment| per dof (N·m|N): "
+            "  max |joint moment| per dof (N·m|N): "
             + ", ".join(f"{d}={v:.3g}" for d, v in zip(self.dof_names, np.abs(self.joint_moments).max(0))),
             f"  activation/deactivation time constants (s): {np.unique(self.activation_time_constant)} / "
             f"{np.unique(self.deactivation_time_constant)}",

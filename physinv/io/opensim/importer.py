@@ -29,7 +29,7 @@ import time as _time
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -215,6 +215,38 @@ def _tail(path: Path, n: int = 15) -> str:
     return "\n".join(lines[-n:])
 
 
+def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, show_log: bool) -> float:
+    """Run the OpenSim worker on request ``req`` in folder ``wd`` with a clean environment.
+
+    Returns the worker's wall time (s). A timeout, a crash or an error the worker reports becomes a
+    PhysinvInputError that says what ``task`` failed, with the last lines of the OpenSim log.
+    """
+    req_path = wd / "request.json"
+    req_path.write_text(json.dumps(req, indent=1))
+    log = wd / "worker.log"
+    where = log if show_log else "worker.log"
+    t_w = _time.perf_counter()
+    with open(log, "w") as logf:
+        try:
+            proc = subprocess.run([sys.executable, "-m", "physinv.io.opensim.worker", str(req_path)],
+                                  env=clean_environment(), cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT,
+                                  timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            raise PhysinvInputError(
+                f"OpenSim worker did not finish within {timeout_s:g} s ({task}); raise timeout_s "
+                f"or shorten the trial. Last log lines:\n{_tail(log)}") from None
+    rc = proc.returncode
+    status_path = Path(req["status"])
+    status = json.loads(status_path.read_text()) if status_path.is_file() else {}
+    if rc != 0 or not status.get("ok"):
+        err = status.get("error") or (
+            f"the worker was killed by signal {-rc} (out of memory?)" if rc < 0 else
+            f"the worker exited with code {rc} without a message")
+        raise PhysinvInputError(f"OpenSim could not {task}: {err}\n--- last lines of the OpenSim log ({where}):\n"
+                                f"{_tail(log)}")
+    return _time.perf_counter() - t_w
+
+
 def save_bundle(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], *, compressed: bool = True) -> Path:
     """Write arrays to ``path`` (npz) atomically: temporary file in the same folder, then os.replace."""
     p = Path(path)
@@ -397,31 +429,8 @@ def import_trial(
             grid=[float(x) for x in g], workdir=str(wd),
             output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
         )
-        req_path = wd / "request.json"
-        req_path.write_text(json.dumps(req, indent=1))
-        log = wd / "worker.log"
-        t_w = _time.perf_counter()
-        with open(log, "w") as logf:
-            try:
-                proc = subprocess.run([sys.executable, "-m", "physinv.io.opensim.worker", str(req_path)],
-                                      env=clean_environment(), cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT,
-                                      timeout=timeout_s)
-                rc = proc.returncode
-            except subprocess.TimeoutExpired:
-                raise PhysinvInputError(
-                    f"OpenSim worker did not finish within {timeout_s:g} s (model {model_p}); raise timeout_s "
-                    f"or shorten the trial. Last log lines:\n{_tail(log)}") from None
-        worker_s = _time.perf_counter() - t_w
-        status = {}
-        if Path(req["status"]).is_file():
-            status = json.loads(Path(req["status"]).read_text())
-        if rc != 0 or not status.get("ok"):
-            err = status.get("error") or (
-                f"the worker was killed by signal {-rc} (out of memory?)" if rc < 0 else
-                f"the worker exited with code {rc} without a message")
-            raise PhysinvInputError(
-                f"OpenSim could not import the trial (model {model_p.name}, coordinates {coords_p.name}): {err}\n"
-                f"--- last lines of the OpenSim log ({log if not own_wd else 'worker.log'}):\n{_tail(log)}")
+        worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd,
+                              task=f"import the trial (model {model_p.name}, coordinates {coords_p.name})")
         with np.load(req["output"], allow_pickle=False) as z:
             res = {k: z[k] for k in z.files}
     finally:

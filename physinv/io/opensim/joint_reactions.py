@@ -45,8 +45,6 @@ import math
 import os
 import re
 import shutil
-import subprocess
-import sys
 import tempfile
 import time as _time
 import warnings
@@ -57,7 +55,7 @@ from typing import Any, Mapping, Sequence, Union
 import numpy as np
 
 from physinv.errors import OpenSimUnavailableError, PhysinvInputError
-from physinv.io.opensim.importer import _file, _sha256, _tail, clean_environment, opensim_available
+from physinv.io.opensim.importer import _file, _sha256, opensim_available, run_worker
 from physinv.io.sto import PhysinvDataWarning, atomic_write, write_table
 
 __all__ = ["joint_reactions", "joint_reactions_for_run", "forces_from_run", "resolve_run_inputs",
@@ -616,29 +614,8 @@ def joint_reactions(
             joints=joints, express_in=ex, apply_on=[o.lower() for o in on], methods=methods,
             exact_assembly=bool(exact_assembly), workdir=str(wd),
             output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"))
-        req_path = wd / "request.json"
-        req_path.write_text(json.dumps(req, indent=1))
-        log = wd / "worker.log"
-        t_w = _time.perf_counter()
-        with open(log, "w") as logf:
-            try:
-                proc = subprocess.run([sys.executable, "-m", "physinv.io.opensim.worker", str(req_path)],
-                                      env=clean_environment(), cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT,
-                                      timeout=timeout_s)
-                rc = proc.returncode
-            except subprocess.TimeoutExpired:
-                raise PhysinvInputError(
-                    f"OpenSim joint-reaction worker did not finish within {timeout_s:g} s (model {model_p}); raise "
-                    f"timeout_s. Last log lines:\n{_tail(log)}") from None
-        worker_s = _time.perf_counter() - t_w
-        status = json.loads(Path(req["status"]).read_text()) if Path(req["status"]).is_file() else {}
-        if rc != 0 or not status.get("ok"):
-            err = status.get("error") or (
-                f"the worker was killed by signal {-rc} (out of memory?)" if rc < 0 else
-                f"the worker exited with code {rc} without a message")
-            raise PhysinvInputError(
-                f"OpenSim could not compute the joint reactions (model {model_p.name}, coordinates {coords_p.name}): "
-                f"{err}\n--- last lines of the OpenSim log ({log if not own_wd else 'worker.log'}):\n{_tail(log)}")
+        worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd,
+                              task=f"compute the joint reactions (model {model_p.name}, coordinates {coords_p.name})")
         with np.load(req["output"], allow_pickle=False) as z:
             res = {k: z[k] for k in z.files}
     finally:
