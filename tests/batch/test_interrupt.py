@@ -17,7 +17,7 @@ from physinv.batch.runner import run_batch
 from physinv.experiments.synthetic import make_problem
 from physinv.io.results import is_complete
 
-N_TRIALS = 12
+N_TRIALS = 16
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -69,7 +69,8 @@ def test_sigint_then_sigkill_then_rerun_finishes_only_what_is_missing(tmp_path):
     d.mkdir()
     rows = ["id,problem"]
     for i in range(N_TRIALS):
-        make_problem(6, 30, 3, 60.0, seed=i).problem.save(d / f"t{i:02d}.npz")
+        # ~0.5 s per trial: long enough that the signals land while trials are still running
+        make_problem(16, 150, 4, 60.0, seed=i).problem.save(d / f"t{i:02d}.npz")
         rows.append(f"t{i:02d},t{i:02d}.npz")
     manifest = d / "m.csv"
     manifest.write_text("\n".join(rows) + "\n")
