@@ -46,10 +46,17 @@ def _gone(pids: set[int], within_s: float) -> bool:
     return False
 
 
+def _default_sigint() -> None:
+    # A shell starts background jobs with SIGINT ignored, and children inherit that: give the
+    # batch the disposition of a terminal job, whatever launched the test run.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(manifest: Path, out: Path, workers: int) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     return subprocess.Popen([sys.executable, "-m", "physinv", "batch", str(manifest), "--out", str(out), "--workers",
-                             str(workers)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO)
+                             str(workers)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO,
+                            preexec_fn=_default_sigint)
 
 
 def _stop_after(proc: subprocess.Popen, out: Path, n_complete: int, sig: int, timeout_s: float = 240) -> set[str]:
