@@ -6,8 +6,6 @@ the walking trial's measured EMG envelopes, and the contraction lines' R² on re
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
 from pathlib import Path
 
@@ -22,6 +20,7 @@ from physinv.io.sto import read_table  # noqa: E402
 from physinv.linearize import identify_activation, linearize_contraction  # noqa: E402
 from physinv.physiology import discretization  # noqa: E402
 from physinv.physiology.activation import HeActivation  # noqa: E402
+from physinv.io.results import write_json  # noqa: E402
 from physinv.problem import Problem  # noqa: E402
 
 PAPER = {"R1": "0.557/(q - 0.443)", "R1_rms": 0.021, "R2": "(0.623 q - 0.339)/(q^2 - 0.844 q + 0.129)", "R2_rms": 0.020}
@@ -73,11 +72,7 @@ def main() -> None:
               f"{100 * contraction['compliant']['fraction_above_0.96']:.1f} % of (sample, muscle) pairs (paper: 0.96–1.00)")
     out = {"command": "python benchmarks/identification_paper.py", "paper": PAPER, "activation": rows,
            "contraction": contraction}
-    path = Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(out, indent=1))
-    os.replace(tmp, path)
+    path = write_json(Path(args.out), out)
     print(f"wrote {path}")
 
 

@@ -30,6 +30,7 @@ from physinv.objective import Objective  # noqa: E402
 from physinv.phase1 import Phase1  # noqa: E402
 from physinv.phase2 import Phase2  # noqa: E402
 from physinv.pipeline import identify_block, prepare_block, solve  # noqa: E402
+from physinv.io.results import write_json  # noqa: E402
 from physinv.problem import Problem  # noqa: E402
 from physinv.settings import Settings  # noqa: E402
 
@@ -128,11 +129,7 @@ def main() -> None:
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()},
         "versions": res.versions, "repeat": args.repeat, "blocks": rows, "mocoinverse_cost": moco,
     }
-    path = Path(args.out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(out, indent=1))
-    os.replace(tmp, path)
+    path = write_json(Path(args.out), out)
     print(f"wrote {path}")
 
 

@@ -153,12 +153,8 @@ def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
         emg_index = (np.arange(K)[:, None] * J + mus[None, :]).ravel()
         emg_target = (objective.emg_scale * problem.emg.data[:, cols]).ravel()
         emg_weight = np.repeat(q, P) * objective.emg_tracking
-    C = force_scale(objective, problem)
-    fw = None
-    if objective.force > 0:
-        fw = np.repeat(q, J) * objective.force
     return ObjectiveData(
-        force_weight=fw,
+        force_weight=kj(objective.force),
         force_power=objective.force_power,
         excitation_weight=kj(objective.excitation),
         activation_weight=kj(objective.activation),
@@ -166,7 +162,7 @@ def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
         emg_weight=emg_weight,
         emg_index=emg_index,
         emg_target=emg_target,
-        force_scale=C,
+        force_scale=force_scale(objective, problem),
     )
 
 

@@ -17,10 +17,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from physinv.blocks import Block, decompose
+from physinv.blocks import Block, crossing_matrix, decompose
 from physinv.classical import solve_classical
 from physinv.linearize import identify_for_muscles, linearize_contraction
-from physinv.objective import numpy_wsum, objective_terms
+from physinv.objective import check_emg_tracking, numpy_wsum, objective_data, objective_terms
 from physinv.phase1 import Phase1, diagnose_infeasibility
 from physinv.phase2 import Phase2
 from physinv.problem import Problem
@@ -219,12 +219,8 @@ def solve(problem: Problem, settings: Settings | None = None, *,
     """Solve ``problem``: excitations, activations and forces of every muscle (see module docstring)."""
     settings = settings or Settings()
     t_start = time.perf_counter()
-    from physinv.objective import check_emg_tracking
-
     check_emg_tracking(settings.objective, problem)
     if settings.reserves is not None:
-        from physinv.blocks import crossing_matrix
-
         muscle_dofs = [problem.dof_names[n] for n in np.flatnonzero(crossing_matrix(problem).any(axis=1))]
         problem = problem.replace(actuators=problem.actuators.with_reserves(muscle_dofs, settings.reserves))
     blocks, only = decompose(problem)
@@ -281,8 +277,6 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
         if only.actuator_index.size:
             arrays[ph]["c"][:, only.actuator_index] = only.controls
     # Closed-form dofs' cost, with the same actuator weights as the blocks.
-    from physinv.objective import objective_data
-
     w = objective_data(settings.objective, problem)
     only_obj = 0.0
     if w.actuator_weight is not None and only.actuator_index.size:

@@ -231,20 +231,7 @@ def run(req: dict) -> dict:
     info["assembly_changes"] = changed
 
     tic = time.perf_counter()
-    assembled = osim.TimeSeriesTable(osim.StdVectorDouble(list(tk)))
-    for j, p in enumerate(all_paths):
-        assembled.appendColumn(p + "/value", osim.Vector(list(qk[:, j])))
-    splines = osim.GCVSplineSet(assembled)
-    d1, d2 = osim.StdVectorInt([0]), osim.StdVectorInt([0, 0])
-    Q = np.zeros((NT, len(all_names)))
-    QD, QDD = np.zeros_like(Q), np.zeros_like(Q)
-    for j, p in enumerate(all_paths):
-        f = splines.get(p + "/value")
-        for i, t in enumerate(grid):
-            x = osim.Vector(1, float(t))
-            Q[i, j] = f.calcValue(x)
-            QD[i, j] = f.calcDerivative(d1, x)
-            QDD[i, j] = f.calcDerivative(d2, x)
+    Q, QD, QDD = _splined(osim, all_paths, tk, qk, grid)
     free = [j for j, c in enumerate(coords_all) if not c.isConstrained(state) and not c.get_locked()]
     coord_names = [all_names[j] for j in free]
     mtype = {j: ("rotational" if coords_all[j].getMotionType() == 1 else "translational")
@@ -253,21 +240,10 @@ def run(req: dict) -> dict:
     timings["splines"] = time.perf_counter() - tic
 
     couplers = []
-    cs = model.getConstraintSet()
-    for k in range(cs.getSize()):
-        cc = osim.CoordinateCouplerConstraint.safeDownCast(cs.get(k))
-        if cc is None:
-            continue
-        ind = cc.getIndependentCoordinateNames()
-        ind = [ind.get(i) for i in range(ind.getSize())]
-        dep = cc.getDependentCoordinateName()
-        if len(ind) != 1:
-            raise WorkerInputError(f"CoordinateCouplerConstraint {cc.getName()!r}: {len(ind)} independent "
-                                   "coordinates; only one is supported for folding joint moments")
-        fn = cc.getFunction()
-        ji = all_names.index(ind[0])
-        dd = np.array([fn.calcDerivative(d1, osim.Vector(1, float(Q[i, ji]))) for i in range(NT)])
-        couplers.append(dict(dependent=dep, independent=ind[0], ddep_dind=dd))
+    for cpl in _couplers(osim, model, strict=True):
+        ji = all_names.index(cpl["independent"])
+        dd = np.array([cpl["fn"](float(Q[i, ji])) for i in range(NT)])
+        couplers.append(dict(dependent=cpl["dependent"], independent=cpl["independent"], ddep_dind=dd))
 
     # ---------------- muscles
     tic = time.perf_counter()
@@ -528,20 +504,26 @@ def _spline_kinematics(osim, model, state, req, times, warns):
     fast = None if req.get("exact_assembly") else _coupler_assemble(osim, model, state, kin, coords_all)
     tk, qk = fast if fast is not None else _assemble(osim, model, kin, coords_all)
     assembly_method = "coupler functions" if fast is not None else "OpenSim assembler (StatesTrajectory)"
+    Q, QD, QDD = _splined(osim, [c.getAbsolutePathString() for c in coords_all], tk, qk, times)
+    return coords_all, Q, QD, QDD, assembly_method
+
+
+def _splined(osim, paths, tk, qk, times):
+    """q, qdot, qddot [len(times), len(paths)] from the assembled coordinates qk [len(tk), len(paths)]
+    through quintic GCV splines (OpenSim's GCVSplineSet, as MocoInverse's PositionMotion)."""
     assembled = osim.TimeSeriesTable(osim.StdVectorDouble(list(tk)))
-    paths = [c.getAbsolutePathString() for c in coords_all]
     for j, p in enumerate(paths):
         assembled.appendColumn(p + "/value", osim.Vector(list(qk[:, j])))
     splines = osim.GCVSplineSet(assembled)
     d1, d2 = osim.StdVectorInt([0]), osim.StdVectorInt([0, 0])
-    Q = np.zeros((times.size, len(paths)))
+    Q = np.zeros((len(times), len(paths)))
     QD, QDD = np.zeros_like(Q), np.zeros_like(Q)
     for j, p in enumerate(paths):
         f = splines.get(p + "/value")
         for i, t in enumerate(times):
             x = osim.Vector(1, float(t))
             Q[i, j], QD[i, j], QDD[i, j] = f.calcValue(x), f.calcDerivative(d1, x), f.calcDerivative(d2, x)
-    return coords_all, Q, QD, QDD, assembly_method
+    return Q, QD, QDD
 
 
 def _coupler_assemble(osim, model, state, kin, coords_all):
@@ -643,7 +625,10 @@ def _generalized_residuals(osim, model, state, coords_all, Q, QD, QDD, times, me
     return [all_names[j] for j in free], out
 
 
-def _couplers(osim, model):
+def _couplers(osim, model, strict: bool = False):
+    """The model's coordinate couplers: dependent, independent and fn(x) = d(dependent)/d(independent)
+    at independent value x. Couplers with several independent coordinates raise when ``strict``
+    (joint moments cannot be folded), else they are skipped."""
     d1 = osim.StdVectorInt([0])
     out = []
     cs = model.getConstraintSet()
@@ -653,6 +638,9 @@ def _couplers(osim, model):
             continue
         ind = cc.getIndependentCoordinateNames()
         if ind.getSize() != 1:
+            if strict:
+                raise WorkerInputError(f"CoordinateCouplerConstraint {cc.getName()!r}: {ind.getSize()} independent "
+                                       "coordinates; only one is supported for folding joint moments")
             continue
         fn = cc.getFunction()
         out.append(dict(dependent=cc.getDependentCoordinateName(), independent=ind.get(0),
