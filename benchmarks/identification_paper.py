@@ -17,7 +17,7 @@ sys.path.insert(0, str(HERE.parent))
 from identification import simulation_error  # noqa: E402
 from identification.design import from_envelopes  # noqa: E402
 from physinv.io.sto import read_table  # noqa: E402
-from physinv.linearize import identify_activation, linearize_contraction  # noqa: E402
+from physinv.solver.linearize import identify_activation, linearize_contraction  # noqa: E402
 from physinv.physiology import discretization  # noqa: E402
 from physinv.physiology.activation import HeActivation  # noqa: E402
 from physinv.io.results import write_json  # noqa: E402

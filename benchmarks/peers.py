@@ -241,7 +241,7 @@ def hermite_simpson_block(tr, model, x0: np.ndarray, tol: float = 1e-8) -> dict[
     """
     import casadi as ca
 
-    from physinv.phase2 import DEFAULT_IPOPT_OPTIONS
+    from physinv.solver.phase2 import DEFAULT_IPOPT_OPTIONS
 
     K, J, A = tr.K, tr.J, tr.A
     ts = tr.problem.sample_period
@@ -281,9 +281,9 @@ def hermite_simpson_block(tr, model, x0: np.ndarray, tol: float = 1e-8) -> dict[
 def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscles: list[str], actuators: list[str],
               moco_tight: dict | None) -> dict[str, Any]:
     """Why physinv's optimum differs from MocoInverse's (see the module docstring)."""
-    from physinv.blocks import decompose
+    from physinv.solver.blocks import decompose
     from physinv.objective import Objective, quadrature_weights
-    from physinv.pipeline import prepare_block, solve
+    from physinv.solver.pipeline import prepare_block, solve
     from physinv.physiology import discretization
     from physinv.problem import Problem
     from physinv.settings import Settings

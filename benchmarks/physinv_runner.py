@@ -73,7 +73,7 @@ def main() -> None:
     import numpy as np
 
     from physinv.objective import Objective
-    from physinv.pipeline import solve
+    from physinv.solver.pipeline import solve
     from physinv.problem import Problem
     from physinv.settings import Settings
 

@@ -127,7 +127,7 @@ def fall_time(t: np.ndarray, F: np.ndarray, frac: float = 0.2) -> float:
 
 
 def compare(problem, label: str, grf, variant: str = "dgf") -> dict[str, Any]:
-    from physinv.pipeline import solve
+    from physinv.solver.pipeline import solve
     from physinv.settings import Settings, activation_model
 
     settings = Settings(phases=("phase1", "phase2", "classical"), **VARIANTS[variant][1])

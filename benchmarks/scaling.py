@@ -49,11 +49,11 @@ def dofs_for(J: int) -> int:
 def worker(J: int, K: int, N: int, repeat: int, out: Path) -> None:
     """Time one configuration (run in a child process)."""
     t_imp = time.perf_counter()
-    from physinv.classical import solve_classical
+    from physinv.solver.classical import solve_classical
     from physinv.experiments.synthetic import make_problem
-    from physinv.phase1 import Phase1
-    from physinv.phase2 import Phase2
-    from physinv.pipeline import identify_block, prepare_block
+    from physinv.solver.phase1 import Phase1
+    from physinv.solver.phase2 import Phase2
+    from physinv.solver.pipeline import identify_block, prepare_block
     from physinv.settings import Settings
 
     t_imp = time.perf_counter() - t_imp
@@ -127,9 +127,9 @@ def main() -> None:
         print(f"wrote {Path(args.out) / 'scaling.png'}")
         return
     if args.baseline:
-        import physinv.phase1  # noqa: F401
-        import physinv.phase2  # noqa: F401
-        import physinv.pipeline  # noqa: F401
+        import physinv.solver.phase1  # noqa: F401
+        import physinv.solver.phase2  # noqa: F401
+        import physinv.solver.pipeline  # noqa: F401
         return
     if args.worker:
         J, K, N, R = map(int, args.worker)

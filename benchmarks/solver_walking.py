@@ -25,11 +25,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from physinv.blocks import decompose  # noqa: E402
+from physinv.solver.blocks import decompose  # noqa: E402
 from physinv.objective import Objective  # noqa: E402
-from physinv.phase1 import Phase1  # noqa: E402
-from physinv.phase2 import Phase2  # noqa: E402
-from physinv.pipeline import identify_block, prepare_block, solve  # noqa: E402
+from physinv.solver.phase1 import Phase1  # noqa: E402
+from physinv.solver.phase2 import Phase2  # noqa: E402
+from physinv.solver.pipeline import identify_block, prepare_block, solve  # noqa: E402
 from physinv.io.results import write_json  # noqa: E402
 from physinv.problem import Problem  # noqa: E402
 from physinv.settings import Settings  # noqa: E402

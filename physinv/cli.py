@@ -173,7 +173,7 @@ def _load_problem(args: argparse.Namespace):
 
 def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None) -> int:
     from physinv.io.results import default_output_dir, write_result
-    from physinv.pipeline import solve
+    from physinv.solver.pipeline import solve
 
     say = _progress_printer(args.quiet)
     settings = _settings(args)
@@ -302,7 +302,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    from physinv.blocks import decompose
+    from physinv.solver.blocks import decompose
     from physinv.problem import Problem
 
     p = Problem.load(args.file)
@@ -320,7 +320,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 def cmd_identify(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from physinv.linearize import identify_activation
+    from physinv.solver.linearize import identify_activation
     from physinv.settings import activation_model
 
     ta = args.tau_act if args.tau_act is not None else (0.011 if args.activation == "he" else 0.015)

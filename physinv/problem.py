@@ -45,7 +45,7 @@ IDLE_MOMENT_ARM_M = 1e-6
 """A muscle whose |moment arm| never exceeds this (m) about any dof is idle: it cannot produce any
 joint moment. ``Problem.build`` removes idle muscles with a PhysinvDataWarning (recorded in
 ``provenance['dropped_idle_muscles']``); a Problem holding one is invalid. Same threshold as
-``physinv.blocks.MOMENT_ARM_TOLERANCE_M`` (a muscle "crosses" a dof above it)."""
+``physinv.solver.blocks.MOMENT_ARM_TOLERANCE_M`` (a muscle "crosses" a dof above it)."""
 
 UNITS = {
     "time": "s",

@@ -30,7 +30,7 @@ import time
 from typing import Any, Callable, Iterable, Sequence
 
 ORPHAN_POLL_S = 1.0
-FORKSERVER_PRELOAD = ("physinv.pipeline", "physinv.experiments.random_starts", "physinv.io.results",
+FORKSERVER_PRELOAD = ("physinv.solver.pipeline", "physinv.experiments.random_starts", "physinv.io.results",
                       "physinv.batch.trial", "physinv.batch.chunks", "physinv.batch.supervise")
 """Modules the forkserver imports once for every local worker (solver libraries included)."""
 

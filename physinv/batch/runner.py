@@ -39,7 +39,7 @@ TRIALS_FOLDER = "trials"
 KEY_FILE = ".physinv-key"
 WALL_GRACE_FRACTION = 0.1
 WALL_GRACE_S = 15.0
-PRELOAD = ("physinv.pipeline", "physinv.io.results")
+PRELOAD = ("physinv.solver.pipeline", "physinv.io.results")
 SUMMARY_EVERY_S = 2.0
 
 

@@ -59,7 +59,7 @@ def run_trial(job: TrialJob) -> dict[str, Any]:
             warnings.simplefilter("always", PhysinvDataWarning)
             _check_writable(out)
             problem = load_problem(job, deadline=t0 + job.settings.time_limit_s if job.settings.time_limit_s else None)
-            from physinv.pipeline import solve
+            from physinv.solver.pipeline import solve
 
             t_solve = time.perf_counter()
             result = solve(problem, job.settings)

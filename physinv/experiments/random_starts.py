@@ -15,11 +15,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from physinv.blocks import decompose
+from physinv.solver.blocks import decompose
 from physinv.errors import PhysinvInputError
-from physinv.phase1 import Phase1
-from physinv.phase2 import Phase2
-from physinv.pipeline import identify_block, prepare_block
+from physinv.solver.phase1 import Phase1
+from physinv.solver.phase2 import Phase2
+from physinv.solver.pipeline import identify_block, prepare_block
 from physinv.problem import Problem
 from physinv.settings import Settings
 from physinv.status import EXIT_CLASSES, SUCCESS

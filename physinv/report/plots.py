@@ -322,13 +322,13 @@ def plot_activation_heatmap(result: Result, muscles: Sequence[str] | None = None
 def _identification_object(ident: Any, duration_s: float = 3.0) -> Any:
     """An ActivationIdentification (its own, or rebuilt from identification.json's dict: the
     identified models simulated against the nonlinear model on one designed gait-like signal)."""
-    from physinv.linearize import ActivationIdentification
+    from physinv.solver.linearize import ActivationIdentification
 
     if isinstance(ident, ActivationIdentification):
         return ident
     from identification import LinearModel
     from identification.design import burst_signals
-    from physinv.linearize import GAIT_BURSTS
+    from physinv.solver.linearize import GAIT_BURSTS
     from physinv.physiology import activation_model_from_dict, discretization
 
     try:

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from physinv.blocks import MOMENT_ARM_TOLERANCE_M
+from physinv.solver.blocks import MOMENT_ARM_TOLERANCE_M
 from physinv.errors import PhysinvInputError
 from physinv.experiments.synthetic import make_problem
 from physinv.io.sto import PhysinvDataWarning

@@ -8,7 +8,7 @@ import pytest
 
 from physinv.cli import main
 from physinv.errors import PhysinvInputError
-from physinv.linearize import identify_activation, linearize_contraction
+from physinv.solver.linearize import identify_activation, linearize_contraction
 from physinv.physiology.activation import HeActivation
 from physinv.problem import Problem
 from tests.conftest import shared_path

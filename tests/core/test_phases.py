@@ -4,15 +4,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from physinv.blocks import decompose
-from physinv.classical import solve_classical
+from physinv.solver.blocks import decompose
+from physinv.solver.classical import solve_classical
 from physinv.experiments.synthetic import make_problem
 from physinv.objective import Objective
-from physinv.phase1 import Phase1
-from physinv.phase2 import Phase2
+from physinv.solver.phase1 import Phase1
+from physinv.solver.phase2 import Phase2
 from physinv.physiology import discretization
 from physinv.physiology.activation import HeActivation, LinearActivation
-from physinv.pipeline import identify_block, prepare_block, solve
+from physinv.solver.pipeline import identify_block, prepare_block, solve
 from physinv.problem import Actuators
 from physinv.settings import Settings
 

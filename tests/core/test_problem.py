@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from physinv.blocks import decompose
+from physinv.solver.blocks import decompose
 from physinv.errors import PhysinvInputError
 from physinv.experiments.synthetic import make_problem
 from physinv.problem import Problem

@@ -10,7 +10,7 @@ import pytest
 matplotlib.use("Agg")
 
 from physinv.cli import main  # noqa: E402
-from physinv.pipeline import solve  # noqa: E402
+from physinv.solver.pipeline import solve  # noqa: E402
 from physinv.settings import Settings  # noqa: E402
 
 from tests.report.helpers import gait_problem  # noqa: E402

@@ -23,7 +23,7 @@ from identification import LinearModel
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
 from physinv.status import PhaseReport, from_cvxpy
-from physinv.transcription import Transcription
+from physinv.solver.transcription import Transcription
 
 InitialCondition = Literal["free", "steady", "periodic"]
 INITIAL_CONDITIONS = ("free", "steady", "periodic")

@@ -26,11 +26,11 @@ import numpy as np
 
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
-from physinv.phase1 import INITIAL_CONDITIONS, InitialCondition
+from physinv.solver.phase1 import INITIAL_CONDITIONS, InitialCondition
 from physinv.physiology import discretization
 from physinv.physiology.contraction import compliant_dynamics_residual
 from physinv.status import PhaseReport, from_ipopt
-from physinv.transcription import Transcription
+from physinv.solver.transcription import Transcription
 
 METIS_THRESHOLD = 20000
 """Use METIS ordering in MUMPS when the block has more than this many muscle-samples (J·K)."""

@@ -8,8 +8,8 @@ a = activation, like OpenSim's Static Optimization), so the two differ only in p
 """
 from __future__ import annotations
 
-from physinv.phase1 import Phase1, Phase1Solution
-from physinv.transcription import Transcription
+from physinv.solver.phase1 import Phase1, Phase1Solution
+from physinv.solver.transcription import Transcription
 
 
 def solve_classical(tr: Transcription, *, time_limit_s: float | None = None) -> Phase1Solution:

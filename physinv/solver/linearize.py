@@ -26,7 +26,7 @@ from physinv.physiology import discretization
 from physinv.physiology.activation import ActivationModel, HeActivation
 from physinv.physiology.contraction import compliant_static_force_curve, rigid_tendon_force_model
 from physinv.problem import Problem
-from physinv.transcription import AffineContraction
+from physinv.solver.transcription import AffineContraction
 
 DEFAULT_SIGNALS = 40
 DEFAULT_DURATION_S = 5.0

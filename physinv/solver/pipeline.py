@@ -17,17 +17,17 @@ from typing import Any, Callable
 
 import numpy as np
 
-from physinv.blocks import Block, crossing_matrix, decompose
-from physinv.classical import solve_classical
-from physinv.linearize import identify_for_muscles, linearize_contraction
+from physinv.solver.blocks import Block, crossing_matrix, decompose
+from physinv.solver.classical import solve_classical
+from physinv.solver.linearize import identify_for_muscles, linearize_contraction
 from physinv.objective import check_emg_tracking, numpy_wsum, objective_data, objective_terms
-from physinv.phase1 import Phase1, diagnose_infeasibility
-from physinv.phase2 import Phase2
+from physinv.solver.phase1 import Phase1, diagnose_infeasibility
+from physinv.solver.phase2 import Phase2
 from physinv.problem import Problem
 from physinv.result import BOUND_TOL, BlockResult, Result
 from physinv.settings import Settings, activation_model
 from physinv.status import PhaseReport
-from physinv.transcription import Transcription, transcribe
+from physinv.solver.transcription import Transcription, transcribe
 
 ELASTIC_PENALTY = 1e4
 """Weight of the squared equilibrium slack of the elastic Phase I used as a hot start when the
