@@ -49,7 +49,6 @@ from __future__ import annotations
 import argparse
 import csv
 import json
-import os
 import shutil
 import sys
 import tempfile
@@ -61,9 +60,21 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # the repository first, before the scripts folder
-from benchmarks.common import (DEFAULT_SHARED, PYTHON, corr_summary, fmt_mr, git_state, jsonable,  # noqa: E402
-                               machine_info, median_range, onset_agreement, opensim_version, python_versions,
-                               run_child, write_json)
+from benchmarks.common import (  # noqa: E402
+    DEFAULT_SHARED,
+    PYTHON,
+    corr_summary,
+    fmt_mr,
+    git_state,
+    jsonable,
+    machine_info,
+    median_range,
+    onset_agreement,
+    opensim_version,
+    python_versions,
+    run_child,
+    write_json,
+)
 
 HERE = REPO / "benchmarks"
 RUNNERS = HERE / "opensim_runners"
@@ -281,12 +292,13 @@ def hermite_simpson_block(tr, model, x0: np.ndarray, tol: float = 1e-8) -> dict[
 def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscles: list[str], actuators: list[str],
               moco_tight: dict | None) -> dict[str, Any]:
     """Why physinv's optimum differs from MocoInverse's (see the module docstring)."""
-    from physinv.solver.blocks import decompose
     from physinv.objective import Objective, quadrature_weights
-    from physinv.solver.pipeline import prepare_block, solve
     from physinv.physiology import discretization
     from physinv.problem import Problem
     from physinv.settings import Settings
+    from physinv.solver.blocks import decompose
+    from physinv.solver.pipeline import solve
+    from physinv.solver.prepare import PreparedBlock
 
     p = Problem.from_bundle(bundle)
     K, ts = p.n_samples, p.sample_period
@@ -300,7 +312,8 @@ def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscle
     blocks, only = decompose(p)
     per_block, hs_total = [], 0.0
     for blk in blocks:
-        tr, model, _ = prepare_block(blk.problem, s_hs)
+        pb = PreparedBlock(blk, s_hs)
+        tr, model = pb.transcription, pb.activation
         mi = [muscles.index(m) for m in blk.problem.muscle_names]
         ai = [actuators.index(a) for a in blk.problem.actuators.names]
         r = np.asarray(discretization.residual(model, Settings().scheme, Am[:-1, mi], Am[1:, mi], U[:-1, mi], U[1:, mi], ts))

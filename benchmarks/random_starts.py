@@ -40,9 +40,16 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # the repository first, before the scripts folder
-from benchmarks.common import (DEFAULT_SHARED, git_state, machine_info, median_range, python_versions,  # noqa: E402
-                               write_json)
+from benchmarks.common import (  # noqa: E402
+    DEFAULT_SHARED,
+    git_state,
+    machine_info,
+    median_range,
+    python_versions,
+    write_json,
+)
 from benchmarks.physiology_comparison import VARIANTS  # noqa: E402
+from physinv.status import Status  # noqa: E402
 
 AT_OPTIMUM_TOL = 1e-4  # |f - f_hot| / f_hot below this counts as "at the hot-start optimum"
 
@@ -91,7 +98,7 @@ def summarize(chunks: list[dict[str, Any]], n_starts: int, time_limit: float) ->
         tp1 = c["summary"]["phase1_s"]
         for s in c["starts"]:
             s = dict(s)
-            ok = s["status"] in ("optimal", "acceptable")
+            ok = Status.of(s["status"]).success
             s["relative_objective"] = (s["objective"] - f_hot) / abs(f_hot) if ok else None
             s["time_ratio"] = s["wall_s"] / th if th > 0 else None
             s["time_ratio_vs_hot_incl_phase1"] = s["wall_s"] / (th + tp1) if th > 0 else None
@@ -100,7 +107,7 @@ def summarize(chunks: list[dict[str, Any]], n_starts: int, time_limit: float) ->
                 ratio.append(s["time_ratio"])
                 ratio_incl.append(s["time_ratio_vs_hot_incl_phase1"])
     starts.sort(key=lambda s: s["start"])
-    conv = [s for s in starts if s["status"] in ("optimal", "acceptable")]
+    conv = [s for s in starts if Status.of(s["status"]).success]
     rel = [s["relative_objective"] for s in conv]
     classes: dict[str, int] = {}
     for s in starts:
@@ -151,7 +158,7 @@ def figure(path: Path, studies: dict[str, dict[str, Any]]) -> None:
                              gridspec_kw={"height_ratios": [1.6, 1.0]})
     colors = {"dgf": "C0", "he": "C3"}
     markers = {"dgf": "o", "he": "s"}
-    order = ["optimal", "acceptable", "iteration_limit", "time_limit", "infeasible", "error"]
+    order = [c.value for c in sorted(Status, key=lambda s: s.severity) if c is not Status.SKIPPED]
     for col, rate in enumerate(rates):
         ax, axh = axes[0, col], axes[1, col]
         for v in variants:

@@ -25,14 +25,14 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from physinv.solver.blocks import decompose  # noqa: E402
-from physinv.objective import Objective  # noqa: E402
-from physinv.solver.phase1 import Phase1  # noqa: E402
-from physinv.solver.phase2 import Phase2  # noqa: E402
-from physinv.solver.pipeline import identify_block, prepare_block, solve  # noqa: E402
 from physinv.io.results import write_json  # noqa: E402
+from physinv.objective import Objective  # noqa: E402
 from physinv.problem import Problem  # noqa: E402
 from physinv.settings import Settings  # noqa: E402
+from physinv.solver.phase1 import Phase1  # noqa: E402
+from physinv.solver.phase2 import Phase2  # noqa: E402
+from physinv.solver.pipeline import solve  # noqa: E402
+from physinv.solver.prepare import PreparedBlock, prepare  # noqa: E402
 
 
 def corr_columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -45,15 +45,15 @@ def corr_columns(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def time_blocks(problem: Problem, settings: Settings, repeat: int) -> list[dict]:
     rows = []
-    blocks, _ = decompose(problem)
-    for b in blocks:
+    for b in prepare(problem, settings).blocks:
         t0 = time.perf_counter()
-        lin_models, _ = identify_block(b.problem, settings)
+        lin_models, _, _ = b.identified()
         ident_s = time.perf_counter() - t0
         p1, p2, it, st, obj, p1_it = [], [], [], [], [], []
         for _ in range(repeat):
             t0 = time.perf_counter()
-            tr, model, _ = prepare_block(b.problem, settings)
+            fresh = PreparedBlock(b.block, settings)  # build the programs anew in every repeat
+            tr, model = fresh.transcription, fresh.activation
             ph1 = Phase1(tr, lin_models, initial=settings.initial).solve()
             t1 = time.perf_counter()
             ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial)

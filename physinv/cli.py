@@ -37,45 +37,13 @@ def _progress_printer(quiet: bool):
 
 
 # ----------------------------------------------------------------------------- options
-def _add_solve_options(p: argparse.ArgumentParser, report: bool = False) -> None:
-    g = p.add_argument_group("solve options")
-    g.add_argument("--objective", default="stress2",
-                   choices=["stress2", "stress3", "excitation", "activation", "mocoinverse"],
-                   help="cost: stress2 = Σ(F/Fmax)² [P08 eq. 15] (default); stress3 = Σ(F/Fmax)³; "
-                        "excitation = Σu²; activation = Σa²; mocoinverse = ∫Σu² over excitations and "
-                        "actuator controls, as OpenSim MocoInverse. Actuator controls are always penalized "
-                        "with weight --actuator-weight")
-    g.add_argument("--actuator-weight", type=float, default=None,
-                   help="weight of the squared actuator controls (reserves, residuals, coordinate actuators); default 1")
-    g.add_argument("--emg-weight", type=float, default=0.0,
-                   help="EMG tracking weight on muscles with EMG: adds Σ(u − EMG)² (default 0 = off). On the "
-                        "embedded trial 1 raises the median EMG correlation from 0.61 to 0.76 with reserves < 0.2 %% of "
-                        "peak moments; 3 and more drive muscles to full activation")
-    g.add_argument("--sample-rate", type=float, default=None, metavar="HZ",
-                   help="resample the problem to this rate (Hz) before solving (default: the problem's own)")
-    g.add_argument("--t0", type=float, default=None, help="start of the time range (s)")
-    g.add_argument("--t1", type=float, default=None, help="end of the time range (s)")
-    g.add_argument("--activation", default="degroote_fregly", choices=["degroote_fregly", "he", "linear"],
-                   help="activation dynamics of Phase II: degroote_fregly (OpenSim 4.6, default), he "
-                        "(He et al. 1991, as [P08]) or linear")
-    g.add_argument("--time-constants", type=float, nargs=2, default=None, metavar=("TAU_ACT", "TAU_DEACT"),
-                   help="activation and deactivation time constants (s) for every muscle (default: the problem's)")
-    g.add_argument("--smoothing", type=float, default=0.1,
-                   help="tanh smoothing b of the DeGrooteFregly activation dynamics (OpenSim 4.6 default 0.1)")
-    g.add_argument("--scheme", default="backward_euler", choices=["backward_euler", "trapezoidal", "midpoint", "exact_zoh"],
-                   help="discretization of the activation dynamics, shared by identification and Phase II")
-    g.add_argument("--initial", default="steady", choices=["steady", "free", "periodic"],
-                   help="initial condition: steady a(t0)=u(t0) (as MocoInverse), free, or periodic a(t0)=a(t1)")
-    g.add_argument("--order", type=int, default=1, choices=[1, 2], help="order of Phase I's identified activation model")
-    g.add_argument("--contraction", default="affine", choices=["affine", "exact"],
-                   help="Phase II contraction model: affine F = v + w·a (exact for rigid tendons; default, as [P08]) or "
-                        "exact (compliant tendons get the implicit normalized-tendon-force dynamics)")
-    g.add_argument("--reserves", type=float, default=None, metavar="N_M",
-                   help="add a reserve actuator of this optimal force (N·m) on every muscle-driven dof that lacks one")
-    g.add_argument("--phases", default="phase1,phase2,classical",
-                   help="comma-separated phases to run: phase1, phase2, classical (default all three)")
-    g.add_argument("--time-limit", type=float, default=None, metavar="S", help="wall-time limit per phase and block (s)")
-    g.add_argument("--serial", action="store_true", help="solve blocks one after another (default: parallel when it pays)")
+def _add_solve_options(p: argparse.ArgumentParser, command: str, report: bool = False) -> None:
+    """The solve options of ``command`` (from the options table) and the output flags."""
+    from physinv.options import add_arguments
+
+    g = p.add_argument_group("solve options (see docs/options.md)")
+    add_arguments(g, command, kinds=("objective", "settings", "limit", "transform"))
+    g.add_argument("--serial", dest="parallel", action="store_const", const="false", help=argparse.SUPPRESS)
     o = p.add_argument_group("output")
     o.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default physinv-runs/<trial>-<UTC time>, never an existing run)")
@@ -87,88 +55,44 @@ def _add_solve_options(p: argparse.ArgumentParser, report: bool = False) -> None
                             "events, forces, reserves, solver statuses; same as `physinv report DIR`)")
 
 
-def _add_import_options(p: argparse.ArgumentParser, required: bool) -> None:
+def _add_import_inputs(p: argparse.ArgumentParser, required: bool, command: str) -> None:
+    """OpenSim input files, plus the import options ``command`` has that the solve options do not."""
+    from physinv.options import add_arguments
+
     g = p.add_argument_group("OpenSim inputs (needs pip install 'physinv[opensim]')")
     g.add_argument("--model", required=required, help="model .osim")
     g.add_argument("--coordinates", required=required, help="kinematics .sto/.mot (IK or RRA output)")
     g.add_argument("--external-loads", help="ExternalLoads .xml with its GRF data file")
     g.add_argument("--emg-file", dest="emg", help="EMG envelopes .sto/.mot/.csv or raw .c3d")
-    g.add_argument("--emg-map", action="append", default=[], metavar="CHANNEL=MUSCLE[+MUSCLE]",
-                   help="map an EMG channel to muscles (repeatable); default: by name")
     g.add_argument("--function-based-paths", help="FunctionBasedPathSet .xml replacing the muscle paths")
-    g.add_argument("--lowpass", type=float, default=None, metavar="HZ",
-                   help="low-pass the kinematics before inverse dynamics (OpenSim users often use 6 Hz); default none")
-    g.add_argument("--import-rate", type=float, default=100.0, metavar="HZ", help="grid of the imported problem (Hz)")
-    g.add_argument("--model-processing", default="mocoinverse", choices=["mocoinverse", "none"],
-                   help="mocoinverse: rigid tendons, DeGrooteFregly muscles, residuals and 1 N·m reserves as "
-                        "OpenSim's exampleMocoInverse (default); none: the model as it is")
-    g.add_argument("--coordinate-actuator", action="append", default=[], metavar="COORD:FORCE[:MIN:MAX]",
-                   help="add a CoordinateActuator (e.g. lumbar_extension:100:-1:1 for a model without lumbar muscles)")
+    # run: the transforms (t0, t1, sample_rate) are listed with the solve options
+    add_arguments(g, command, kinds=("import", "transform") if command == "import" else ("import",))
+
+
+def _options(args: argparse.Namespace) -> dict[str, Any]:
+    """The options given on the command line, parsed and checked by the options table."""
+    from physinv.options import parsed_options
+
+    return parsed_options(args, args.command)
 
 
 def _settings(args: argparse.Namespace):
-    from physinv.objective import Objective
-    from physinv.settings import Settings
+    from physinv.settings import settings_from_options
 
-    obj = Objective.preset(args.objective)
-    changes: dict[str, Any] = {}
-    if args.actuator_weight is not None:
-        changes["actuator"] = args.actuator_weight
-        changes["reserve"] = args.actuator_weight
-    if args.emg_weight:
-        changes["emg_tracking"] = args.emg_weight
-    if changes:
-        from dataclasses import replace
-
-        obj = replace(obj, **changes)
-    phases = tuple(s.strip() for s in args.phases.split(",") if s.strip())
-    return Settings(objective=obj, activation=args.activation, smoothing=args.smoothing,
-                    time_constants=tuple(args.time_constants) if args.time_constants else None,
-                    scheme=args.scheme, initial=args.initial, identification_order=args.order, phases=phases,
-                    reserves=args.reserves, time_limit_s=args.time_limit, contraction=args.contraction,
-                    parallel=False if args.serial else "auto")
+    return settings_from_options(_options(args), command=args.command, where="command line")
 
 
-def _import_from_args(args: argparse.Namespace, output: str | None = None):
-    from physinv.io.opensim.importer import import_trial
-    from physinv.problem import Problem
+def _inputs(args: argparse.Namespace) -> dict[str, Any]:
+    from physinv.io.load import OPENSIM_INPUTS
 
-    emg_map = {}
-    for item in args.emg_map:
-        if "=" not in item:
-            raise PhysinvError(f"--emg-map {item!r}: expected CHANNEL=MUSCLE[+MUSCLE]")
-        ch, ms = item.split("=", 1)
-        emg_map[ch] = ms.split("+")
-    extra = []
-    for item in args.coordinate_actuator:
-        parts = item.split(":")
-        if len(parts) not in (2, 4):
-            raise PhysinvError(f"--coordinate-actuator {item!r}: expected COORD:FORCE or COORD:FORCE:MIN:MAX")
-        extra.append((parts[0], float(parts[1]), *(float(x) for x in parts[2:])) if len(parts) == 4
-                     else (parts[0], float(parts[1]), -1.0, 1.0))
-    tr = (args.t0, args.t1) if getattr(args, "t0", None) is not None and getattr(args, "t1", None) is not None else None
-    bundle = import_trial(args.model, args.coordinates, external_loads=args.external_loads, emg=args.emg,
-                          emg_map=emg_map or None, function_based_paths=args.function_based_paths,
-                          time_range=tr, sample_rate=args.import_rate, lowpass_hz=args.lowpass,
-                          model_processing=args.model_processing, extra_coordinate_actuators=extra or None)
-    p = Problem.from_bundle(bundle, name=Path(args.coordinates).stem, source=str(args.coordinates))
-    if output:
-        p.save(output)
-    return p
+    keys = ("problem",) + OPENSIM_INPUTS
+    return {k: getattr(args, k) for k in keys if getattr(args, k, None)}
 
 
-def _load_problem(args: argparse.Namespace):
-    from physinv.problem import Problem
+def _load_problem(args: argparse.Namespace, output: str | None = None):
+    from physinv.io.load import load_problem
 
-    if getattr(args, "problem", None):
-        p = Problem.load(args.problem)
-    else:
-        p = _import_from_args(args)
-    if args.t0 is not None or args.t1 is not None:
-        p = p.time_slice(args.t0, args.t1)
-    if args.sample_rate:
-        p = p.resample(args.sample_rate)
-    return p
+    return load_problem(_inputs(args), _options(args), save_import_to=output)
 
 
 def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None) -> int:
@@ -216,7 +140,10 @@ def _add_joint_load_options(p: argparse.ArgumentParser, flag: bool) -> None:
 def _joint_loads(out: Path, args: argparse.Namespace) -> None:
     """joint_reactions.csv/.json/.png in the run folder ``out`` (OpenSim worker; inputs from the provenance
     unless --model/--coordinates/... are given)."""
-    from physinv.io.opensim.joint_reactions import DEFAULT_JOINTS, joint_reactions_for_run
+    from physinv.io.opensim.joint_reactions import (
+        DEFAULT_JOINTS,
+        joint_reactions_for_run,
+    )
 
     say = _progress_printer(getattr(args, "quiet", False))
     if say:
@@ -266,14 +193,10 @@ def _write_reports(dirs: Sequence[Path], quiet: bool = True) -> list[Path]:
 # ----------------------------------------------------------------------------- commands
 def cmd_demo(args: argparse.Namespace) -> int:
     from physinv.datasets import default_trial_path
-    from physinv.problem import Problem
 
-    p = Problem.load(default_trial_path())
-    if args.t0 is not None or args.t1 is not None:
-        p = p.time_slice(args.t0, args.t1)
-    if args.sample_rate:
-        p = p.resample(args.sample_rate)
-    return _run(p, args, {"trial": "embedded default: 3-D walking, 80 muscles (see physinv/datasets/ATTRIBUTION.md)"})
+    args.problem = str(default_trial_path())
+    return _run(_load_problem(args), args,
+                {"trial": "embedded default: 3-D walking, 80 muscles (see physinv/datasets/ATTRIBUTION.md)"})
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -283,14 +206,18 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_import(args: argparse.Namespace) -> int:
-    p = _import_from_args(args, output=args.output)
+    p = _load_problem(args, output=args.output)
     print(p.describe())
     print(f"wrote {args.output}")
     return 0
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from physinv.report.batch import default_batch_path, expand_run_dirs, write_batch_report
+    from physinv.report.batch import (
+        default_batch_path,
+        expand_run_dirs,
+        write_batch_report,
+    )
 
     dirs = expand_run_dirs(args.dirs)
     for path in _write_reports(dirs, quiet=args.quiet):
@@ -302,8 +229,8 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    from physinv.solver.blocks import decompose
     from physinv.problem import Problem
+    from physinv.solver.blocks import decompose
 
     p = Problem.load(args.file)
     print(p.describe())
@@ -320,12 +247,21 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 def cmd_identify(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from physinv.solver.linearize import identify_activation
+    from physinv.options import with_defaults
     from physinv.settings import activation_model
+    from physinv.solver.linearize import identify_activation
 
-    ta = args.tau_act if args.tau_act is not None else (0.011 if args.activation == "he" else 0.015)
-    td = args.tau_deact if args.tau_deact is not None else (0.068 if args.activation == "he" else 0.060)
-    model = activation_model(args.activation, ta, td, args.smoothing)
+    opts = _options(args)
+    if args.tau_act is not None or args.tau_deact is not None:  # deprecated spelling of --time-constants
+        print("physinv: note: --tau-act/--tau-deact are deprecated; use --time-constants TAU_ACT TAU_DEACT",
+              file=sys.stderr)
+        opts["time_constants"] = (args.tau_act, args.tau_deact)
+    if opts.get("sample_rate") is None:
+        raise PhysinvError("physinv identify needs --sample-rate HZ (the rate to identify at, e.g. 60)")
+    o = with_defaults(opts, "identify")
+    ta, td = o["time_constants"] or (None, None)
+    model = activation_model(o["activation"], ta, td, o["smoothing"])
+    fs = o["sample_rate"]
     env, env_fs = None, None
     if args.emg:
         from physinv.io.emg import read_emg
@@ -333,13 +269,12 @@ def cmd_identify(args: argparse.Namespace) -> int:
         e = read_emg(args.emg)
         env = np.asarray(e.data, float).T
         env_fs = 1.0 / float(np.median(np.diff(e.time)))
-    ident = identify_activation(args.fs, env, model, scheme=args.scheme, excitations_fs=env_fs, seed=args.seed)
+    ident = identify_activation(fs, env, model, scheme=o["scheme"], excitations_fs=env_fs, seed=o["seed"])
     d = ident.to_dict()
     if args.json:
         print(json.dumps(d, indent=1))
         return 0
-    print(f"activation model {type(model).__name__}(tau_act={ta} s, tau_deact={td} s), fs = {args.fs:g} Hz, "
-          f"scheme {args.scheme}, signals: {ident.source}")
+    print(f"activation model {model!r}, fs = {fs:g} Hz, scheme {o['scheme']}, signals: {ident.source}")
     for m in d["models"]:
         lm = ident.models[m["order"]]
         print(f"  order {m['order']}: {lm!r}  poles {np.round(np.real_if_close(lm.poles), 4).tolist()}  "
@@ -361,7 +296,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
     from physinv.batch.runner import run_batch
 
     run = run_batch(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers,
-                    time_limit_s=args.time_limit, retry_failed=args.retry_failed, force=args.force,
+                    time_limit_s=_options(args).get("time_limit_s"), retry_failed=args.retry_failed, force=args.force,
                     memory_per_trial_gb=args.memory_per_trial, progress=True, report=args.report)
     if args.report:
         print((Path(args.out) / "report.md").read_text(), end="")
@@ -378,10 +313,11 @@ def cmd_random_starts(args: argparse.Namespace) -> int:
     if not args.out:
         raise PhysinvError("physinv random-starts needs --out DIR (the study's folder, reused by reruns)")
     block: str | int = int(args.block) if args.block.isdigit() else args.block
-    transforms = {k: v for k, v in (("t0", args.t0), ("t1", args.t1), ("sample_rate", args.sample_rate)) if v is not None}
+    opts = _options(args)
+    transforms = {k: opts[k] for k in ("t0", "t1", "sample_rate") if opts.get(k) is not None}
     run = run_chunked_random_starts(args.problem, args.out, starts=args.starts, chunk=args.chunk,
-                                    settings=_settings(args), block=block, seed=args.seed,
-                                    time_limit_s=args.time_limit or 60.0, transforms=transforms,
+                                    settings=_settings(args), block=block, seed=args.start_seed,
+                                    time_limit_s=opts.get("time_limit_s") or 60.0, transforms=transforms,
                                     scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     doc = run.summary
     if args.json:
@@ -407,36 +343,30 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="run the whole pipeline on the embedded 3-D walking trial (no OpenSim needed)",
                        description="Runs identification, Phase I, Phase II and the classical inverse on the embedded "
                                    "80-muscle walking trial and writes the output files.")
-    _add_solve_options(p, report=True)
+    _add_solve_options(p, "demo", report=True)
     _add_joint_load_options(p, flag=True)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("run", help="solve a problem file or OpenSim inputs",
                        description="Solve a problem file (.npz from `physinv import`) or OpenSim inputs directly.")
     p.add_argument("problem", nargs="?", help="problem file (.npz)")
-    _add_import_options(p, required=False)
-    _add_solve_options(p, report=True)
+    _add_import_inputs(p, required=False, command="run")
+    _add_solve_options(p, "run", report=True)
     _add_joint_load_options(p, flag=True)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("import", help="OpenSim model + kinematics (+ GRF, EMG) -> problem file",
                        description="Runs OpenSim in its own process and writes a problem file.")
-    _add_import_options(p, required=True)
-    p.add_argument("--t0", type=float, default=None, help="start of the time range (s)")
-    p.add_argument("--t1", type=float, default=None, help="end of the time range (s)")
+    _add_import_inputs(p, required=True, command="import")
     p.add_argument("--output", "-o", required=True, help="problem file to write (.npz)")
     p.set_defaults(func=cmd_import)
     p = sub.add_parser("identify", help="identify linear activation models at a sample rate",
                        description="Simulates the nonlinear activation dynamics on gait-like excitations (or the "
                                    "envelopes in --emg) and fits output-error models of order 1 and 2 with DC gain 1.")
-    p.add_argument("--fs", type=float, required=True, help="sample rate (Hz)")
+    from physinv.options import add_arguments
+
+    add_arguments(p, "identify")
     p.add_argument("--emg", default=None, help="EMG envelopes (.sto/.mot/.csv) to use as excitation signals")
-    p.add_argument("--activation", default="he", choices=["he", "degroote_fregly", "linear"],
-                   help="nonlinear activation dynamics (default he, 11/68 ms as in [P08])")
-    p.add_argument("--tau-act", type=float, default=None, help="activation time constant (s)")
-    p.add_argument("--tau-deact", type=float, default=None, help="deactivation time constant (s)")
-    p.add_argument("--smoothing", type=float, default=0.1, help="DeGrooteFregly tanh smoothing b")
-    p.add_argument("--scheme", default="backward_euler", choices=["backward_euler", "trapezoidal", "midpoint", "exact_zoh"],
-                   help="discretization (the one Phase II uses)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the designed excitation signals")
+    p.add_argument("--tau-act", type=float, default=None, help=argparse.SUPPRESS)
+    p.add_argument("--tau-deact", type=float, default=None, help=argparse.SUPPRESS)
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_identify)
     p = sub.add_parser("inspect", help="describe a problem file", description="Prints what a problem file contains.")
@@ -489,8 +419,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("manifest", help="manifest .csv or .yaml")
     p.add_argument("--out", required=True, metavar="DIR", help="batch output folder")
     _add_batch_options(p)
-    p.add_argument("--time-limit", type=float, default=None, metavar="S",
-                   help="per-trial limit (s): each solver phase gets S, the whole trial is stopped at 1.1·S + 15 s")
+    from physinv.options import add_arguments
+
+    add_arguments(p, "batch")
     p.add_argument("--retry-failed", action="store_true",
                    help="also redo trials whose earlier outputs are complete but did not succeed")
     p.add_argument("--force", action="store_true", help="redo every trial, even with complete outputs")
@@ -507,9 +438,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=100, help="number of random starts N (default 100)")
     p.add_argument("--chunk", type=int, default=50, help="starts per chunk (default 50)")
     p.add_argument("--block", default="0", help="block label (right, left, ...) or index (default 0)")
-    p.add_argument("--seed", type=int, default=0, help="start i uses seed SEED + i (default 0)")
+    p.add_argument("--start-seed", type=int, default=0, metavar="SEED",
+                   help="start i uses seed SEED + i (default 0); --seed sets the identification seed as in run")
     _add_batch_options(p)
-    _add_solve_options(p)
+    _add_solve_options(p, "random-starts")
     p.set_defaults(func=cmd_random_starts)
     return ap
 

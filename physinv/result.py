@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from physinv.status import SUCCESS, PhaseReport
+from physinv.status import PhaseReport, Status, worst
 
 BOUND_TOL = 1e-4
 """An activation/excitation within this of a bound counts as 'at the bound'."""
@@ -40,12 +40,16 @@ class BlockResult:
     infeasible: dict[str, list[float]] = field(default_factory=dict)
 
     @property
-    def status(self) -> str:
-        """The exit class of the last phase that ran (Phase II if it ran)."""
+    def status(self) -> Status:
+        """The status of the last phase that ran (Phase II if it ran)."""
         for name in ("phase2", "phase1", "classical"):
             if name in self.phases:
                 return self.phases[name].status
-        return "skipped"
+        return Status.SKIPPED
+
+    @property
+    def success(self) -> bool:
+        return self.status.success
 
     def summary(self) -> dict[str, Any]:
         """The per-block row of the run summary (JSON-ready)."""
@@ -117,22 +121,18 @@ class Result:
 
     # ---------------------------------------------------------------- status
     @property
-    def status(self) -> str:
-        """'optimal' if every block is optimal; else the worst block status."""
-        order = ["error", "infeasible", "time_limit", "iteration_limit", "acceptable", "optimal", "skipped"]
+    def status(self) -> Status:
+        """'optimal' if every block is optimal; else the most severe block status."""
         statuses = [b.status for b in self.blocks]
         if self.actuator_only.get("infeasible"):
-            statuses.append("infeasible")
-        for s in order:
-            if s in statuses:
-                return s
-        return "skipped"
+            statuses.append(Status.INFEASIBLE)
+        return worst(statuses)
 
     @property
     def success(self) -> bool:
-        return self.status in SUCCESS
+        return self.status.success
 
-    def _muscle(self, name: str) -> int:
+    def muscle_index(self, name: str) -> int:
         try:
             return self.muscle_names.index(name)
         except ValueError:
@@ -195,21 +195,6 @@ class Result:
                 "<table><tr><th>block</th><th>muscles</th><th>samples</th><th>status</th><th>Phase I s</th>"
                 "<th>Phase II s</th><th>iterations</th><th>objective</th><th>max reserve</th><th>worst residual</th></tr>"
                 f"{rows}</table></div>")
-
-    # ---------------------------------------------------------------- plots
-    def plot(self, kind: str = "activation", muscles: Sequence[str] | None = None, ax: Any = None) -> Any:
-        """One matplotlib figure of this result, on the gait axis (% of cycle, or time with the
-        gait events for partial cycles), with stance shaded. Returns the Figure.
-
-        ``kind``: "excitation", "activation", "force" (histories of ``muscles``, default the 6
-        strongest of the EMG's side), "emg" (excitations vs EMG, [P08] Fig. 3; ``muscles`` = EMG
-        channels), "classical" (physiological vs classical forces, Fig. 4), "moments" (joint
-        moments with reserves; ``muscles`` = dofs), "heatmap", "identification", "gait" (GRF
-        and events). ``ax`` draws one panel into an existing Axes. See physinv.report.plots.
-        """
-        from physinv.report.plots import plot_result
-
-        return plot_result(self, kind, muscles, ax)
 
     # ---------------------------------------------------------------- conversions
     def to_dataframe(self, quantity: str = "activation"):

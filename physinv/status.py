@@ -2,11 +2,56 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from enum import Enum
+from typing import Any, Iterable
 
-ExitClass = Literal["optimal", "acceptable", "iteration_limit", "time_limit", "infeasible", "error", "skipped"]
-EXIT_CLASSES: tuple[str, ...] = ("optimal", "acceptable", "iteration_limit", "time_limit", "infeasible", "error", "skipped")
-SUCCESS: frozenset[str] = frozenset({"optimal", "acceptable"})
+
+class Status(str, Enum):
+    """How a solve ended. A ``str`` Enum: it compares equal to its text and is written as it in JSON.
+
+    ``success`` says whether the solution may be used; ``severity`` orders outcomes from best (0)
+    to worst, so the status of several blocks is the most severe one (:func:`worst`).
+    """
+
+    OPTIMAL = "optimal"
+    ACCEPTABLE = "acceptable"
+    SKIPPED = "skipped"
+    ITERATION_LIMIT = "iteration_limit"
+    TIME_LIMIT = "time_limit"
+    INFEASIBLE = "infeasible"
+    ERROR = "error"
+
+    def __str__(self) -> str:
+        return self.value
+
+    @property
+    def success(self) -> bool:
+        return self in (Status.OPTIMAL, Status.ACCEPTABLE)
+
+    @property
+    def severity(self) -> int:
+        return _SEVERITY[self]
+
+    @classmethod
+    def of(cls, value: "Status | str") -> "Status":
+        """The Status of a text (as read back from summary.json); unknown text is an error."""
+        try:
+            return cls(value)
+        except ValueError:
+            return cls.ERROR
+
+
+_SEVERITY = {Status.OPTIMAL: 0, Status.SKIPPED: 0, Status.ACCEPTABLE: 1, Status.ITERATION_LIMIT: 2,
+             Status.TIME_LIMIT: 3, Status.INFEASIBLE: 4, Status.ERROR: 5}
+
+
+def worst(statuses: Iterable["Status | str"]) -> Status:
+    """The most severe of ``statuses`` (OPTIMAL over SKIPPED when equal; SKIPPED when empty)."""
+    found = [Status.of(s) for s in statuses]
+    if not found:
+        return Status.SKIPPED
+    return max(found, key=lambda s: (s.severity, s is Status.OPTIMAL))
+
 
 _IPOPT = {
     "Solve_Succeeded": "optimal",
@@ -43,18 +88,20 @@ _CVXPY = {
 }
 
 
-def from_ipopt(return_status: str) -> str:
-    """Exit class of an IPOPT return status string."""
-    return _IPOPT.get(return_status, "error")
+def from_ipopt(return_status: str) -> Status:
+    """The Status of an IPOPT return status string."""
+    return Status(_IPOPT.get(return_status, "error"))
 
 
-def from_cvxpy(status: str | None, message: str = "") -> str:
-    """Exit class of a cvxpy problem status (Clarabel's time limit shows as user_limit)."""
+def from_cvxpy(status: str | None, solver_status: str = "") -> Status:
+    """The Status of a cvxpy problem status; ``solver_status`` is the solver's own (Clarabel's
+    ``MaxTime`` and ``MaxIterations`` both reach cvxpy as user_limit)."""
     if status is None:
-        return "error"
-    if status == "user_limit" and "time" in message.lower():
-        return "time_limit"
-    return _CVXPY.get(status, "error")
+        return Status.ERROR
+    status = status.lower()
+    if status == "user_limit":
+        return Status.TIME_LIMIT if "time" in solver_status.lower() else Status.ITERATION_LIMIT
+    return Status(_CVXPY.get(status, "error"))
 
 
 @dataclass
@@ -62,7 +109,7 @@ class PhaseReport:
     """How one solver phase went: exit class, raw status, iterations, times, sizes, objective."""
 
     phase: str
-    status: str
+    status: Status
     solver_status: str = ""
     message: str = ""
     iterations: int = 0
@@ -74,9 +121,17 @@ class PhaseReport:
     objective: float = float("nan")
     details: dict[str, Any] = field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        self.status = Status.of(self.status)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        super().__setattr__(name, Status.of(value) if name == "status" else value)
+
     @property
     def success(self) -> bool:
-        return self.status in SUCCESS
+        return self.status.success
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        d["status"] = self.status.value
+        return d

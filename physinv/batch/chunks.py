@@ -28,7 +28,12 @@ from typing import Any
 from physinv.batch.hashing import canonical_hash, file_sha256, settings_record
 from physinv.batch.lock import folder_lock
 from physinv.batch.progress import BatchProgress
-from physinv.batch.resources import PER_MUSCLE_SAMPLE_BYTES, WORKER_BASE_BYTES, muscle_samples, plan_workers
+from physinv.batch.resources import (
+    PER_MUSCLE_SAMPLE_BYTES,
+    WORKER_BASE_BYTES,
+    muscle_samples,
+    plan_workers,
+)
 from physinv.batch.supervise import Task, TaskOutcome, supervise
 from physinv.batch.trial import utc_now
 from physinv.errors import PhysinvError, PhysinvInputError
@@ -91,14 +96,9 @@ def run_chunk(job: ChunkJob) -> dict[str, Any]:
 
 def load_study_problem(path: str, transforms: dict[str, float]) -> Any:
     """The problem file with t0/t1 (s) and sample_rate (Hz) applied."""
-    from physinv.problem import Problem
+    from physinv.io.load import load_problem
 
-    p = Problem.load(path)
-    if transforms.get("t0") is not None or transforms.get("t1") is not None:
-        p = p.time_slice(transforms.get("t0"), transforms.get("t1"))
-    if transforms.get("sample_rate"):
-        p = p.resample(transforms["sample_rate"])
-    return p
+    return load_problem({"problem": path}, transforms)
 
 
 def read_chunk(path: Path, key: str, indices: tuple[int, ...]) -> dict[str, Any] | None:

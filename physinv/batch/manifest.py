@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
-from physinv.batch.options import OPTIONS, build_settings, parse_options
+from physinv.batch.options import build_settings, parse_options
 from physinv.errors import PhysinvInputError
+from physinv.options import MANIFEST_KEYS as OPTIONS
 
 INPUT_COLUMNS = ("problem", "model", "coordinates", "external_loads", "emg", "function_based_paths")
 COLUMNS = ("id",) + INPUT_COLUMNS + ("output",) + tuple(OPTIONS)
@@ -193,7 +194,7 @@ def _spec(p: Path, where: str, raw: Mapping[str, Any]) -> TrialSpec:
         output = Path(str(out).strip()).expanduser()
     options = parse_options({k: v for k, v in raw.items() if k in OPTIONS}, where)
     if files["problem"] is not None:
-        bad = [k for k in ("import_rate", "lowpass", "model_processing", "emg_map") if k in options]
+        bad = [k for k, v in options.items() if OPTIONS[k].kind == "import"]
         if bad:
             raise PhysinvInputError(f"{where}: option(s) {bad} apply to OpenSim inputs only, not to a problem file")
     build_settings(options, where)  # bad settings values are manifest errors, found before anything runs

@@ -33,7 +33,7 @@ from physinv.batch.supervise import Task, TaskOutcome, supervise
 from physinv.batch.trial import STARTED_MARKER, TrialJob, run_trial, utc_now
 from physinv.errors import PhysinvInputError
 from physinv.io.results import COMPLETE_MARKER, is_complete
-from physinv.status import SUCCESS
+from physinv.status import Status
 
 TRIALS_FOLDER = "trials"
 KEY_FILE = ".physinv-key"
@@ -203,7 +203,7 @@ def _plan(spec: TrialSpec, out: Path, time_limit_s: float | None, *, force: bool
           retry_failed: bool) -> tuple[dict[str, Any] | None, Task | None]:
     """(row, None) for a trial reused or refused, (None, task) for one to run."""
     settings = build_settings(spec.options, spec.where)
-    limit = spec.options.get("time_limit", time_limit_s)
+    limit = spec.options.get("time_limit_s", time_limit_s)
     base = {"id": spec.id, "success": False, "skipped": False, "attempts": 0}
     try:
         key, record = trial_key(spec, settings)
@@ -221,7 +221,7 @@ def _plan(spec: TrialSpec, out: Path, time_limit_s: float | None, *, force: bool
                 f"{(other or 'unknown')[:12]}, this trial's is {key[:12]}); they are never mixed: delete the folder "
                 "or give the trial another 'output'")}, None
         if existing is not None and not force:
-            ok = existing.get("status") in SUCCESS
+            ok = Status.of(existing.get("status")).success
             if ok or not retry_failed:
                 b = existing.get("batch", {})
                 return {**base, **{k: b.get(k) for k in FIELDS if k in b}, "status": existing.get("status"),
@@ -305,7 +305,7 @@ def _row(o: TaskOutcome, job: TrialJob) -> dict[str, Any]:
         # it finished writing its outputs just before it was stopped: its folder is the truth
         b = done["batch"]
         return {**{k: b.get(k) for k in FIELDS if k in b}, "status": done.get("status"),
-                "success": done.get("status") in SUCCESS, "skipped": False, "objective": done.get("objective"),
+                "success": Status.of(done.get("status")).success, "skipped": False, "objective": done.get("objective"),
                 "attempts": o.attempts, "worker": worker, "output_dir": job.out_dir, "input_hash": job.input_hash}
     return {"id": job.id, "status": o.failure, "success": False, "skipped": False, "error": o.message,
             "wall_s": o.wall_s, "attempts": o.attempts, "worker": worker, "output_dir": job.out_dir,

@@ -91,38 +91,19 @@ def run_trial(job: TrialJob) -> dict[str, Any]:
 
 
 def load_problem(job: TrialJob, deadline: float | None = None) -> Any:
-    """The trial's problem: the problem file, or the OpenSim import; then t0/t1 and sample_rate."""
-    from physinv.problem import Problem
+    """The trial's problem: the problem file or the OpenSim import (kept as problem.npz), windowed."""
+    from physinv.io.load import load_problem as load
 
-    tf = job.transforms
-    t0, t1 = tf.get("t0"), tf.get("t1")
-    if job.kind == "problem":
-        problem = Problem.load(job.inputs["problem"])
-    else:
-        from physinv.io.opensim.importer import import_trial
-
-        imp = job.import_options
-        timeout = max(30.0, deadline - time.perf_counter()) if deadline else 1800.0
-        bundle = import_trial(job.inputs["model"], job.inputs["coordinates"],
-                              external_loads=job.inputs.get("external_loads"), emg=job.inputs.get("emg"),
-                              function_based_paths=job.inputs.get("function_based_paths"),
-                              emg_map=imp.get("emg_map") or None,
-                              time_range=(t0, t1) if t0 is not None and t1 is not None else None,
-                              sample_rate=imp.get("import_rate", 100.0), lowpass_hz=imp.get("lowpass"),
-                              model_processing=imp.get("model_processing", "mocoinverse"), timeout_s=timeout)
-        problem = Problem.from_bundle(bundle, name=job.id, source=job.inputs["coordinates"])
-        problem.save(Path(job.out_dir) / "problem.npz")
-    if t0 is not None or t1 is not None:
-        problem = problem.time_slice(t0, t1)
-    if "sample_rate" in tf:
-        problem = problem.resample(tf["sample_rate"])
-    return problem
+    timeout = max(30.0, deadline - time.perf_counter()) if deadline else 1800.0
+    save = Path(job.out_dir) / "problem.npz" if job.kind != "problem" else None
+    return load(job.inputs, {**job.transforms, **job.import_options}, name=job.id, save_import_to=save,
+                timeout_s=timeout)
 
 
 def failure_text(result: Any) -> str:
     """Why a solved trial did not succeed: the failing blocks' statuses and infeasible dofs."""
     parts = [f"block {b.label}: {b.status}" + (f" (infeasible at dofs {sorted(b.infeasible)})" if b.infeasible else "")
-             for b in result.blocks if b.status not in ("optimal", "acceptable")]
+             for b in result.blocks if not b.success]
     inf = (result.actuator_only or {}).get("infeasible") or {}
     if inf:
         parts.append(f"actuator-only dofs {sorted(inf)} cannot meet their moments")

@@ -15,14 +15,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from physinv.solver.blocks import decompose
-from physinv.errors import PhysinvInputError
-from physinv.solver.phase1 import Phase1
-from physinv.solver.phase2 import Phase2
-from physinv.solver.pipeline import identify_block, prepare_block
 from physinv.problem import Problem
 from physinv.settings import Settings
-from physinv.status import EXIT_CLASSES, SUCCESS
+from physinv.solver.phase2 import Phase2
+from physinv.solver.prepare import prepare
+from physinv.status import Status
 
 
 def nervousness(u: np.ndarray, K: int, J: int) -> float:
@@ -58,7 +55,7 @@ class RandomStartStudy:
 
     def summary(self) -> dict[str, Any]:
         """Counts per exit class and the converged starts' objective and time relative to the hot start."""
-        conv = [s for s in self.starts if s.status in SUCCESS]
+        conv = [s for s in self.starts if Status.of(s.status).success]
         f_hot, t_hot = self.hot.objective, self.hot.wall_s
         rel = [(s.objective - f_hot) / abs(f_hot) for s in conv] if np.isfinite(f_hot) else []
         ratio = [s.wall_s / t_hot for s in conv] if t_hot > 0 else []
@@ -71,7 +68,7 @@ class RandomStartStudy:
             "n_starts": len(self.starts),
             "time_limit_s": self.time_limit_s,
             "seed": self.seed,
-            "exit_classes": {c: sum(s.status == c for s in self.starts) for c in EXIT_CLASSES},
+            "exit_classes": {c.value: sum(s.status == c for s in self.starts) for c in Status},
             "converged_fraction": len(conv) / len(self.starts) if self.starts else None,
             "hot_status": self.hot.status,
             "hot_objective": f_hot,
@@ -111,21 +108,10 @@ def run_random_starts(problem: Problem, settings: Settings | None = None, *, blo
     ``block`` is a block label ("right") or index. Start i uses seed ``seed + i`` so any subset of
     starts (``start_indices``) can be run separately (batches, resumption) with the same points.
     """
-    settings = settings or Settings()
-    blocks, _ = decompose(problem)
-    if isinstance(block, str):
-        match = [b for b in blocks if b.label == block]
-        if not match:
-            raise PhysinvInputError(f"no block {block!r}; blocks are {[b.label for b in blocks]}")
-        blk = match[0]
-    else:
-        if not 0 <= block < len(blocks):
-            raise PhysinvInputError(f"block index {block} out of range: {len(blocks)} blocks")
-        blk = blocks[block]
-    tr, model, _ = prepare_block(blk.problem, settings)
-    lin_models, _ = identify_block(blk.problem, settings)
-    ph1 = Phase1(tr, lin_models, initial=settings.initial).solve()
-    ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial, ipopt_options=settings.ipopt_options)
+    blk = prepare(problem, settings).block(block)
+    tr = blk.transcription
+    ph1 = blk.phase1().solve()
+    ph2 = blk.phase2()
     K, J = tr.K, tr.J
     if not ph1.report.success:
         hot = StartOutcome(-1, ph1.report.status, float("nan"), 0, 0.0, float("nan"))
@@ -133,7 +119,7 @@ def run_random_starts(problem: Problem, settings: Settings | None = None, *, blo
         h = ph2.solve(ph1.a, ph1.u, ph1.c, hot=True, time_limit_s=time_limit_s)
         hot = StartOutcome(-1, h.report.status, h.report.objective, h.report.iterations, h.report.wall_s,
                            nervousness(h.u, K, J) if h.report.success else float("nan"))
-    study = RandomStartStudy(blk.label, J, K, problem.sample_rate, ph1.report.wall_s + ph1.report.build_s, hot,
+    study = RandomStartStudy(blk.label, J, K, blk.problem.sample_rate, ph1.report.wall_s + ph1.report.build_s, hot,
                              time_limit_s=time_limit_s, seed=seed)
     indices = list(range(n_starts)) if start_indices is None else list(start_indices)
     for i in indices:

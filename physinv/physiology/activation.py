@@ -120,6 +120,18 @@ class ActivationModel:
         raise NotImplementedError
 
     # -- shared helpers --------------------------------------------------------------------
+    @classmethod
+    def with_time_constants(cls, tau_act: Any = None, tau_deact: Any = None, *, smoothing: float | None = None):
+        """This model with activation/deactivation time constants (s; None keeps the model's default).
+
+        A model with one time constant (linear) takes ``tau_act``; ``smoothing`` applies where the
+        model has it.
+        """
+        given = {"tau_act": tau_act, "tau_deact": tau_deact, "smoothing": smoothing}
+        if cls._fields == ("tau",):
+            given = {"tau": tau_act}
+        return cls(**{k: v for k, v in given.items() if k in cls._fields and v is not None})
+
     @property
     def n_muscles(self) -> int | None:
         """Number of muscles if any parameter is per-muscle, else None (same for all)."""

@@ -1,6 +1,6 @@
 """Figures and self-contained HTML reports of physinv runs.
 
-* :mod:`~physinv.report.plots` — the figures (excitation vs EMG, classical vs physiological
+* :func:`plot` (``plot(result, kind, muscles, ax)``), from :mod:`~physinv.report.plots` — the figures (excitation vs EMG, classical vs physiological
   forces, random starts, joint moments with reserves, activation heat map, identification fit,
   gait events), each a function of a Result;
 * :mod:`~physinv.report.html` — ``write_report(out_dir)`` → ``out_dir/report.html``;
@@ -13,5 +13,6 @@ from __future__ import annotations
 
 from physinv.report.batch import write_batch_report
 from physinv.report.html import REPORT_FILE, render_report, write_report
+from physinv.report.plots import plot
 
-__all__ = ["write_report", "render_report", "write_batch_report", "REPORT_FILE"]
+__all__ = ["plot", "write_report", "render_report", "write_batch_report", "REPORT_FILE"]

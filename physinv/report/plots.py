@@ -23,17 +23,29 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from physinv.analysis.diagnostics import RESERVE_GUIDELINE, is_reserve, muscle_driven_dofs
+from physinv.analysis.diagnostics import (
+    RESERVE_GUIDELINE,
+    is_reserve,
+    muscle_driven_dofs,
+)
 from physinv.analysis.emg_agreement import EmgAgreement, pearson
 from physinv.analysis.gait import GaitTimeline
 from physinv.analysis.trial import gait_timeline
 from physinv.errors import PhysinvInputError
-from physinv.report.gait_axes import STANCE_COLOR, decorate, grid, is_bottom, masked, new_figure
+from physinv.report.gait_axes import (
+    STANCE_COLOR,
+    decorate,
+    grid,
+    is_bottom,
+    masked,
+    new_figure,
+)
 from physinv.result import Result
+from physinv.status import Status
 
 __all__ = ["plot_excitation_vs_emg", "plot_classical_vs_physiological", "plot_random_starts", "plot_joint_moments",
            "plot_activation_heatmap", "plot_identification", "plot_gait_events", "plot_quantity", "default_fig4_muscles",
-           "side_muscles", "plot_result", "PLOT_KINDS", "PHASE2_COLOR", "PHASE1_COLOR", "CLASSICAL_COLOR"]
+           "side_muscles", "plot", "PLOT_KINDS", "PHASE2_COLOR", "PHASE1_COLOR", "CLASSICAL_COLOR"]
 
 PHASE2_COLOR = "k"
 PHASE1_COLOR = "tab:blue"
@@ -88,7 +100,7 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
         raise PhysinvInputError(f"unknown EMG channel(s) {unknown}; channels: {result.emg['channels']}")
     if not chans:
         raise PhysinvInputError("no EMG channel is mapped to a muscle; nothing to compare")
-    _one_panel(ax, len(chans), "EMG channels", "Result.plot('emg', ['soleus'], ax=ax)")
+    _one_panel(ax, len(chans), "EMG channels", "plot(result, 'emg', ['soleus'], ax=ax)")
     if ax is not None:
         fig, axes = ax.figure, [ax]
     else:
@@ -101,7 +113,7 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
     p1 = result.phase1.get("excitation") if result.phase1 else None
     for i, (a, ch) in enumerate(zip(axes, chans)):
         ms = list(mmap.get(ch, []))
-        cols = [result._muscle(m) for m in ms]
+        cols = [result.muscle_index(m) for m in ms]
         x, u2 = masked(tl, result.excitation[:, cols].mean(axis=1))
         _, e = masked(tl, E[:, result.emg["channels"].index(ch)])
         scale = float(np.nanmax(u2)) / float(np.max(e)) if np.max(e) > 0 else 1.0
@@ -147,7 +159,7 @@ def plot_classical_vs_physiological(result: Result, muscles: Sequence[str] | Non
                          top=0.6, bottom=0.5, hspace=0.45, wspace=0.55)
         axes = grid(fig, len(ms), ncols)
     for i, (a, m) in enumerate(zip(axes, ms)):
-        j = result._muscle(m)
+        j = result.muscle_index(m)
         x, f2 = masked(tl, result.force[:, j])
         _, fc = masked(tl, result.classical["force"][:, j])
         a.plot(x, fc, color=CLASSICAL_COLOR, ls="--", lw=1.4, label="classical inverse (static optimization)")
@@ -180,7 +192,7 @@ def plot_random_starts(study: Mapping[str, Any], *, fig: Any = None) -> Any:
     fig = new_figure(fig, (10.0, 3.8), ncols=2, left=0.75, right=0.15, top=0.45, bottom=0.8, wspace=0.9)
     a1, a2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
     f_hot, t_hot = hot["objective"], hot["wall_s"]
-    conv = [s for s in starts if s["status"] in ("optimal", "acceptable") and f_hot and t_hot]
+    conv = [s for s in starts if Status.of(s["status"]).success and f_hot and t_hot]
     rel = np.array([100.0 * (s["objective"] - f_hot) / abs(f_hot) for s in conv])
     ratio = np.array([s["wall_s"] / t_hot for s in conv])
     if conv:
@@ -207,7 +219,7 @@ def plot_random_starts(study: Mapping[str, Any], *, fig: Any = None) -> Any:
     a1.set_ylabel("objective above the hot start (%)")
     a1.legend(fontsize=7.5, loc="upper left", frameon=False)
     classes = summ.get("exit_classes", {})
-    names = [c for c in ("optimal", "acceptable", "iteration_limit", "time_limit", "infeasible", "error") if c in classes]
+    names = [c.value for c in sorted(Status, key=lambda s: s.severity) if c is not Status.SKIPPED and c.value in classes]
     names += [c for c, k in classes.items() if k and c not in names]
     colors = {"optimal": "tab:green", "acceptable": "yellowgreen", "iteration_limit": "tab:orange",
               "time_limit": "goldenrod", "infeasible": "tab:red", "error": "tab:purple", "skipped": "0.6"}
@@ -238,7 +250,7 @@ def plot_joint_moments(result: Result, dofs: Sequence[str] | None = None, *, tim
     unknown = [d for d in dofs if d not in result.dof_names]
     if unknown:
         raise PhysinvInputError(f"unknown dof(s) {unknown}; muscle-driven dofs: {driven}")
-    _one_panel(ax, len(dofs), "dofs", "Result.plot('moments', ['knee_angle_r'], ax=ax)")
+    _one_panel(ax, len(dofs), "dofs", "plot(result, 'moments', ['knee_angle_r'], ax=ax)")
     if ax is not None:
         fig, axes = ax.figure, [ax]
     else:
@@ -283,7 +295,7 @@ def plot_activation_heatmap(result: Result, muscles: Sequence[str] | None = None
         raise PhysinvInputError(f"heat map quantity must be 'activation' or 'excitation', got {quantity!r}")
     tl = _timeline(result, timeline)
     ms = list(muscles) if muscles is not None else side_muscles(result, tl.side)
-    cols = [result._muscle(m) for m in ms]
+    cols = [result.muscle_index(m) for m in ms]
     xs, V = tl.resample(np.nan_to_num(getattr(result, quantity)[:, cols]), n=201)
     fig = new_figure(fig, (9.0, 0.15 * len(ms) + 1.8), nrows=2, left=1.1, right=0.3, top=0.35, bottom=0.55,
                      hspace=0.08)
@@ -328,8 +340,8 @@ def _identification_object(ident: Any, duration_s: float = 3.0) -> Any:
         return ident
     from identification import LinearModel
     from identification.design import burst_signals
-    from physinv.solver.linearize import GAIT_BURSTS
     from physinv.physiology import activation_model_from_dict, discretization
+    from physinv.solver.linearize import GAIT_BURSTS
 
     try:
         fs, scheme = float(ident["fs"]), str(ident["scheme"])
@@ -414,14 +426,14 @@ def plot_quantity(result: Result, quantity: str = "activation", muscles: Sequenc
     tl = _timeline(result, timeline)
     if muscles is None:
         pool = side_muscles(result, tl.side)
-        peak = np.nan_to_num(result.force[:, [result._muscle(m) for m in pool]]).max(axis=0)
+        peak = np.nan_to_num(result.force[:, [result.muscle_index(m) for m in pool]]).max(axis=0)
         muscles = [pool[j] for j in np.argsort(-peak)[:6]]
     if ax is None:
         fig = new_figure(fig, (8.0, 3.4), left=0.75, right=1.4, top=0.3, bottom=0.55)
         ax = fig.subplots()
     arr = getattr(result, quantity)
     for m in muscles:
-        x, v = masked(tl, arr[:, result._muscle(m)])
+        x, v = masked(tl, arr[:, result.muscle_index(m)])
         ax.plot(x, v, lw=1.4, label=m)
     decorate(ax, tl, labels=True)
     ax.set_ylabel(QUANTITY_UNITS[quantity])
@@ -433,8 +445,8 @@ def plot_quantity(result: Result, quantity: str = "activation", muscles: Sequenc
 PLOT_KINDS = ("excitation", "activation", "force", "emg", "classical", "moments", "heatmap", "identification", "gait")
 
 
-def plot_result(result: Result, kind: str = "activation", muscles: Sequence[str] | None = None, ax: Any = None) -> Any:
-    """``Result.plot``: one figure of ``kind`` (see :data:`PLOT_KINDS`); ``muscles`` selects the
+def plot(result: Result, kind: str = "activation", muscles: Sequence[str] | None = None, ax: Any = None) -> Any:
+    """One figure of ``kind`` (see :data:`PLOT_KINDS`); ``muscles`` selects the
     muscles (the EMG channels for "emg", the dofs for "moments"); ``ax`` draws a single panel."""
     if kind in QUANTITY_UNITS:
         return plot_quantity(result, kind, muscles, ax=ax)

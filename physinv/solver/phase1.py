@@ -22,8 +22,8 @@ import scipy.sparse as sp
 from identification import LinearModel
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
-from physinv.status import PhaseReport, from_cvxpy
 from physinv.solver.transcription import Transcription
+from physinv.status import PhaseReport, from_cvxpy
 
 InitialCondition = Literal["free", "steady", "periodic"]
 INITIAL_CONDITIONS = ("free", "steady", "periodic")
@@ -183,7 +183,9 @@ class Phase1:
         except cp.error.SolverError as exc:  # solver crashed: a status, not an exception
             raw, message = "solver_error", str(exc)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-        status = from_cvxpy(raw, message)
+        # cvxpy reports Clarabel's time and iteration limits alike (user_limit): tell them apart by the clock.
+        hit_clock = time_limit_s is not None and wall >= 0.9 * float(time_limit_s)
+        status = from_cvxpy(raw, "MaxTime" if hit_clock else "")
         stats = self.problem.solver_stats
         n_cons = sum(int(np.prod(c.shape)) for c in self.problem.constraints)
         report = PhaseReport(
@@ -191,14 +193,14 @@ class Phase1:
             iterations=int(getattr(stats, "num_iters", 0) or 0) if stats else 0,
             wall_s=wall, cpu_s=cpu, build_s=self.build_s,
             n_variables=int(sum(v.size for v in self.problem.variables())), n_constraints=n_cons,
-            objective=float(self.problem.value) if status in ("optimal", "acceptable") else float("nan"),
+            objective=float(self.problem.value) if status.success else float("nan"),
             details={"compile_s": float(getattr(self.problem, "compilation_time", 0.0) or 0.0),
                      "solver_s": float(getattr(stats, "solve_time", 0.0) or 0.0) if stats else 0.0,
                      "model": _model_dict(self.model),
                      "initial": self.initial, "dynamics": self.dynamics},
         )
         K, J, A = tr.K, tr.J, tr.A
-        ok = status in ("optimal", "acceptable") and self.a.value is not None
+        ok = status.success and self.a.value is not None
         a = np.asarray(self.a.value) if ok else np.full(K * J, np.nan)
         u = np.asarray(self.u.value) if ok else np.full(K * J, np.nan)
         c = (np.asarray(self.c.value) if ok else np.full(K * A, np.nan)) if A else np.zeros(0)

@@ -17,6 +17,10 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
 """
 from __future__ import annotations
 
+import contextlib
+import os
+import re
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -26,11 +30,11 @@ import numpy as np
 
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
-from physinv.solver.phase1 import INITIAL_CONDITIONS, InitialCondition
 from physinv.physiology import discretization
 from physinv.physiology.contraction import compliant_dynamics_residual
-from physinv.status import PhaseReport, from_ipopt
+from physinv.solver.phase1 import INITIAL_CONDITIONS, InitialCondition
 from physinv.solver.transcription import Transcription
+from physinv.status import PhaseReport, Status, from_ipopt
 
 METIS_THRESHOLD = 20000
 """Use METIS ordering in MUMPS when the block has more than this many muscle-samples (J·K)."""
@@ -51,6 +55,48 @@ leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost
 
 def _ca_wsum(w: np.ndarray, x: Any, p: int) -> Any:
     return ca.dot(ca.DM(w), x**2) if p == 2 else ca.dot(ca.DM(w), ca.fabs(x) ** p)
+
+
+_CHECKED_IPOPT_OPTIONS: set[tuple] = set()
+
+
+def check_ipopt_options(options: dict[str, Any]) -> None:
+    """Raise :class:`PhysinvInputError` naming every IPOPT option (name, type or value) IPOPT rejects.
+
+    IPOPT itself is the judge: each option is passed to a one-variable program, which CasADi
+    builds (and IPOPT checks) in milliseconds; what IPOPT prints about it is kept off the console.
+    """
+    key = tuple(sorted((k, repr(v)) for k, v in (options or {}).items()))
+    if key in _CHECKED_IPOPT_OPTIONS:
+        return
+    x = ca.MX.sym("x")
+    bad = []
+    for name, value in (options or {}).items():
+        try:
+            with _stdout_silenced():
+                ca.nlpsol("ipopt_option_check", "ipopt", {"x": x, "f": x**2},
+                          {"ipopt": {"print_level": 0, "sb": "yes", name: value}, "print_time": False})
+        except RuntimeError as exc:
+            reason = re.sub(r"^.*?\.cpp:\d+:\s*", "", str(exc).strip().splitlines()[-1]).rstrip(".")
+            bad.append(f"{name}={value!r} ({reason})")
+    if bad:
+        raise PhysinvInputError(f"IPOPT rejected option(s) {'; '.join(bad)}: check the names and values against "
+                                "IPOPT's options reference (--ipopt-option KEY=VALUE)")
+    _CHECKED_IPOPT_OPTIONS.add(key)
+
+
+@contextlib.contextmanager
+def _stdout_silenced() -> Any:
+    """IPOPT writes option errors to file descriptor 1 (C++): point it at /dev/null meanwhile."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 @dataclass
@@ -164,6 +210,7 @@ class Phase2:
         opts = dict(DEFAULT_IPOPT_OPTIONS)
         if K * J > METIS_THRESHOLD:
             opts["mumps_pivot_order"] = 5
+        check_ipopt_options(ipopt_options or {})
         opts.update(ipopt_options or {})
         self.ipopt_options = opts
         self._x = x
@@ -237,11 +284,11 @@ class Phase2:
             xs, fval = np.full(self.nx, np.nan), float("nan")
         status = from_ipopt(raw)
         if not np.all(np.isfinite(xs)):
-            status = "error" if status in ("optimal", "acceptable") else status
+            status = Status.ERROR if status.success else status
         report = PhaseReport(
             phase="phase2", status=status, solver_status=raw, message=message, iterations=iters,
             wall_s=wall, cpu_s=cpu, build_s=self.build_s + build, n_variables=self.nx, n_constraints=self.ng,
-            objective=fval if status in ("optimal", "acceptable") else float("nan"),
+            objective=fval if status.success else float("nan"),
             details={"scheme": self.scheme, "initial": self.initial, "hot_start": hot,
                      "activation_model": type(self.model).__name__, "contraction": self.contraction},
         )

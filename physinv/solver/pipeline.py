@@ -17,17 +17,16 @@ from typing import Any, Callable
 
 import numpy as np
 
-from physinv.solver.blocks import Block, crossing_matrix, decompose
-from physinv.solver.classical import solve_classical
-from physinv.solver.linearize import identify_for_muscles, linearize_contraction
-from physinv.objective import check_emg_tracking, numpy_wsum, objective_data, objective_terms
-from physinv.solver.phase1 import Phase1, diagnose_infeasibility
-from physinv.solver.phase2 import Phase2
+from physinv.objective import numpy_wsum, objective_data, objective_terms
 from physinv.problem import Problem
 from physinv.result import BOUND_TOL, BlockResult, Result
-from physinv.settings import Settings, activation_model
-from physinv.status import PhaseReport
-from physinv.solver.transcription import Transcription, transcribe
+from physinv.settings import Settings
+from physinv.solver.blocks import Block
+from physinv.solver.classical import solve_classical
+from physinv.solver.phase1 import diagnose_infeasibility
+from physinv.solver.prepare import PreparedBlock, prepare
+from physinv.solver.transcription import Transcription
+from physinv.status import PhaseReport, Status
 
 ELASTIC_PENALTY = 1e4
 """Weight of the squared equilibrium slack of the elastic Phase I used as a hot start when the
@@ -45,30 +44,6 @@ class BlockOutcome:
     solutions: dict[str, dict[str, np.ndarray]]
 
 
-def prepare_block(problem: Problem, settings: Settings) -> tuple[Transcription, Any, Any]:
-    """Transcription, exact activation model and contraction linearization of a block."""
-    lin = linearize_contraction(problem)
-    tr = transcribe(problem, lin.model, settings.objective)
-    ta, td = _time_constants(problem, settings)
-    model = activation_model(settings.activation, ta, td, settings.smoothing)
-    return tr, model, lin
-
-
-def _time_constants(problem: Problem, settings: Settings) -> tuple[np.ndarray, np.ndarray]:
-    if settings.time_constants is not None:
-        J = problem.n_muscles
-        return np.full(J, settings.time_constants[0]), np.full(J, settings.time_constants[1])
-    return np.asarray(problem.activation_time_constant), np.asarray(problem.deactivation_time_constant)
-
-
-def identify_block(problem: Problem, settings: Settings) -> tuple[list[Any], list[dict[str, Any]]]:
-    """Per-muscle identified linear activation models at the problem's rate (and their reports)."""
-    ta, td = _time_constants(problem, settings)
-    models, runs = identify_for_muscles(settings.activation, ta, td, settings.smoothing, problem.sample_rate,
-                                        settings.scheme, settings.identification_order, settings.seed)
-    return models, [r.to_dict() for r in runs]
-
-
 def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: np.ndarray) -> dict[str, float]:
     """The objective terms at a numeric point (flat arrays, F in N), with the solvers' formula."""
     w = tr.weights
@@ -79,31 +54,27 @@ def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: 
     )
 
 
-def _phase1(tr: Transcription, block_problem: Problem, settings: Settings, sols: dict, reports: dict
-            ) -> tuple[Any, list[dict[str, Any]], dict[str, list[float]], Any]:
-    """Identification + Phase I; returns (hot start, identification runs, infeasible dofs, models)."""
-    t0 = time.perf_counter()
-    lin_models, ident = identify_block(block_problem, settings)
-    ident_s = time.perf_counter() - t0
-    ph1 = Phase1(tr, lin_models, initial=settings.initial).solve(time_limit_s=settings.time_limit_s)
+def _phase1(blk: PreparedBlock, sols: dict, reports: dict) -> tuple[Any, list[dict[str, Any]], dict[str, list[float]]]:
+    """Identification + Phase I; returns (hot start, identification runs, infeasible dofs)."""
+    settings, tr = blk.settings, blk.transcription
+    lin_models, runs, ident_s = blk.identified()
+    ph1 = blk.phase1().solve(time_limit_s=settings.time_limit_s)
     ph1.report.details["identification_s"] = ident_s
     reports["phase1"] = ph1.report
     sols["phase1"] = {"a": ph1.a, "u": ph1.u, "c": ph1.c, "F": tr.force(ph1.a).ravel()}
     hot, infeasible = ph1, {}
-    if ph1.report.status == "infeasible":
+    if ph1.report.status is Status.INFEASIBLE:
         infeasible = diagnose_infeasibility(tr, lin_models, initial=settings.initial)
-        hot = Phase1(tr, lin_models, initial=settings.initial, elastic=ELASTIC_PENALTY).solve(
-            time_limit_s=settings.time_limit_s)
-        ph1.report.details["elastic_hot_start"] = hot.report.status
+        hot = blk.phase1(elastic=ELASTIC_PENALTY).solve(time_limit_s=settings.time_limit_s)
+        ph1.report.details["elastic_hot_start"] = hot.report.status.value
         ph1.report.details["elastic_max_slack_Nm"] = hot.report.details.get("elastic_max_slack_Nm")
-    return hot, ident, infeasible, lin_models
+    return hot, [r.to_dict() for r in runs], infeasible
 
 
-def _phase2(tr: Transcription, model: Any, hot: Any, settings: Settings, sols: dict, reports: dict) -> Phase2:
-    ph2_problem = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial,
-                         ipopt_options=settings.ipopt_options, contraction=settings.contraction)
+def _phase2(blk: PreparedBlock, hot: Any, sols: dict, reports: dict) -> Any:
+    ph2_problem, tr, time_limit_s = blk.phase2(), blk.transcription, blk.settings.time_limit_s
     if hot.report.success:
-        ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=settings.time_limit_s)
+        ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=time_limit_s)
         if hot.report.details.get("elastic_max_slack_Nm") is not None:
             ph2.report.details["start"] = "elastic Phase I (strict Phase I infeasible)"
     else:  # no hot start to be had: start mid-bounds and say so
@@ -111,7 +82,7 @@ def _phase2(tr: Transcription, model: Any, hot: Any, settings: Settings, sols: d
         mid = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
         K, J = tr.K, tr.J
         ph2 = ph2_problem.solve(mid[: K * J], mid[K * J: 2 * K * J], mid[2 * K * J: 2 * K * J + K * tr.A],
-                                hot=False, time_limit_s=settings.time_limit_s)
+                                hot=False, time_limit_s=time_limit_s)
         ph2.report.details["start"] = "mid-bounds (Phase I failed)"
     reports["phase2"] = ph2.report
     sols["phase2"] = {"a": ph2.a, "u": ph2.u, "c": ph2.c, "F": ph2.F, "x": ph2.x}
@@ -123,9 +94,10 @@ def final_phase(phases: Any) -> str:
     return next(p for p in ("phase2", "phase1", "classical") if p in phases)
 
 
-def solve_block(block_problem: Problem, settings: Settings, label: str = "block") -> BlockOutcome:
-    """Run the requested phases on one block; never raises for solver trouble."""
-    tr, model, lin = prepare_block(block_problem, settings)
+def solve_block(blk: PreparedBlock) -> BlockOutcome:
+    """Run the requested phases on one prepared block; never raises for solver trouble."""
+    settings, label = blk.settings, blk.label
+    tr, lin = blk.transcription, blk.contraction
     K, J, A = tr.K, tr.J, tr.A
     reports: dict[str, PhaseReport] = {}
     sols: dict[str, dict[str, np.ndarray]] = {}
@@ -133,9 +105,9 @@ def solve_block(block_problem: Problem, settings: Settings, label: str = "block"
     infeasible: dict[str, list[float]] = {}
     ph2_problem = None
     if "phase1" in settings.phases:
-        hot, ident, infeasible, _ = _phase1(tr, block_problem, settings, sols, reports)
+        hot, ident, infeasible = _phase1(blk, sols, reports)
         if "phase2" in settings.phases:
-            ph2_problem = _phase2(tr, model, hot, settings, sols, reports)
+            ph2_problem = _phase2(blk, hot, sols, reports)
     if "classical" in settings.phases:
         cl = solve_classical(tr, time_limit_s=settings.time_limit_s)
         reports["classical"] = cl.report
@@ -197,10 +169,6 @@ def _bound_violation(tr: Transcription, sol: dict[str, np.ndarray]) -> float:
     return viol
 
 
-def _solve_block_args(args: tuple[Problem, Settings, str]) -> BlockOutcome:
-    return solve_block(*args)
-
-
 def _versions() -> dict[str, str]:
     import casadi
     import clarabel
@@ -217,40 +185,34 @@ def _versions() -> dict[str, str]:
 def solve(problem: Problem, settings: Settings | None = None, *,
           progress: Callable[[str], None] | None = None) -> Result:
     """Solve ``problem``: excitations, activations and forces of every muscle (see module docstring)."""
-    settings = settings or Settings()
     t_start = time.perf_counter()
-    check_emg_tracking(settings.objective, problem)
-    if settings.reserves is not None:
-        muscle_dofs = [problem.dof_names[n] for n in np.flatnonzero(crossing_matrix(problem).any(axis=1))]
-        problem = problem.replace(actuators=problem.actuators.with_reserves(muscle_dofs, settings.reserves))
-    blocks, only = decompose(problem)
+    prepared = prepare(problem, settings)
+    settings = prepared.settings
+    blocks = prepared.blocks
     t_dec = time.perf_counter() - t_start
-    jobs = [(b.problem, settings, b.label) for b in blocks]
     big = sum(b.problem.n_muscles * b.problem.n_samples >= PARALLEL_MIN_MUSCLE_SAMPLES for b in blocks)
     cpus = os.cpu_count() or 1
     parallel = settings.parallel is True or (settings.parallel == "auto" and big >= 2 and cpus > 1)
     t_solve = time.perf_counter()
-    outcomes: list[BlockOutcome]
-    if parallel and len(jobs) > 1:
+    outcomes: list[BlockOutcome] = []
+    if parallel and len(blocks) > 1:
         import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=min(len(jobs), cpus), mp_context=mp.get_context("fork")) as ex:
-            outcomes = []
-            for o in ex.map(_solve_block_args, jobs):
+        with ProcessPoolExecutor(max_workers=min(len(blocks), cpus), mp_context=mp.get_context("fork")) as ex:
+            for o in ex.map(solve_block, blocks):
                 outcomes.append(o)
                 if progress:
                     progress(f"block {o.result.label}: {o.result.status}")
     else:
-        outcomes = []
-        for job in jobs:
-            o = solve_block(*job)
+        for blk in blocks:
+            o = solve_block(blk)
             outcomes.append(o)
             if progress:
                 progress(f"block {o.result.label}: {o.result.status}")
     t_solve = time.perf_counter() - t_solve
-    result = merge(problem, blocks, outcomes, only, settings)
+    result = merge(prepared.problem, [b.block for b in blocks], outcomes, prepared.actuator_only, settings)
     result.timings = {"decompose_s": t_dec, "blocks_s": t_solve, "total_s": time.perf_counter() - t_start,
-                      "parallel": float(parallel and len(jobs) > 1)}
+                      "parallel": float(parallel and len(blocks) > 1)}
     result.versions = _versions()
     return result
 
@@ -295,7 +257,7 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
             terms[k] = terms.get(k, 0.0) + v
     if only_obj:
         terms["actuator"] = terms.get("actuator", 0.0) + only_obj
-    objective = float(sum(terms.values())) if all(o.result.status in ("optimal", "acceptable") for o in outcomes) else float("nan")
+    objective = float(sum(terms.values())) if all(o.result.success for o in outcomes) else float("nan")
     phase1 = {}
     if any("phase1" in o.solutions for o in outcomes):
         phase1 = {"excitation": arrays["phase1"]["u"], "activation": arrays["phase1"]["a"],

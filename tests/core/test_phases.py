@@ -4,17 +4,25 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from physinv.solver.blocks import decompose
-from physinv.solver.classical import solve_classical
+from physinv.errors import PhysinvInputError
 from physinv.experiments.synthetic import make_problem
 from physinv.objective import Objective
-from physinv.solver.phase1 import Phase1
-from physinv.solver.phase2 import Phase2
 from physinv.physiology import discretization
 from physinv.physiology.activation import HeActivation, LinearActivation
-from physinv.solver.pipeline import identify_block, prepare_block, solve
-from physinv.problem import Actuators
 from physinv.settings import Settings
+from physinv.solver.blocks import Block, decompose
+from physinv.solver.classical import solve_classical
+from physinv.solver.phase1 import Phase1
+from physinv.solver.phase2 import Phase2
+from physinv.solver.pipeline import solve
+from physinv.solver.prepare import PreparedBlock, prepare
+
+
+def _block(problem, settings) -> PreparedBlock:
+    """The whole ``problem`` as one prepared block."""
+    J, N, A = problem.n_muscles, problem.n_dofs, len(problem.actuators)
+    return PreparedBlock(Block("all", problem, np.arange(J), np.arange(N), np.arange(A)), settings)
+
 
 HE = Settings(activation="he", phases=("phase1", "phase2", "classical"), parallel=False)
 
@@ -66,7 +74,7 @@ def test_classical_equals_separate_per_sample_solves(redundant):
     import cvxpy as cp
 
     p = redundant.problem
-    tr, _, _ = prepare_block(p, HE)
+    tr = _block(p, HE).transcription
     together = solve_classical(tr)
     assert together.report.status == "optimal"
     C = np.asarray(p.muscles.max_isometric_force)
@@ -140,11 +148,22 @@ def test_reserves_make_infeasible_moments_feasible():
     assert np.max(np.abs(r.equilibrium_residual)) < 1e-6
 
 
-def test_solver_exception_becomes_error_status(redundant):
-    tr, model, _ = prepare_block(redundant.problem, HE)
-    ph2 = Phase2(tr, model, ipopt_options={"linear_solver": "no_such_solver"})
-    lin, _ = identify_block(redundant.problem, HE)
-    ph1 = Phase1(tr, lin).solve()
+def test_invalid_ipopt_option_is_refused_when_phase2_is_built(redundant):
+    blk = _block(redundant.problem, HE)
+    with pytest.raises(PhysinvInputError, match="linear_solver"):
+        Phase2(blk.transcription, blk.activation, ipopt_options={"linear_solver": "no_such_solver"})
+    with pytest.raises(PhysinvInputError, match="tol_typo"):
+        prepare(redundant.problem, HE.replace(ipopt_options={"tol_typo": 1e-6}))
+
+
+def test_solver_exception_becomes_error_status(redundant, monkeypatch):
+    blk = _block(redundant.problem, HE)
+    ph2 = blk.phase2()
+    ph1 = blk.phase1().solve()
+
+    def crash(extra):
+        raise RuntimeError("simulated solver crash")
+    monkeypatch.setattr(ph2, "_solver", crash)
     sol = ph2.solve(ph1.a, ph1.u, ph1.c)
     assert sol.report.status == "error"
     assert sol.report.solver_status
@@ -152,8 +171,8 @@ def test_solver_exception_becomes_error_status(redundant):
 
 
 def test_phase1_reuses_compiled_program_for_new_moments(redundant):
-    tr, _, _ = prepare_block(redundant.problem, HE)
-    lin, _ = identify_block(redundant.problem, HE)
+    blk = _block(redundant.problem, HE)
+    tr, lin = blk.transcription, blk.identified()[0]
     ph1 = Phase1(tr, lin)
     s1 = ph1.solve()
     s2 = ph1.solve(joint_moments=np.asarray(redundant.problem.joint_moments) * 0.8)

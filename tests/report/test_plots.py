@@ -9,6 +9,7 @@ from matplotlib.patches import Rectangle
 
 from physinv.errors import PhysinvInputError
 from physinv.report import plots
+from physinv.report.plots import plot
 
 
 def _stance_patches(ax) -> list[tuple[float, float]]:
@@ -31,7 +32,7 @@ def test_every_kind_draws_on_the_gait_cycle_axis_with_stance_marked(gait_result)
                      "heatmap": 3, "identification": 2, "gait": 1}
     assert set(expected_axes) == set(plots.PLOT_KINDS)
     for kind, n in expected_axes.items():
-        fig = gait_result.plot(kind)
+        fig = plot(gait_result, kind)
         assert isinstance(fig, Figure) and len(fig.axes) == n, kind
         if kind == "identification":
             continue
@@ -46,7 +47,7 @@ def test_every_kind_draws_on_the_gait_cycle_axis_with_stance_marked(gait_result)
 
 
 def test_emg_panels_show_phase1_phase2_and_the_correlation(gait_result):
-    fig = gait_result.plot("emg")
+    fig = plot(gait_result, "emg")
     titles = [a.get_title(loc="left") for a in fig.axes]
     assert titles[0].startswith("ch a — m0   r = ") and "mean of m1, m2" in titles[1]
     labels = [line.get_label() for line in fig.axes[0].get_lines()]
@@ -60,19 +61,19 @@ def test_emg_panels_show_phase1_phase2_and_the_correlation(gait_result):
 
 def test_single_panels_into_an_existing_axes_and_errors(gait_result):
     fig, ax = plt.subplots()
-    assert gait_result.plot("force", muscles=["m0", "m3"], ax=ax) is fig
+    assert plot(gait_result, "force", muscles=["m0", "m3"], ax=ax) is fig
     assert [x.get_label() for x in ax.get_lines() if not x.get_label().startswith("_")] == ["m0", "m3"]
     fig2, ax2 = plt.subplots()
-    gait_result.plot("emg", muscles=["ch_b"], ax=ax2)
+    plot(gait_result, "emg", muscles=["ch_b"], ax=ax2)
     assert "mean of m1, m2" in ax2.get_title(loc="left")
     with pytest.raises(PhysinvInputError, match="ax= draws one panel but 2 EMG channels"):
-        gait_result.plot("emg", ax=ax2)
+        plot(gait_result, "emg", ax=ax2)
     with pytest.raises(PhysinvInputError, match="unknown plot kind 'forces'"):
-        gait_result.plot("forces")
+        plot(gait_result, "forces")
     with pytest.raises(KeyError, match="unknown muscle 'soleus_r'"):
-        gait_result.plot("force", muscles=["soleus_r"])
+        plot(gait_result, "force", muscles=["soleus_r"])
     with pytest.raises(PhysinvInputError, match=r"unknown EMG channel\(s\) \['soleus'\]"):
-        gait_result.plot("emg", muscles=["soleus"])
+        plot(gait_result, "emg", muscles=["soleus"])
 
 
 def test_random_start_figure_from_the_study_dict(random_study):

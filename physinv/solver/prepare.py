@@ -1,0 +1,148 @@
+"""One preparation step for every consumer of the programs: ``solve``, random starts, batches.
+
+:func:`prepare` checks the settings against the problem (EMG tracking needs mapped EMG; IPOPT
+options are valid), adds the requested reserves, splits the problem into blocks and solves the
+actuator-only dofs in closed form. Each :class:`PreparedBlock` then builds, on demand and once, its
+transcription, contraction linearization, exact activation model, identified linear models and the
+Phase I / Phase II programs, all from the same settings, so no consumer can drop one of them.
+A prepared block holds only a problem and settings until used, so it pickles to worker processes.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from physinv.errors import PhysinvInputError
+from physinv.objective import check_emg_tracking
+from physinv.problem import Problem
+from physinv.settings import Settings, activation_model
+from physinv.solver.blocks import ActuatorOnlyDofs, Block, crossing_matrix, decompose
+
+
+@dataclass
+class PreparedBlock:
+    """One independent block of a prepared problem (see module docstring)."""
+
+    block: Block
+    settings: Settings
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def label(self) -> str:
+        return self.block.label
+
+    @property
+    def problem(self) -> Problem:
+        return self.block.problem
+
+    def __getstate__(self) -> dict[str, Any]:  # built programs hold solver objects: rebuild them
+        return {"block": self.block, "settings": self.settings, "_cache": {}}
+
+    def _built(self, key: str, build: Any) -> Any:
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
+
+    @property
+    def contraction(self) -> Any:
+        """The global line fit F = v + w·a of every muscle (``ContractionLinearization``)."""
+        from physinv.solver.linearize import linearize_contraction
+
+        return self._built("contraction", lambda: linearize_contraction(self.problem))
+
+    @property
+    def transcription(self) -> Any:
+        from physinv.solver.transcription import transcribe
+
+        return self._built("transcription",
+                           lambda: transcribe(self.problem, self.contraction.model, self.settings.objective))
+
+    def time_constants(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per-muscle (τ_act, τ_deact) in s: the settings' if given, else the problem's."""
+        s, p = self.settings, self.problem
+        if s.time_constants is not None:
+            return np.full(p.n_muscles, s.time_constants[0]), np.full(p.n_muscles, s.time_constants[1])
+        return np.asarray(p.activation_time_constant), np.asarray(p.deactivation_time_constant)
+
+    @property
+    def activation(self) -> Any:
+        """The exact activation dynamics of Phase II."""
+        return self._built("activation", lambda: activation_model(self.settings.activation, *self.time_constants(),
+                                                                  self.settings.smoothing))
+
+    def identified(self) -> tuple[list[Any], list[Any], float]:
+        """(per-muscle identified linear models, the identification runs, wall time s)."""
+        from physinv.solver.linearize import identify_for_muscles
+
+        def build() -> tuple[list[Any], list[Any], float]:
+            s = self.settings
+            t0 = time.perf_counter()
+            models, runs = identify_for_muscles(s.activation, *self.time_constants(), s.smoothing,
+                                                self.problem.sample_rate, s.scheme, s.identification_order, s.seed)
+            return models, runs, time.perf_counter() - t0
+        return self._built("identified", build)
+
+    def phase1(self, *, elastic: float | None = None) -> Any:
+        """The Phase I program (``elastic``: weight of the equilibrium slack, None = strict)."""
+        from physinv.solver.phase1 import Phase1
+
+        return self._built(f"phase1-{elastic}", lambda: Phase1(self.transcription, self.identified()[0],
+                                                               initial=self.settings.initial, elastic=elastic))
+
+    def phase2(self) -> Any:
+        """The Phase II program (IPOPT options, scheme, initial condition and contraction of the settings)."""
+        from physinv.solver.phase2 import Phase2
+
+        s = self.settings
+        return self._built("phase2", lambda: Phase2(self.transcription, self.activation, scheme=s.scheme,
+                                                    initial=s.initial, ipopt_options=s.ipopt_options,
+                                                    contraction=s.contraction))
+
+
+@dataclass
+class Prepared:
+    """A problem ready to solve: reserves added, blocks, closed-form actuator-only dofs."""
+
+    problem: Problem
+    settings: Settings
+    blocks: list[PreparedBlock]
+    actuator_only: ActuatorOnlyDofs
+    prepare_s: float = 0.0
+
+    def block(self, which: str | int) -> PreparedBlock:
+        """A block by label ("right", "left", …) or index."""
+        if isinstance(which, str):
+            for b in self.blocks:
+                if b.label == which:
+                    return b
+            raise PhysinvInputError(f"no block {which!r}; blocks are {[b.label for b in self.blocks]}")
+        if not 0 <= which < len(self.blocks):
+            raise PhysinvInputError(f"block index {which} out of range: {len(self.blocks)} block(s) "
+                                    f"{[b.label for b in self.blocks]}")
+        return self.blocks[which]
+
+
+def with_reserves(problem: Problem, optimal_force: float | None) -> Problem:
+    """``problem`` with a reserve of ``optimal_force`` (N·m) on every muscle-driven dof lacking one."""
+    if optimal_force is None:
+        return problem
+    muscle_dofs = [problem.dof_names[n] for n in np.flatnonzero(crossing_matrix(problem).any(axis=1))]
+    return problem.replace(actuators=problem.actuators.with_reserves(muscle_dofs, optimal_force))
+
+
+def prepare(problem: Problem, settings: Settings | None = None) -> Prepared:
+    """Check ``settings`` against ``problem`` and split it into prepared blocks (see module docstring)."""
+    from physinv.solver.phase2 import check_ipopt_options
+
+    settings = settings or Settings()
+    t0 = time.perf_counter()
+    check_emg_tracking(settings.objective, problem)
+    if "phase2" in settings.phases:
+        check_ipopt_options(settings.ipopt_options)
+    problem = with_reserves(problem, settings.reserves)
+    blocks, only = decompose(problem)
+    return Prepared(problem, settings, [PreparedBlock(b, settings) for b in blocks], only,
+                    time.perf_counter() - t0)
