@@ -55,7 +55,7 @@ def main() -> None:
     contraction = {}
     bundle = shared / "reference" / "export" / "3dwalking_dt0.01" / "bundle.npz"
     if bundle.exists():
-        p = Problem.from_bundle(bundle)
+        p = Problem.load(bundle)
         rigid = linearize_contraction(p)
         comp = linearize_contraction(p, compliant=True)
         r2 = comp.model.r2

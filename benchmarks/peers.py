@@ -300,7 +300,7 @@ def gap_study(bundle: Path, moco: dict, phys_obj: float, moco_obj: float, muscle
     from physinv.solver.pipeline import solve
     from physinv.solver.prepare import PreparedBlock
 
-    p = Problem.from_bundle(bundle)
+    p = Problem.load(bundle)
     K, ts = p.n_samples, p.sample_period
     rel = lambda v: (v - moco_obj) / moco_obj  # noqa: E731
     out: dict[str, Any] = {"moco_objective_own": moco_obj, "physinv_objective": phys_obj}
@@ -503,7 +503,7 @@ def main() -> None:
     # ---- solutions (repeat 0) on the common grid
     from physinv.problem import Problem
 
-    prob = Problem.from_bundle(bundle)
+    prob = Problem.load(bundle)
     muscles, actuators = list(prob.muscle_names), list(prob.actuators.names)
     ofo = np.asarray(prob.actuators.optimal_force, float)
     moco_dir = shared / cfg["stored_moco"] if args.quick else work / "rep0" / "mocoinverse"
@@ -746,7 +746,7 @@ def main() -> None:
                                                                                "opensim": opensim_version(env) if not args.quick else
                                                                                moco["stats"].get("versions", {}).get("opensim_build")},
         "git": git_state(),
-        "physinv_input": (f"Problem.from_bundle({bundle}): arrays exported from OpenSim 4.6 with MocoInverse's model "
+        "physinv_input": (f"Problem.load({bundle}): arrays exported from OpenSim 4.6 with MocoInverse's model "
                           "processing on MocoInverse's own time grid"),
         "physinv_scheme": pst.get("scheme"),
         "settings": {"physinv": f"Settings(objective=Objective.mocoinverse()) — DeGrooteFregly activation, "

@@ -80,7 +80,7 @@ def main() -> None:
     stats: dict = {"source": args.source, "import_python_modules_s": time.perf_counter() - t_imp}
     t0 = time.perf_counter()
     if args.source == "bundle":
-        problem = Problem.from_bundle(args.bundle, name=Path(args.bundle).parent.name)
+        problem = Problem.load(args.bundle, name=Path(args.bundle).parent.name)
         stats["load_s"] = time.perf_counter() - t0
         stats["bundle"] = str(args.bundle)
     else:
@@ -92,7 +92,7 @@ def main() -> None:
         prov = json.loads(str(arrays["provenance"]))
         stats["import_timings_s"] = prov.get("timings_s", {})
         stats["import_warnings"] = prov.get("warnings", [])
-        problem = Problem.from_bundle(arrays, name=f"{args.trial}_imported")
+        problem = Problem.from_arrays(arrays, name=f"{args.trial}_imported")
         np.savez_compressed(out / "imported_bundle.npz", **arrays)
     settings = Settings(objective=Objective.mocoinverse())
     stats["scheme"] = settings.scheme

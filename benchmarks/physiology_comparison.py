@@ -68,8 +68,8 @@ def load_walking(shared: Path):
             grf = (np.asarray(d["time"]), np.asarray(d["grf_vertical"])[:, names.index("calcn_r")])
     b = shared / "reference" / "export" / "3dwalking_dt0.01" / "bundle.npz"
     if b.is_file():
-        return Problem.from_bundle(b, name="3dwalking_dt0.01"), f"Problem.from_bundle({b})", grf
-    return Problem.from_bundle(d, name="walking3d_default"), "physinv embedded default trial (shared absent)", grf
+        return Problem.load(b, name="3dwalking_dt0.01"), f"Problem.load({b})", grf
+    return Problem.from_arrays(d, name="walking3d_default"), "physinv embedded default trial (shared absent)", grf
 
 
 def rates_of(spec: str) -> list[tuple[str, float | None]]:

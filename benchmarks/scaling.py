@@ -12,7 +12,7 @@ N = 4 for J ≤ 40 and N = J/10 above (J ≥ 2N always). One block each, default
 Each configuration runs in its own fresh process (so its peak RSS, from ``os.wait4``, is its own;
 the RSS of a process that only imports physinv is measured too and subtracted as "baseline"),
 using the lower-level API to time the phases separately, each ``--repeat`` times (median and range):
-``prepare_block`` (transcription), ``identify_block`` (once: it does not depend on K or J beyond
+``PreparedBlock.transcription`` (transcription), ``PreparedBlock.identified`` (once: it does not depend on K or J beyond
 the number of distinct time constants), ``Phase1(tr, lin_models).solve()`` (build + compile + solve),
 ``Phase2(tr, model).solve(ph1.a, ph1.u, ph1.c)`` (build + solve), ``solve_classical(tr)``.
 
@@ -53,14 +53,14 @@ def worker(J: int, K: int, N: int, repeat: int, out: Path) -> None:
     from physinv.experiments.synthetic import make_problem
     from physinv.solver.phase1 import Phase1
     from physinv.solver.phase2 import Phase2
-    from physinv.solver.pipeline import identify_block, prepare_block
+    from physinv.solver.prepare import PreparedBlock
     from physinv.settings import Settings
 
     t_imp = time.perf_counter() - t_imp
     settings = Settings()
     p = make_problem(J, K, N, FS, seed=0).problem
     t0 = time.perf_counter()
-    lin_models, _ = identify_block(p, settings)
+    lin_models, _, _ = PreparedBlock.whole(p, settings).identified()
     ident = time.perf_counter() - t0
     rec: dict[str, Any] = {"J": J, "K": K, "N": N, "fs": FS, "import_s": t_imp, "identification_s": ident,
                            "prepare_s": [], "phase1_s": [], "phase2_s": [], "classical_s": [],
@@ -68,7 +68,8 @@ def worker(J: int, K: int, N: int, repeat: int, out: Path) -> None:
                            "phase1_cpu_s": [], "phase2_cpu_s": [], "classical_cpu_s": []}
     for _ in range(repeat):
         t0 = time.perf_counter()
-        tr, model, _ = prepare_block(p, settings)
+        fresh = PreparedBlock.whole(p, settings)  # built anew in every repeat
+        tr, model = fresh.transcription, fresh.activation
         t1, c1 = time.perf_counter(), time.process_time()
         ph1 = Phase1(tr, lin_models, initial=settings.initial).solve()
         t2, c2 = time.perf_counter(), time.process_time()

@@ -93,7 +93,7 @@ def main() -> None:
     if not export.exists():
         sys.exit(f"shared data not found at {shared} (use --shared)")
     settings = Settings()
-    p = Problem.from_bundle(export / "3dwalking_dt0.01" / "bundle.npz", name="3dwalking_dt0.01")
+    p = Problem.load(export / "3dwalking_dt0.01" / "bundle.npz", name="3dwalking_dt0.01")
     rows = time_blocks(p, settings, args.repeat)
     print(f"{'block':<7}{'J':>4}{'K':>5}{'PhI s':>8}{'PhII s':>8}{'it':>5}{'status':>9}{'objective':>11}  PhI~PhII corr")
     for r in rows:
@@ -102,7 +102,7 @@ def main() -> None:
               f"{r['phase1_vs_phase2_excitation']['median_corr']:.3f}")
     # MocoInverse-compatible cost on the MocoInverse grid
     bundle = dict(np.load(export / "3dwalking_mocogrid" / "bundle.npz"))
-    pm = Problem.from_bundle(bundle, name="3dwalking_mocogrid")
+    pm = Problem.from_arrays(bundle, name="3dwalking_mocogrid")
     stats = json.loads((shared / "reference" / "peers" / "mocoinverse_3dwalking_mesh0.02" / "stats.json").read_text())
     moco_obj = float(stats.get("objective", 1.6658483660999812))
     t0 = time.perf_counter()

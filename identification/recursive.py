@@ -10,6 +10,11 @@ started from ``theta0`` and ``P = p0 I``. Past equations are weighted by ``lam^a
 about ``1 / (1 - lam)`` samples. The recursion is inherently sequential in time (one loop over
 samples); :func:`fit_ltv_arx` runs many independent signals at once, vectorized over signals.
 Without excitation ``P`` grows as ``lam^-t`` ("wind-up"): use ``lam`` close to 1 on long rests.
+
+Planned use (why this module exists before a caller does): fast motions such as running make the
+contraction dynamic; [P08 eq. 25] then identifies a linear time-varying contraction model with
+recursive least squares on simulated data (docs/METHOD.md, "contraction"; docs/ARCHITECTURE.md).
+Until physinv's ``linearize`` offers that option, only the tests use it.
 """
 
 from __future__ import annotations

@@ -108,8 +108,7 @@ def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None)
     t0 = time.perf_counter()
     result = solve(problem, settings, progress=say)
     wall = time.perf_counter() - t0
-    write_result(result, out, extra_summary={"wall_s": wall, "output_dir": str(out), **(extra or {})})
-    summary = json.loads((out / "summary.json").read_text())
+    summary = write_result(result, out, extra_summary={"wall_s": wall, "output_dir": str(out), **(extra or {})})
     if args.json:
         print(json.dumps(summary, indent=1))
     else:

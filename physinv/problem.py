@@ -1,9 +1,10 @@
 """The muscle-redundancy problem: a validated, immutable bundle of arrays with names and units.
 
 Everything downstream (blocks, identification, Phase I, Phase II, classical inverse, reports)
-reads only a :class:`Problem`. It is built from the importer's bundle (``from_bundle``), from a
-problem file (``load``), or by the synthetic generator, and it is checked once, here, with errors
-that name the offending array, muscle, dof or time.
+reads only a :class:`Problem`. It is built by the importer (:mod:`physinv.io.opensim.bundle`), from
+a problem file (``load``; the format is :mod:`physinv.io.problem_file`), or by the synthetic
+generator, and it is checked once, here, with errors that name the offending array, muscle, dof or
+time.
 
 Units (SI): time s; moment arms m (rotational dofs; N per N for translational); joint moments
 N·m (rotational) or N (translational); musculotendon length m and lengthening speed m/s; forces N;
@@ -12,11 +13,8 @@ time constants s.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
-import zipfile
-import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -24,12 +22,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from physinv.errors import PhysinvInputError
-from physinv.io.sto import atomic_write
+from physinv.io import problem_file
 from physinv.jsonable import to_jsonable
+from physinv.physiology.activation import DeGrooteFreglyActivation
 from physinv.physiology.contraction import MuscleParameters
 
-SCHEMA = "physinv.problem"
-SCHEMA_VERSION = 1
 UNIFORM_TIME_RTOL = 1e-6
 
 # Plausibility limits (SI units): values beyond them mean wrong units, not a human. Errors say so.
@@ -70,6 +67,12 @@ def _frozen(a: Any, dtype: Any = float) -> np.ndarray:
     arr.setflags(write=False)
     return arr
 
+
+
+def moment_sum(moment_arms: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """[K, N] generalized forces Σ_j R[k, n, j] F[k, j] (N·m, or N on translations) of muscle
+    forces F [K, J] (N) through moment arms R [K, N, J] (m)."""
+    return np.einsum("knj,kj->kn", moment_arms, forces)
 
 @dataclass(frozen=True, eq=False)
 class Actuators:
@@ -221,8 +224,8 @@ class Problem:
         lmt: Any,
         vmt: Any,
         muscles: MuscleParameters,
-        activation_time_constant: Any = 0.015,
-        deactivation_time_constant: Any = 0.060,
+        activation_time_constant: Any = DeGrooteFreglyActivation.tau_act,
+        deactivation_time_constant: Any = DeGrooteFreglyActivation.tau_deact,
         min_excitation: Any = 0.0,
         max_excitation: Any = 1.0,
         actuators: Actuators | None = None,
@@ -610,215 +613,41 @@ class Problem:
 
     # ------------------------------------------------------------------ files
     def to_arrays(self) -> dict[str, np.ndarray]:
-        """Flat dict of arrays plus a JSON header, the content of a problem file."""
-        arrays: dict[str, np.ndarray] = {
-            "time": self.time,
-            "moment_arms": self.moment_arms,
-            "joint_moments": self.joint_moments,
-            "lmt": self.lmt,
-            "vmt": self.vmt,
-            "activation_time_constant": self.activation_time_constant,
-            "deactivation_time_constant": self.deactivation_time_constant,
-            "min_excitation": self.min_excitation,
-            "max_excitation": self.max_excitation,
-            "actuator_optimal_force": self.actuators.optimal_force,
-            "actuator_min_control": self.actuators.min_control,
-            "actuator_max_control": self.actuators.max_control,
-            "actuator_is_reserve": self.actuators.is_reserve,
-        }
-        for k, v in self.muscles.to_arrays().items():
-            arrays[f"muscle_{k}"] = np.asarray(v)
-        if self.emg is not None:
-            arrays["emg"] = self.emg.data
-        for k, v in self.extras.items():
-            arrays[f"extra_{k}"] = v
-        header = {
-            "schema": SCHEMA,
-            "schema_version": SCHEMA_VERSION,
-            "name": self.name,
-            "units": UNITS,
-            "dof_names": list(self.dof_names),
-            "dof_types": list(self.dof_types),
-            "muscle_names": list(self.muscle_names),
-            "actuator_names": list(self.actuators.names),
-            "actuator_dof": list(self.actuators.dof),
-            "emg_channels": list(self.emg.channels) if self.emg is not None else None,
-            "emg_muscle_map": {k: list(v) for k, v in self.emg.muscle_map.items()} if self.emg is not None else None,
-            "extras": sorted(self.extras),
-            "provenance": to_jsonable(dict(self.provenance)),
-        }
-        arrays["header"] = np.array(json.dumps(header))
-        return arrays
+        """Flat dict of arrays plus a JSON header: the content of a problem file
+        (layout in :mod:`physinv.io.problem_file`)."""
+        return problem_file.encode(self, UNITS)
 
     def content_hash(self) -> str:
-        """sha256 of the problem's arrays and names (stable across save/load)."""
-        h = hashlib.sha256()
-        for k, v in sorted(self.to_arrays().items()):
-            if k == "header":
-                hd = json.loads(str(v))
-                hd.pop("provenance", None)
-                h.update(json.dumps(hd, sort_keys=True).encode())
-            else:
-                a = np.ascontiguousarray(v)
-                h.update(k.encode())
-                h.update(str(a.dtype).encode() + str(a.shape).encode())
-                h.update(a.tobytes())
-        return h.hexdigest()
+        """sha256 of the problem's arrays and names (stable across save/load; provenance excluded)."""
+        return problem_file.content_hash(self.to_arrays())
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the problem file (compressed npz with a JSON header) atomically."""
-        path = Path(path)
-        if path.suffix != ".npz":
-            raise PhysinvInputError(f"problem files end in .npz, got {path}")
-        arrays = self.to_arrays()
-        atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
-        return path
+        return problem_file.write(path, self.to_arrays())
 
     @staticmethod
-    def load(path: str | os.PathLike) -> "Problem":
-        """Read and validate a problem file written by :meth:`save`."""
-        path = Path(path)
-        if not path.exists():
-            raise PhysinvInputError(f"problem file not found: {path}")
-        try:
-            with open(path, "rb") as f, np.load(f, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error, KeyError) as exc:
-            raise PhysinvInputError(f"{path} is not a readable problem file (corrupt or truncated?): {exc}") from None
-        except AttributeError as exc:  # np.load on bytes that are neither .npy nor .npz
-            raise PhysinvInputError(f"{path} is not a readable problem file (not an .npz archive): {exc}") from None
-        if "header" not in arrays:
-            if "moment_arm" in arrays and "muscle_names" in arrays:
-                return Problem.from_bundle(arrays, name=path.stem, source=str(path))
-            raise PhysinvInputError(f"{path} has no 'header': not a physinv problem file")
-        return Problem.from_arrays(arrays, source=str(path))
+    def load(path: str | os.PathLike, *, name: str | None = None) -> "Problem":
+        """Read and validate a problem file written by :meth:`save`, or an importer bundle (the
+        embedded default trial, ``shared/reference/export``); ``name`` overrides the stored one."""
+        return Problem.from_arrays(problem_file.read(path), source=str(path), name=name)
 
     @staticmethod
-    def from_arrays(arrays: Mapping[str, np.ndarray], source: str = "<arrays>") -> "Problem":
-        """Inverse of :meth:`to_arrays`."""
+    def from_arrays(arrays: Mapping[str, np.ndarray], source: str = "<arrays>", *,
+                    name: str | None = None) -> "Problem":
+        """Inverse of :meth:`to_arrays` (also reads an importer bundle's arrays)."""
+        f = problem_file.decode(arrays, source)
+        if name:
+            f["name"] = name
         try:
-            header = json.loads(str(arrays["header"]))
-        except (KeyError, json.JSONDecodeError) as exc:
-            raise PhysinvInputError(f"{source}: unreadable header ({exc})") from None
-        if not isinstance(header, dict):
-            raise PhysinvInputError(f"{source}: the header is not a JSON object; not a physinv problem file")
-        if header.get("schema") != SCHEMA:
-            raise PhysinvInputError(f"{source}: schema {header.get('schema')!r} is not {SCHEMA!r}")
-        version = header.get("schema_version", -1)
-        if not isinstance(version, int) or isinstance(version, bool):
-            raise PhysinvInputError(f"{source}: schema_version {version!r} is not an integer; not a physinv problem file")
-        if version > SCHEMA_VERSION:
-            raise PhysinvInputError(
-                f"{source}: schema version {header['schema_version']} is newer than this physinv "
-                f"({SCHEMA_VERSION}); upgrade physinv"
-            )
-        try:
-            mp = {k[len("muscle_"):]: arrays[k] for k in arrays if k.startswith("muscle_")}
-            muscles = MuscleParameters.from_arrays(mp)
-            acts = Actuators.build(
-                header["actuator_names"], header["actuator_dof"], arrays["actuator_optimal_force"],
-                arrays["actuator_min_control"], arrays["actuator_max_control"],
-                arrays["actuator_is_reserve"].astype(bool),
-            )
-            emg = None
-            if header.get("emg_channels") is not None:
-                emg = EMG(tuple(header["emg_channels"]), _frozen(arrays["emg"]),
-                          {k: tuple(v) for k, v in header["emg_muscle_map"].items()})
-            return Problem.build(
-                time=arrays["time"], dof_names=header["dof_names"], muscle_names=header["muscle_names"],
-                moment_arms=arrays["moment_arms"], joint_moments=arrays["joint_moments"],
-                lmt=arrays["lmt"], vmt=arrays["vmt"], muscles=muscles,
-                activation_time_constant=arrays["activation_time_constant"],
-                deactivation_time_constant=arrays["deactivation_time_constant"],
-                min_excitation=arrays["min_excitation"], max_excitation=arrays["max_excitation"],
-                actuators=acts, emg=emg, dof_types=header["dof_types"], name=header.get("name", "trial"),
-                provenance=header.get("provenance", {}),
-                extras={k: arrays[f"extra_{k}"] for k in header.get("extras", [])},
-            )
-        except KeyError as exc:
-            raise PhysinvInputError(f"{source}: problem file lacks array {exc.args[0]!r} (truncated or older format?)") from None
+            acts = Actuators.build(*f.pop("actuators"))
+            emg = f.pop("emg")
+            return Problem.build(muscles=MuscleParameters.from_arrays(f.pop("muscles")), actuators=acts,
+                                 emg=None if emg is None else EMG(emg[0], _frozen(emg[1]), emg[2]), **f)
         except PhysinvInputError:
             raise
-        except (TypeError, ValueError, IndexError, AttributeError) as exc:
+        except (TypeError, ValueError, IndexError, AttributeError, KeyError) as exc:
             raise PhysinvInputError(f"{source}: malformed problem file ({type(exc).__name__}: {exc}); write it again "
                                     "with Problem.save or `physinv import`") from None
-
-    @staticmethod
-    def from_bundle(bundle: Mapping[str, np.ndarray] | str | os.PathLike, *, name: str | None = None,
-                    source: str | None = None, reserves: bool = True) -> "Problem":
-        """Build from an importer bundle (the array dictionary of the OpenSim exporter).
-
-        Muscle generalized forces use ``moment_arm[t, m, j]``; actuators come from ``act_*``.
-        ``reserves=False`` drops the reserve actuators the bundle carries.
-        """
-        if not isinstance(bundle, Mapping):
-            source = source or str(bundle)
-            name = name or Path(bundle).stem
-            try:
-                with open(bundle, "rb") as f, np.load(f, allow_pickle=False) as z:
-                    bundle = {k: z[k] for k in z.files}
-            except (FileNotFoundError, zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error, KeyError,
-                    AttributeError) as exc:
-                raise PhysinvInputError(f"cannot read bundle {source} (corrupt or truncated?): {exc}") from None
-        b = bundle
-        try:
-            params = MuscleParameters.from_arrays({
-                "max_isometric_force": b["param_max_isometric_force"],
-                "optimal_fiber_length": b["param_optimal_fiber_length"],
-                "tendon_slack_length": b["param_tendon_slack_length"],
-                "pennation_angle_at_optimal": b["param_pennation_angle_at_optimal"],
-                "max_contraction_velocity": b["param_max_contraction_velocity"],
-                "tendon_strain_at_one_norm_force": b["param_tendon_strain_at_one_norm_force"],
-                "passive_fiber_strain_at_one_norm_force": b["param_passive_fiber_strain_at_one_norm_force"],
-                "active_force_width_scale": b["param_active_force_width_scale"],
-                "fiber_damping": b["param_fiber_damping"],
-                "ignore_passive_fiber_force": b["flag_ignore_passive_fiber_force"].astype(bool),
-                "ignore_tendon_compliance": b["flag_ignore_tendon_compliance"].astype(bool),
-            })
-            acts = Actuators.build(
-                [str(s) for s in b["act_names"]], [str(s) for s in b["act_coordinate"]], b["act_optimal_force"],
-                b["act_min_control"], b["act_max_control"], b["act_is_reserve"].astype(bool),
-            )
-            if not reserves:
-                acts = acts.without_reserves()
-            R = np.transpose(b["moment_arm"], (0, 2, 1))  # [T, M, J] -> [K, N, J]
-            emg = None
-            if "emg" in b and "emg_channel_names" in b:
-                mmap: dict[str, list[str]] = {}
-                for c, m in zip(b.get("emg_map_channel", []), b.get("emg_map_muscle", [])):
-                    mmap.setdefault(str(c), []).append(str(m))
-                emg = EMG(tuple(str(c) for c in b["emg_channel_names"]), _frozen(b["emg"]),
-                          {k: tuple(v) for k, v in mmap.items()})
-            extras = {}
-            if "grf_vertical" in b:
-                extras["grf_vertical"] = b["grf_vertical"]
-            prov: dict[str, Any] = {"source": source or "<bundle>"}
-            if "provenance" in b:
-                try:
-                    prov.update(json.loads(str(b["provenance"])))
-                except json.JSONDecodeError:
-                    prov["bundle_provenance"] = str(b["provenance"])
-            if "body_mass" in b:
-                prov["body_mass_kg"] = float(b["body_mass"])
-            if "grf_body_names" in b:
-                prov["grf_body_names"] = [str(s) for s in b["grf_body_names"]]
-            return Problem.build(
-                time=b["time"], dof_names=[str(s) for s in b["coord_names"]],
-                muscle_names=[str(s) for s in b["muscle_names"]], moment_arms=R, joint_moments=b["tau_id"],
-                lmt=b["lmt"], vmt=b["vmt"], muscles=params,
-                activation_time_constant=b["param_activation_time_constant"],
-                deactivation_time_constant=b["param_deactivation_time_constant"],
-                min_excitation=b.get("param_min_control", 0.0), max_excitation=b.get("param_max_control", 1.0),
-                actuators=acts, emg=emg, dof_types=[str(s) for s in b["coord_types"]],
-                name=name or "trial", provenance=prov, extras=extras,
-            )
-        except KeyError as exc:
-            raise PhysinvInputError(f"bundle {source or ''} lacks array {exc.args[0]!r}") from None
-        except PhysinvInputError:
-            raise
-        except (TypeError, ValueError, IndexError, AttributeError) as exc:
-            raise PhysinvInputError(f"bundle {source or ''} is malformed ({type(exc).__name__}: {exc}); export it "
-                                    "again") from None
 
     def describe(self) -> str:
         """A short human-readable account of what the problem contains."""

@@ -38,7 +38,7 @@ from physinv.batch.supervise import Task, TaskOutcome, supervise
 from physinv.batch.trial import utc_now
 from physinv.errors import PhysinvError, PhysinvInputError
 from physinv.io.results import write_json
-from physinv.io.sto import atomic_write
+from physinv.atomic import atomic_write
 
 CHUNKS_FOLDER = "chunks"
 STUDY_FILE = "study.json"

@@ -168,7 +168,7 @@ def run_batch(manifest: str | Path, out: str | Path, *, scheduler: str | None = 
         save(final=True)
         final_rows = [rows[i] for i in order]
         if report:
-            from physinv.io.sto import atomic_write
+            from physinv.atomic import atomic_write
 
             text = report_markdown(final_rows, meta)
             atomic_write(out / "report.md", lambda f: f.write(text.encode("utf-8")))
@@ -277,7 +277,7 @@ def remove_stale_temporaries(folder: Path) -> None:
 
 def _claim(folder: Path, key: str) -> None:
     """Create the folder, clear a killed run's temporaries, record its key (before any output is written)."""
-    from physinv.io.sto import atomic_write
+    from physinv.atomic import atomic_write
 
     try:
         folder.mkdir(parents=True, exist_ok=True)

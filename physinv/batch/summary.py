@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from physinv.io.results import write_json
-from physinv.io.sto import atomic_write
+from physinv.atomic import atomic_write
 
 FIELDS = ("id", "status", "success", "skipped", "error", "objective", "wall_s", "solve_s", "started_utc",
           "finished_utc", "attempts", "worker", "muscles", "samples", "warnings", "output_dir", "input_hash")

@@ -24,7 +24,7 @@ from physinv.errors import PhysinvInputError
 from physinv.physiology import discretization
 from physinv.physiology.activation import HeActivation
 from physinv.physiology.contraction import MuscleParameters, rigid_tendon_force_model
-from physinv.problem import Actuators, Problem
+from physinv.problem import Actuators, Problem, moment_sum
 
 
 @dataclass(frozen=True)
@@ -130,7 +130,7 @@ def make_problem(
     base = moment_arm_pattern(J, N, rng, square)
     wobble = 1.0 + 0.15 * np.sin(2 * np.pi * t[:, None, None] / period + rng.uniform(0, 6, (1, N, J)))
     R = base[None, :, :] * wobble
-    tau = np.einsum("knj,kj->kn", R, F)
+    tau = moment_sum(R, F)
     dofs = [f"dof{n}" for n in range(N)]
     acts = Actuators.empty() if reserves is None else Actuators.empty().with_reserves(dofs, reserves)
     # LinearActivation has one time constant: it stands for both.

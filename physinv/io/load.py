@@ -35,7 +35,7 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
         model_processing=options.get("model_processing") or "mocoinverse",
         extra_coordinate_actuators=list(options.get("coordinate_actuators") or ()) or None, timeout_s=timeout_s)
-    problem = Problem.from_bundle(bundle, name=name or Path(inputs["coordinates"]).stem,
+    problem = Problem.from_arrays(bundle, name=name or Path(inputs["coordinates"]).stem,
                                   source=str(inputs["coordinates"]))
     problem = window(problem, t0=t0, t1=t1)
     if output:

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from physinv.errors import PhysinvInputError
-from physinv.io.sto import atomic_write, write_table
+from physinv.atomic import atomic_write
+from physinv.io.sto import write_table
 from physinv.jsonable import to_jsonable
 from physinv.result import Result
 
@@ -65,8 +66,10 @@ def _table(out: Path, stem: str, time: np.ndarray, columns: list[str], data: np.
     return files
 
 
-def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, Any] | None = None) -> list[Path]:
-    """Write all output files of ``result`` into folder ``out`` (created; must be writable)."""
+def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Write all output files of ``result`` into folder ``out`` (created; must be writable).
+
+    Returns the run summary exactly as written to ``out/summary.json`` (JSON-ready)."""
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -109,8 +112,9 @@ def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, An
     summary["files"] = sorted(p.name for p in files) + [COMPLETE_MARKER]
     if extra_summary:
         summary.update(extra_summary)
-    files.append(write_json(marker, summary))
-    return files
+    summary = to_jsonable(summary)
+    write_json(marker, summary)
+    return summary
 
 
 def is_complete(out: str | Path) -> bool:

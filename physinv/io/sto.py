@@ -36,7 +36,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -44,6 +43,7 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 
+from physinv.atomic import atomic_write
 from physinv.errors import PhysinvInputError
 
 __all__ = [
@@ -316,30 +316,6 @@ def _int_or_none(s: str) -> int | None:
         return int(s.strip())
     except ValueError:
         return None
-
-
-def _file_mode() -> int:
-    """Permissions of a newly created file under the current umask (mkstemp uses 0600)."""
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def atomic_write(path: Path, write) -> Path:
-    """Create ``path`` atomically: ``write(fileobj)`` into a temporary file beside it, then os.replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            write(f)
-        os.chmod(tmp, _file_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def write_table(

@@ -12,7 +12,7 @@ import numpy as np
 from physinv.analysis.trial import analyze_result
 from physinv.errors import PhysinvInputError
 from physinv.io.results import read_result
-from physinv.io.sto import atomic_write
+from physinv.atomic import atomic_write
 from physinv.report.html import REPORT_FILE, _read_json
 from physinv.report.markup import badge, esc, figure, fmt, page, table
 

@@ -17,7 +17,7 @@ from typing import Any
 from physinv.analysis.trial import analyze_result
 from physinv.errors import PhysinvInputError
 from physinv.io.results import read_result
-from physinv.io.sto import atomic_write
+from physinv.atomic import atomic_write
 from physinv.report.markup import esc, page
 from physinv.report.sections import RANDOM_STARTS_FILE, SECTIONS, ReportContext
 from physinv.result import Result

@@ -331,32 +331,13 @@ def plot_activation_heatmap(result: Result, muscles: Sequence[str] | None = None
 
 
 # ----------------------------------------------------------------------------- identification
-def _identification_object(ident: Any, duration_s: float = 3.0) -> Any:
-    """An ActivationIdentification (its own, or rebuilt from identification.json's dict: the
-    identified models simulated against the nonlinear model on one designed gait-like signal)."""
+def _identification_object(ident: Any) -> Any:
+    """An ActivationIdentification: its own, or read back from an identification.json entry."""
     from physinv.solver.linearize import ActivationIdentification
 
     if isinstance(ident, ActivationIdentification):
         return ident
-    from identification import LinearModel
-    from identification.design import burst_signals
-    from physinv.physiology import activation_model_from_dict, discretization
-    from physinv.solver.linearize import GAIT_BURSTS
-
-    try:
-        fs, scheme = float(ident["fs"]), str(ident["scheme"])
-        model = activation_model_from_dict(ident["activation_model"])
-        cands = list(ident["models"])
-    except (KeyError, TypeError):
-        raise PhysinvInputError("identification entry must be an ActivationIdentification or a dict of "
-                                "identification.json ('fs', 'scheme', 'activation_model', 'models')") from None
-    ts = 1.0 / fs
-    u = burst_signals(1, max(int(duration_s * fs), 8), ts, rng=12345, **GAIT_BURSTS)
-    a = discretization.simulate(model, u.T, ts, scheme=scheme).T
-    models = {int(c["order"]): LinearModel(c["numerator"], c["denominator"], ts) for c in cands}
-    return ActivationIdentification(fs, scheme, dict(ident["activation_model"]), cands,
-                                    int(ident.get("preferred_order", min(models))), models, u, a,
-                                    str(ident.get("source", "?")))
+    return ActivationIdentification.from_dict(ident)
 
 
 def plot_identification(ident: Any, *, fig: Any = None, ax: Any = None) -> Any:

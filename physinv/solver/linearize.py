@@ -14,14 +14,16 @@ from __future__ import annotations
 import functools
 import warnings
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from identification import LinearModel, fit_lines
+from identification.errors import IdentificationError
 from identification.design import burst_signals, from_envelopes
 from identification.validation import select_order
 from physinv.errors import PhysinvInputError
+from physinv.options import SAMPLE_RATE_RANGE_HZ
 from physinv.physiology import discretization
 from physinv.physiology.activation import ActivationModel, HeActivation
 from physinv.physiology.contraction import compliant_static_force_curve, rigid_tendon_force_model
@@ -69,9 +71,29 @@ class ActivationIdentification:
         return self.models[self.preferred_order]
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"fs", "scheme", "activation_model", "preferred_order", "models": [...]}``."""
+        """``{"fs", "scheme", "activation_model", "source", "preferred_order", "models": [...],
+        "validation": {"excitation", "activation"}}`` (the first validation signal, for figures);
+        :meth:`from_dict` reads it back."""
         return {"fs": self.fs, "scheme": self.scheme, "activation_model": self.activation_model,
-                "source": self.source, "preferred_order": self.preferred_order, "models": self.candidates}
+                "source": self.source, "preferred_order": self.preferred_order, "models": self.candidates,
+                "validation": {"excitation": np.round(self.u_validation[:1], 7).tolist(),
+                               "activation": np.round(self.a_validation[:1], 7).tolist()}}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "ActivationIdentification":
+        """Inverse of :meth:`to_dict` (an entry of identification.json or ``Result.identification``)."""
+        try:
+            fs = float(d["fs"])
+            cands = [dict(c) for c in d["models"]]
+            models = {int(c["order"]): LinearModel(c["numerator"], c["denominator"], 1.0 / fs) for c in cands}
+            val = d["validation"]
+            u, a = np.asarray(val["excitation"], float), np.asarray(val["activation"], float)
+            return cls(fs, str(d["scheme"]), dict(d["activation_model"]), cands,
+                       int(d.get("preferred_order", min(models))), models, u, a, str(d.get("source", "?")))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise PhysinvInputError(f"identification record lacks or garbles {exc}: expected the fields of "
+                                    "ActivationIdentification.to_dict (fs, scheme, activation_model, models, "
+                                    "validation); write the run again with this physinv") from None
 
     def plot(self, ax: Any = None, signal: int = 0) -> Any:
         """Nonlinear vs identified linear response on one validation signal (matplotlib Axes)."""
@@ -115,8 +137,18 @@ def identify_activation(
         scheme: the discretization, the same one Phase II uses.
         orders: model orders to fit; the preferred one follows ``select_order``'s rule.
     """
-    if not (np.isfinite(fs) and fs > 0):
-        raise PhysinvInputError(f"fs must be a positive sample rate in Hz, got {fs}")
+    lo, hi = SAMPLE_RATE_RANGE_HZ
+    if not (np.isfinite(fs) and lo <= fs <= hi):
+        raise PhysinvInputError(f"identification sample rate: expected a number in [{lo:g}, {hi:g}] Hz, got {fs}")
+    try:
+        return _identify(fs, excitations, model, scheme, orders, excitations_fs, n_signals, duration_s, seed)
+    except IdentificationError as exc:  # the general package's error, said in physinv's terms
+        raise PhysinvInputError(f"identification of the activation dynamics at {fs:g} Hz failed: {exc}") from None
+
+
+def _identify(fs: float, excitations: np.ndarray | None, model: ActivationModel | None, scheme: str,
+              orders: Sequence[int], excitations_fs: float | None, n_signals: int, duration_s: float,
+              seed: int) -> ActivationIdentification:
     model = model if model is not None else HeActivation(0.011, 0.068)
     ts = 1.0 / fs
     rng = np.random.default_rng(seed)

@@ -24,6 +24,7 @@ from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
 from physinv.solver.transcription import Transcription
 from physinv.status import PhaseReport, from_cvxpy
+from physinv.problem import moment_sum
 
 InitialCondition = Literal["free", "steady", "periodic"]
 INITIAL_CONDITIONS = ("free", "steady", "periodic")
@@ -170,7 +171,7 @@ class Phase1:
             jm = np.asarray(joint_moments, float)
             if jm.shape != (tr.K, tr.N):
                 raise PhysinvInputError(f"joint_moments must have shape {(tr.K, tr.N)}, got {jm.shape}")
-            passive = np.einsum("knj,kj->kn", tr.problem.moment_arms, tr.contraction.offset)
+            passive = moment_sum(tr.problem.moment_arms, tr.contraction.offset)
             self.rhs.value = ((jm - passive).ravel() * tr.row_scale)
         opts: dict[str, Any] = {}
         if time_limit_s is not None:

@@ -35,6 +35,7 @@ from physinv.physiology.contraction import compliant_dynamics_residual
 from physinv.solver.phase1 import INITIAL_CONDITIONS, InitialCondition
 from physinv.solver.transcription import Transcription
 from physinv.status import PhaseReport, Status, from_ipopt
+from physinv.problem import moment_sum
 
 METIS_THRESHOLD = 20000
 """Use METIS ordering in MUMPS when the block has more than this many muscle-samples (J·K)."""
@@ -132,7 +133,7 @@ def _exact_contraction_matrices(tr: Transcription, cols: np.ndarray):
     R = np.asarray(p.moment_arms)[:, :, cols] * fmax[None, None, :] * scale_n[None, :, None]
     k, n, j = np.nonzero(R)
     eq_f = sp.csr_matrix((R[k, n, j], (k * N + n, k * Jc + j)), shape=(K * N, K * Jc))
-    passive_c = np.einsum("knj,kj->kn", np.asarray(p.moment_arms)[:, :, cols], tr.contraction.offset[:, cols])
+    passive_c = moment_sum(np.asarray(p.moment_arms)[:, :, cols], tr.contraction.offset[:, cols])
     rhs = tr.eq_rhs + (passive_c * scale_n[None, :]).ravel()
     C = tr.weights.force_scale[cols]
     rows = (np.arange(K)[:, None] * J + cols[None, :]).ravel()

@@ -18,7 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from physinv.objective import numpy_wsum, objective_data, objective_terms
-from physinv.problem import Problem
+from physinv.problem import Problem, moment_sum
 from physinv.result import BOUND_TOL, BlockResult, Result
 from physinv.settings import Settings
 from physinv.solver.blocks import Block
@@ -152,7 +152,7 @@ def solve_block(blk: PreparedBlock) -> BlockOutcome:
 def _equilibrium_residual(tr: Transcription, F: np.ndarray, c: np.ndarray) -> np.ndarray:
     """[K, N] Σ R F + B c − τ (N·m or N) from forces in N."""
     p = tr.problem
-    r = np.einsum("knj,kj->kn", p.moment_arms, np.reshape(F, (tr.K, tr.J))) - p.joint_moments
+    r = moment_sum(p.moment_arms, np.reshape(F, (tr.K, tr.J))) - p.joint_moments
     if tr.A:
         r = r + np.reshape(c, (tr.K, tr.A)) @ p.actuation_matrix().T
     return r
@@ -247,7 +247,7 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
     F = arrays["final"]["F"]
     c = arrays["final"]["c"]
     R = problem.moment_arms
-    muscle_moments = np.einsum("knj,kj->kn", R, np.nan_to_num(F))
+    muscle_moments = moment_sum(R, np.nan_to_num(F))
     B = problem.actuation_matrix()
     act_force = c * problem.actuators.optimal_force[None, :]
     resid = muscle_moments + (np.nan_to_num(c) @ B.T if A else 0.0) - problem.joint_moments

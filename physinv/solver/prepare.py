@@ -30,6 +30,12 @@ class PreparedBlock:
     settings: Settings
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
+    @classmethod
+    def whole(cls, problem: Problem, settings: Settings, label: str = "all") -> "PreparedBlock":
+        """``problem`` as one block, not split (benchmarks and tests of a single program)."""
+        J, N, A = problem.n_muscles, problem.n_dofs, len(problem.actuators)
+        return cls(Block(label, problem, np.arange(J), np.arange(N), np.arange(A)), settings)
+
     @property
     def label(self) -> str:
         return self.block.label

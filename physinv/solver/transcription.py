@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from physinv.objective import Objective, ObjectiveData, objective_data
-from physinv.problem import Problem
+from physinv.problem import Problem, moment_sum
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,6 @@ def transcribe(problem: Problem, contraction: AffineContraction, objective: Obje
     eq_a = sp.csr_matrix((coef[k, n, j], (k * N + n, k * J + j)), shape=(K * N, K * J))
     B = problem.actuation_matrix() * scale_n[:, None]  # [N, A]
     eq_c = sp.kron(sp.identity(K, format="csr"), sp.csr_matrix(B), format="csr") if A else sp.csr_matrix((K * N, 0))
-    passive = np.einsum("knj,kj->kn", R, contraction.offset)
+    passive = moment_sum(R, contraction.offset)
     rhs = ((problem.joint_moments - passive) * scale_n[None, :]).ravel()
     return Transcription(problem, contraction, objective, objective_data(objective, problem), eq_a, eq_c, rhs, row_scale)

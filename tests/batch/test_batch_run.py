@@ -113,7 +113,7 @@ def test_shared_reference_bundle_in_a_batch(tmp_path):
     from tests.conftest import shared_path
 
     bundle = shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz")
-    Problem.from_bundle(bundle).time_slice(1.0, 1.08).save(tmp_path / "ref.npz")
+    Problem.load(bundle).time_slice(1.0, 1.08).save(tmp_path / "ref.npz")
     (tmp_path / "m.yaml").write_text("trials:\n  - {id: ref, problem: ref.npz, phases: [phase1, phase2]}\n")
     run = run_batch(tmp_path / "m.yaml", tmp_path / "out", workers=1, progress=False)
     (row,) = run.rows

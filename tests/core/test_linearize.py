@@ -60,7 +60,7 @@ def test_identification_from_measured_envelopes():
 
 
 def test_bad_identification_input():
-    with pytest.raises(PhysinvInputError, match="fs"):
+    with pytest.raises(PhysinvInputError, match="identification sample rate"):
         identify_activation(-1.0)
     with pytest.raises(ValueError):
         identify_activation(60.0, np.full((3, 100), np.nan))
@@ -77,7 +77,7 @@ def test_identify_json(capsys):
 
 
 def test_contraction_rigid_exact_and_compliant_r2_on_real_gait():
-    p = Problem.from_bundle(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
+    p = Problem.load(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
     rigid = linearize_contraction(p)
     assert rigid.rigid.all()
     assert rigid.model.r2.min() == 1.0

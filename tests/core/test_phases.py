@@ -10,18 +10,12 @@ from physinv.objective import Objective
 from physinv.physiology import discretization
 from physinv.physiology.activation import HeActivation, LinearActivation
 from physinv.settings import Settings
-from physinv.solver.blocks import Block, decompose
+from physinv.solver.blocks import decompose
 from physinv.solver.classical import solve_classical
 from physinv.solver.phase1 import Phase1
 from physinv.solver.phase2 import Phase2
 from physinv.solver.pipeline import solve
 from physinv.solver.prepare import PreparedBlock, prepare
-
-
-def _block(problem, settings) -> PreparedBlock:
-    """The whole ``problem`` as one prepared block."""
-    J, N, A = problem.n_muscles, problem.n_dofs, len(problem.actuators)
-    return PreparedBlock(Block("all", problem, np.arange(J), np.arange(N), np.arange(A)), settings)
 
 
 HE = Settings(activation="he", phases=("phase1", "phase2", "classical"), parallel=False)
@@ -74,7 +68,7 @@ def test_classical_equals_separate_per_sample_solves(redundant):
     import cvxpy as cp
 
     p = redundant.problem
-    tr = _block(p, HE).transcription
+    tr = PreparedBlock.whole(p, HE).transcription
     together = solve_classical(tr)
     assert together.report.status == "optimal"
     C = np.asarray(p.muscles.max_isometric_force)
@@ -149,7 +143,7 @@ def test_reserves_make_infeasible_moments_feasible():
 
 
 def test_invalid_ipopt_option_is_refused_when_phase2_is_built(redundant):
-    blk = _block(redundant.problem, HE)
+    blk = PreparedBlock.whole(redundant.problem, HE)
     with pytest.raises(PhysinvInputError, match="linear_solver"):
         Phase2(blk.transcription, blk.activation, ipopt_options={"linear_solver": "no_such_solver"})
     with pytest.raises(PhysinvInputError, match="tol_typo"):
@@ -157,7 +151,7 @@ def test_invalid_ipopt_option_is_refused_when_phase2_is_built(redundant):
 
 
 def test_solver_exception_becomes_error_status(redundant, monkeypatch):
-    blk = _block(redundant.problem, HE)
+    blk = PreparedBlock.whole(redundant.problem, HE)
     ph2 = blk.phase2()
     ph1 = blk.phase1().solve()
 
@@ -171,7 +165,7 @@ def test_solver_exception_becomes_error_status(redundant, monkeypatch):
 
 
 def test_phase1_reuses_compiled_program_for_new_moments(redundant):
-    blk = _block(redundant.problem, HE)
+    blk = PreparedBlock.whole(redundant.problem, HE)
     tr, lin = blk.transcription, blk.identified()[0]
     ph1 = Phase1(tr, lin)
     s1 = ph1.solve()
@@ -216,7 +210,7 @@ def test_exact_compliant_contraction_in_phase2():
     from physinv.problem import Problem
     from tests.conftest import shared_path
 
-    p = Problem.from_bundle(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
+    p = Problem.load(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
     right = decompose(p)[0][0].problem
     flags = np.array(right.muscles.ignore_tendon_compliance)
     for j, name in enumerate(right.muscle_names):

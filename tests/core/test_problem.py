@@ -82,7 +82,7 @@ def test_resample_and_time_slice(problem):
 
 
 def test_real_walking_bundle_splits_into_legs():
-    p = Problem.from_bundle(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
+    p = Problem.load(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
     assert (p.n_samples, p.n_dofs, p.n_muscles) == (114, 29, 80)
     blocks, only = decompose(p)
     assert sorted(b.label for b in blocks) == ["left", "right"]

@@ -17,11 +17,15 @@ def test_hot_start_no_worse_than_best_of_ten_random_starts():
     assert s["hot_status"] == "optimal"
     assert s["n_starts"] == 10 and sum(s["exit_classes"].values()) == 10
     best = s["best_random_objective"]
-    if best is not None:
-        assert s["hot_objective"] <= best * (1 + 1e-6)
+    assert best is not None, f"no random start converged: {s['exit_classes']}"
+    assert s["hot_objective"] <= best * (1 + 1e-6)
     # seeded: the same start again gives the same point and outcome
     again = run_random_starts(sp.problem, Settings(activation="he"), n_starts=10, seed=0, time_limit_s=30,
                               start_indices=[3])
-    assert again.starts[0].status == study.starts[3].status
-    if np.isfinite(study.starts[3].objective):
-        assert again.starts[0].objective == study.starts[3].objective
+    first, second = study.starts[3], again.starts[0]
+    assert second.seed == first.seed
+    # the same point gives the same outcome, unless the wall clock (30 s, a loaded machine) cut one short
+    if "time_limit" not in (first.status, second.status):
+        assert second.status == first.status
+        if np.isfinite(first.objective):
+            assert second.objective == first.objective

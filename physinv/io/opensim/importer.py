@@ -36,7 +36,8 @@ import numpy as np
 from physinv.errors import OpenSimUnavailableError, PhysinvInputError
 from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
 from physinv.io.grf import read_external_loads, vertical_grf
-from physinv.io.sto import PhysinvDataWarning, atomic_write, detect_degrees_mislabelled, read_table, write_table
+from physinv.atomic import atomic_write
+from physinv.io.sto import PhysinvDataWarning, detect_degrees_mislabelled, read_table, write_table
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
            "save_bundle", "OUTPUT_KEYS"]

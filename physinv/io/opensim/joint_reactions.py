@@ -56,7 +56,8 @@ import numpy as np
 
 from physinv.errors import OpenSimUnavailableError, PhysinvInputError
 from physinv.io.opensim.importer import _file, _sha256, opensim_available, run_worker
-from physinv.io.sto import PhysinvDataWarning, atomic_write, write_table
+from physinv.atomic import atomic_write
+from physinv.io.sto import PhysinvDataWarning, write_table
 
 __all__ = ["joint_reactions", "joint_reactions_for_run", "forces_from_run", "resolve_run_inputs",
            "JointReactionResult", "write_joint_reactions", "plot_joint_reactions", "DEFAULT_JOINTS",
