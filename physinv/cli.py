@@ -37,13 +37,21 @@ def _progress_printer(quiet: bool):
 
 
 # ----------------------------------------------------------------------------- options
+class _Serial(argparse.Action):
+    """The deprecated ``--serial`` switch: ``--parallel false``."""
+
+    def __call__(self, parser: Any, namespace: argparse.Namespace, values: Any, option_string: Any = None) -> None:
+        print("physinv: note: --serial is deprecated; use --parallel false", file=sys.stderr)
+        namespace.parallel = "false"
+
+
 def _add_solve_options(p: argparse.ArgumentParser, command: str, report: bool = False) -> None:
     """The solve options of ``command`` (from the options table) and the output flags."""
     from physinv.options import add_arguments
 
     g = p.add_argument_group("solve options (see docs/options.md)")
     add_arguments(g, command, kinds=("objective", "settings", "limit", "transform"))
-    g.add_argument("--serial", dest="parallel", action="store_const", const="false", help=argparse.SUPPRESS)
+    g.add_argument("--serial", dest="parallel", action=_Serial, nargs=0, help=argparse.SUPPRESS)
     o = p.add_argument_group("output")
     o.add_argument("--out", default=None, metavar="DIR",
                    help="output folder (default physinv-runs/<trial>-<UTC time>, never an existing run)")

@@ -95,6 +95,9 @@ def test_deprecated_spellings_still_work(capsys):
                                       "--import-rate", "50"])
     assert parsed_options(args, "import")["sample_rate"] == 50.0
     assert "--import-rate is deprecated; use --sample-rate" in capsys.readouterr().err
+    args = build_parser().parse_args(["demo", "--serial"])
+    assert settings_from_options(parsed_options(args, "demo")).parallel is False
+    assert "--serial is deprecated; use --parallel false" in capsys.readouterr().err
     args = build_parser().parse_args(["identify", "--fs", "60"])
     assert parsed_options(args, "identify")["sample_rate"] == 60.0
     assert parse_options({"order": "2", "time_limit": "3", "import_rate": "50"}, "row") == \
