@@ -4,6 +4,7 @@
     physinv run PROBLEM.npz [options]               on a problem file
     physinv run --model M.osim --coordinates Q.sto [--external-loads GRF.xml] [--emg EMG.sto] [options]
     physinv import --model ... --coordinates ... --output PROBLEM.npz   OpenSim inputs -> problem file
+    physinv import --model M.osim --c3d TRIAL.c3d [--ik-tasks TASKS.xml] --output PROBLEM.npz   a lab's C3D
     physinv identify --fs 60 [--emg FILE] [--json]  identified linear activation models
     physinv inspect FILE                            what a problem file contains
     physinv report OUTDIR [OUTDIR ...] [--batch-out FILE]   OUTDIR/report.html (+ a batch page for several)
@@ -69,7 +70,14 @@ def _add_import_inputs(p: argparse.ArgumentParser, required: bool, command: str)
 
     g = p.add_argument_group("OpenSim inputs (needs pip install 'physinv[opensim]')")
     g.add_argument("--model", required=required, help="model .osim")
-    g.add_argument("--coordinates", required=required, help="kinematics .sto/.mot (IK or RRA output)")
+    g.add_argument("--coordinates",
+                   help="kinematics .sto/.mot (IK or RRA output)" + (" (required without --c3d)" if required else ""))
+    g.add_argument("--c3d", default=None, metavar="TRIAL.c3d",
+                   help="a lab's C3D trial instead of --coordinates/--external-loads: markers -> OpenSim inverse "
+                        "kinematics, force plates -> external loads per foot (assignment printed), analog EMG -> "
+                        "envelopes; with --coordinates, that IK .mot is used instead of solving IK")
+    g.add_argument("--ik-tasks", default=None, metavar="TASKS.xml",
+                   help="IKTaskSet .xml (marker weights) for --c3d; default every model marker in the file, weight 1")
     g.add_argument("--external-loads", help="ExternalLoads .xml with its GRF data file")
     g.add_argument("--emg-file", dest="emg", help="EMG envelopes .sto/.mot/.csv or raw .c3d")
     g.add_argument("--function-based-paths", help="FunctionBasedPathSet .xml replacing the muscle paths")
@@ -100,7 +108,10 @@ def _inputs(args: argparse.Namespace) -> dict[str, Any]:
 def _load_problem(args: argparse.Namespace, output: str | None = None):
     from physinv.io.load import load_problem
 
-    return load_problem(_inputs(args), _options(args), save_import_to=output)
+    # --c3d: the files derived from it (TRC, IK .mot, external loads) stay in the run folder
+    c3d_files = Path(args.out) / "c3d_inputs" if getattr(args, "out", None) and not output else None
+    return load_problem(_inputs(args), _options(args), save_import_to=output, c3d_files=c3d_files,
+                        progress=_progress_printer(getattr(args, "quiet", False)))
 
 
 def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None) -> int:
@@ -122,12 +133,22 @@ def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None)
     else:
         print(result.table())
         print(f"wrote {out}/ in {wall:.2f} s (status {result.status})")
+    joint_loads_failed = False
     if getattr(args, "joint_loads", False):
-        _joint_loads(out, args)
+        try:
+            _joint_loads(out, args)
+        except PhysinvError as exc:  # the solve and the report must not be lost to an optional analysis
+            from physinv.report.sections import record_joint_loads_error
+
+            record_joint_loads_error(out, exc)
+            print(f"physinv: error: joint loads: {exc}", file=sys.stderr)
+            joint_loads_failed = True
     if getattr(args, "report", False):
         path = _write_reports([out], quiet=args.quiet)[0]
         if not args.json:
             print(f"wrote {path}")
+    if joint_loads_failed:
+        return 1
     return 0 if result.success else 2
 
 
@@ -207,8 +228,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    if not args.problem and not (args.model and args.coordinates):
-        raise PhysinvError("physinv run needs a problem file, or --model and --coordinates (OpenSim inputs)")
+    if not args.problem and not (args.model and (args.coordinates or args.c3d)):
+        raise PhysinvError("physinv run needs a problem file, or --model and --coordinates (OpenSim inputs), or "
+                           "--model and --c3d (a C3D trial)")
     return _run(_load_problem(args), args)
 
 
@@ -381,7 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_inspect)
     p = sub.add_parser("report", help="write a self-contained HTML report for run folders",
                        description="Writes OUTDIR/report.html for each run folder (from its files alone: tables, EMG "
-                                   "agreement, gait events, forces, reserves vs the 5 %% guideline, solver statuses, "
+                                   "agreement, gait events, forces, reserves vs the 5 % guideline, solver statuses, "
                                    "figures embedded) and, for several folders, a batch summary page. A `physinv batch` "
                                    "folder stands for all its trials.")
     p.add_argument("dirs", nargs="+", metavar="OUTDIR", help="output folder(s) of physinv demo/run/batch")
@@ -406,7 +428,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "geometric paths)")
     _add_joint_load_options(p, flag=False)
     p.add_argument("--joints", default=None, metavar="J1,J2,...",
-                   help="joints of the model (default hip_r,walker_knee_r,ankle_r,hip_l,walker_knee_l,ankle_l)")
+                   help="joints of the model (default: its hip, knee and ankle joints of both sides, found by the "
+                        "coordinates they carry: hip_flexion_r, knee_angle_r, ankle_angle_r, ...)")
     p.add_argument("--express-in", default="child", metavar="FRAME",
                    help="frame of the Fx/Fy/Fz components: child (default: femur, tibia, talus), parent, ground or a "
                         "body name; the resultant does not depend on it")
@@ -453,16 +476,31 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _show_warning(message: Any, category: type, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+    """warnings.showwarning for the command line: one line per warning, no echoed source line."""
+    text = " ".join(str(message).split())
+    print(f"physinv: warning: {text}", file=file or sys.stderr, flush=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import warnings
+
+    from physinv.hints import cli_hints
+
     args = build_parser().parse_args(argv)
+    previous = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
-        return int(args.func(args) or 0)
+        with cli_hints():
+            return int(args.func(args) or 0)
     except PhysinvError as exc:
         print(f"physinv: error: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("physinv: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = previous
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -402,6 +402,9 @@ _OPTIONS: tuple[Option, ...] = (
            "exampleMocoInverse; none: the model as it is", commands=("run", "import")),
     Option("emg_map", "import", KeyValues(_muscle_list, "CHANNEL=MUSCLE[+MUSCLE]", metavar="CHANNEL=MUSCLE[+MUSCLE]"),
            {}, "map an EMG channel to muscles; default: by name", commands=("run", "import"), repeatable=True),
+    Option("emg_side", "import", Choice(("r", "l")), None,
+           "the leg the EMG was recorded on: channels named like muscles map to that side's muscles only; none = "
+           "both sides", commands=("run", "import"), nullable=True),
     Option("coordinate_actuators", "import", CoordinateActuators(), (), "add a CoordinateActuator (e.g. lumbar_extension:100:-1:1 for a model without lumbar muscles)",
            flag="--coordinate-actuator", commands=("run", "import"), repeatable=True),
 )

@@ -118,6 +118,7 @@ class Result:
     emg: dict[str, Any] | None = None  # {"channels": [...], "data": [K, C], "muscle_map": {channel: [muscles]}}
     extras: dict[str, np.ndarray] = field(default_factory=dict)  # problem time series, e.g. grf_vertical [K, 2] N
     provenance: dict[str, Any] = field(default_factory=dict)  # the problem's (files, body_mass_kg, ...)
+    mean_moment_arms: np.ndarray | None = None  # [J, N] m, each muscle's moment arm on each dof, time mean
 
     # ---------------------------------------------------------------- status
     @property

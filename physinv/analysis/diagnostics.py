@@ -6,6 +6,11 @@ moment| should stay below 5 % of the peak |net joint moment| from inverse dynami
 the actuators whose name starts with ``reserve`` (OpenSim's ``ModOpAddReserves`` and physinv's
 ``--reserves`` both name them so); residuals (``residual*``, pelvis) and coordinate actuators are
 reported apart, without a guideline.
+
+A ratio to a tiny moment says nothing (a 0.5 N·m reserve on a toe joint whose peak moment is
+0.18 N·m is "280 %"): dofs whose peak net moment is below the floor
+(:func:`reserve_floor_nm`: the larger of 1 N·m and 2 % of the largest peak moment of the trial's
+muscle-driven dofs) are not checked and listed apart.
 """
 from __future__ import annotations
 
@@ -17,10 +22,15 @@ import numpy as np
 from physinv.result import BOUND_TOL, Result
 
 __all__ = ["RESERVE_GUIDELINE", "ReserveRow", "PeakForceRow", "reserve_check", "peak_forces", "run_warnings",
-           "muscle_driven_dofs", "is_reserve", "is_residual", "inactive_muscles", "import_notes"]
+           "muscle_driven_dofs", "is_reserve", "is_residual", "inactive_muscles", "import_notes", "reserve_floor_nm",
+           "RESERVE_FLOOR_NM", "RESERVE_FLOOR_FRACTION"]
 
 RESERVE_GUIDELINE = 0.05
 """Peak reserve / peak net joint moment must stay below this (Hicks et al. 2015)."""
+RESERVE_FLOOR_NM = 1.0
+RESERVE_FLOOR_FRACTION = 0.02
+"""Dofs whose peak net moment is below max(RESERVE_FLOOR_NM, RESERVE_FLOOR_FRACTION × the trial's
+largest peak moment) are not held to the reserve guideline."""
 INACTIVE_ACTIVATION = 0.02
 """A muscle whose activation never exceeds this is listed as inactive (information, not a warning)."""
 
@@ -49,6 +59,7 @@ class ReserveRow:
     peak_moment: float  # N·m (or N), peak |net joint moment|
     ratio: float  # peak_reserve / peak_moment
     passes: bool
+    checked: bool = True  # False: the peak moment is below the floor, the guideline does not apply
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -56,20 +67,31 @@ class ReserveRow:
         return d
 
 
-def reserve_check(result: Result, guideline: float = RESERVE_GUIDELINE, window: np.ndarray | None = None) -> list[ReserveRow]:
-    """Per muscle-driven dof: peak |reserve| vs ``guideline`` × peak |net joint moment| (in ``window``)."""
+def reserve_floor_nm(peak_moments: Sequence[float]) -> float:
+    """The peak moment (N·m) below which a dof is not held to the reserve guideline."""
+    return max(RESERVE_FLOOR_NM, RESERVE_FLOOR_FRACTION * max(peak_moments, default=0.0))
+
+
+def reserve_check(result: Result, guideline: float = RESERVE_GUIDELINE, window: np.ndarray | None = None,
+                  floor_nm: float | None = None) -> list[ReserveRow]:
+    """Per muscle-driven dof: peak |reserve| vs ``guideline`` × peak |net joint moment| (in ``window``);
+    dofs with a peak moment below ``floor_nm`` (default :func:`reserve_floor_nm`) get ``checked=False``
+    and pass."""
     mask = slice(None) if window is None else np.asarray(window, bool)
     tau = np.asarray(result.joint_moments, float)[mask]
     act = np.nan_to_num(np.asarray(result.actuator_force, float))[mask] if result.actuator_names else None
+    dofs = muscle_driven_dofs(result)
+    peaks = {d: float(np.max(np.abs(tau[:, result.dof_names.index(d)]))) for d in dofs}
+    floor = reserve_floor_nm(list(peaks.values())) if floor_nm is None else float(floor_nm)
     rows = []
-    for d in muscle_driven_dofs(result):
-        n = result.dof_names.index(d)
+    for d in dofs:
         idx = [i for i, (a, ad) in enumerate(zip(result.actuator_names, result.actuator_dofs)) if ad == d and is_reserve(a)]
         peak_r = float(np.max(np.abs(act[:, idx]).sum(axis=1))) if idx and act is not None else 0.0
-        peak_m = float(np.max(np.abs(tau[:, n])))
+        peak_m = peaks[d]
         ratio = peak_r / peak_m if peak_m > 0 else (0.0 if peak_r == 0 else float("inf"))
+        checked = peak_m >= floor
         rows.append(ReserveRow(d, tuple(result.actuator_names[i] for i in idx), peak_r, peak_m, ratio,
-                               bool(ratio <= guideline)))
+                               bool(ratio <= guideline) or not checked, checked))
     return rows
 
 
@@ -100,7 +122,7 @@ def peak_forces(result: Result, muscles: Sequence[str] | None = None, top: int |
         order = np.argsort(-F.max(axis=0))
         cols = list(order[:top] if top else order)
     else:
-        cols = [result._muscle(m) for m in muscles]
+        cols = [result.muscle_index(m) for m in muscles]
     rows = []
     for j in cols:
         k = int(np.argmax(F[:, j]))

@@ -7,6 +7,17 @@ threshold and ends only when it falls below ``threshold − hysteresis``; the re
 the linearly interpolated crossing of the threshold itself. Contact or swing phases shorter than
 ``min_phase_s`` (default 50 ms) are merged into their neighbours.
 
+Events just outside the data: a heel strike or toe off that happened up to ``edge_frames``
+(default 3) samples before the first sample or after the last one is extrapolated linearly from
+the first (last) two samples, so a window cut one or two frames after a heel strike still has it
+(a stance already under way at the start, with a flat force, is not an event).
+
+One cycle for a time window (``--cycle``): :func:`find_gait_cycle` returns the ``GaitCycle`` of
+a side from the vertical GRF, and :func:`cycle_window` its (start, end) clipped to the data. A
+problem cut to a cycle records it as ``provenance["gait_cycle"] = {"side", "start", "end",
+"toe_off"}`` (s); the report's timeline then uses that cycle even when its heel strikes fall a
+fraction of a sample outside the grid (``GaitTimeline.build(..., known=cycle)``).
+
 A gait cycle runs from one heel strike of the chosen side to its next one (0–100 %); stance is
 0 % to that side's toe off. :class:`GaitTimeline` is the x-axis every gait plot uses: % of gait
 cycle when the data hold a full cycle of the chosen side, else time (s) with the events marked
@@ -34,11 +45,13 @@ import numpy as np
 from physinv.errors import PhysinvInputError
 
 __all__ = ["GaitEvents", "GaitCycle", "GaitTimeline", "detect_gait_events", "events_from_grf", "side_of",
-           "DEFAULT_THRESHOLD_N", "DEFAULT_HYSTERESIS_N"]
+           "gait_cycles", "find_gait_cycle", "cycle_window", "DEFAULT_THRESHOLD_N", "DEFAULT_HYSTERESIS_N",
+           "DEFAULT_EDGE_FRAMES"]
 
 DEFAULT_THRESHOLD_N = 20.0
 DEFAULT_HYSTERESIS_N = 10.0
 DEFAULT_MIN_PHASE_S = 0.05
+DEFAULT_EDGE_FRAMES = 3
 
 
 @dataclass(frozen=True)
@@ -100,8 +113,9 @@ def _crossing(t: np.ndarray, f: np.ndarray, k0: int, k1: int, level: float) -> f
 
 def detect_gait_events(time: np.ndarray, force: np.ndarray, *, body: str = "foot",
                        threshold_n: float = DEFAULT_THRESHOLD_N, hysteresis_n: float = DEFAULT_HYSTERESIS_N,
-                       min_phase_s: float = DEFAULT_MIN_PHASE_S) -> GaitEvents:
-    """Heel strikes and toe offs of one foot from its vertical GRF ``force`` [K] (N) at ``time`` [K] (s)."""
+                       min_phase_s: float = DEFAULT_MIN_PHASE_S, edge_frames: int = DEFAULT_EDGE_FRAMES) -> GaitEvents:
+    """Heel strikes and toe offs of one foot from its vertical GRF ``force`` [K] (N) at ``time`` [K] (s);
+    events up to ``edge_frames`` samples outside the data are extrapolated (module docstring)."""
     t = np.asarray(time, float).reshape(-1)
     f = np.asarray(force, float).reshape(-1)
     if t.size != f.size:
@@ -141,14 +155,40 @@ def detect_gait_events(time: np.ndarray, force: np.ndarray, *, body: str = "foot
                 del changes[i: i + 2]
                 merged = True
                 break
-    hs = tuple(c[2] for c in changes if c[1])
-    to = tuple(c[2] for c in changes if not c[1])
-    return GaitEvents(side_of(body), body, hs, to, contact, float(threshold_n))
+    hs = [c[2] for c in changes if c[1]]
+    to = [c[2] for c in changes if not c[1]]
+    for edge in (0, -1):
+        crossing = _edge_crossing(t, f, threshold_n, edge, edge_frames)
+        if crossing is None or (changes and abs(changes[edge][2] - crossing) < min_phase_s):
+            continue
+        starts_contact = bool(f[edge] >= threshold_n) == (edge == 0)  # rising through the threshold
+        target = hs if starts_contact else to
+        if edge == 0:
+            target.insert(0, crossing)
+        else:
+            target.append(crossing)
+    return GaitEvents(side_of(body), body, tuple(hs), tuple(to), contact, float(threshold_n))
+
+
+def _edge_crossing(t: np.ndarray, f: np.ndarray, level: float, edge: int, edge_frames: int) -> float | None:
+    """Time of a threshold crossing up to ``edge_frames`` samples before the first (edge 0) or after the
+    last (edge −1) sample, extrapolated from the two samples at that edge; None if there is none."""
+    if edge_frames <= 0 or t.size < 2:
+        return None
+    k0, k1 = (0, 1) if edge == 0 else (-2, -1)
+    dt = float(t[k1] - t[k0])
+    slope = (f[k1] - f[k0]) / dt if dt > 0 else 0.0
+    if slope == 0.0:
+        return None
+    t_cross = float(t[edge] + (level - f[edge]) / slope)
+    gap = (t[0] - t_cross) if edge == 0 else (t_cross - t[-1])
+    return t_cross if 0.0 < gap <= edge_frames * dt + 1e-12 else None
 
 
 def events_from_grf(time: np.ndarray, grf_vertical: np.ndarray, body_names: Sequence[str], *,
                     threshold_n: float = DEFAULT_THRESHOLD_N, hysteresis_n: float = DEFAULT_HYSTERESIS_N,
-                    min_phase_s: float = DEFAULT_MIN_PHASE_S) -> dict[str, GaitEvents]:
+                    min_phase_s: float = DEFAULT_MIN_PHASE_S, edge_frames: int = DEFAULT_EDGE_FRAMES,
+                    ) -> dict[str, GaitEvents]:
     """Events of every foot of ``grf_vertical`` [K, B] (N), keyed by side ('r', 'l') or body name."""
     F = np.asarray(grf_vertical, float)
     if F.ndim == 1:
@@ -160,9 +200,45 @@ def events_from_grf(time: np.ndarray, grf_vertical: np.ndarray, body_names: Sequ
     out: dict[str, GaitEvents] = {}
     for b, name in enumerate(names):
         ev = detect_gait_events(time, F[:, b], body=name, threshold_n=threshold_n, hysteresis_n=hysteresis_n,
-                                min_phase_s=min_phase_s)
+                                min_phase_s=min_phase_s, edge_frames=edge_frames)
         out[ev.side] = ev
     return out
+
+
+def gait_cycles(ev: GaitEvents) -> list[GaitCycle]:
+    """Every full cycle of one foot: heel strike to its next heel strike, with the toe off between."""
+    hs = sorted(ev.heel_strikes)
+    return [GaitCycle(ev.side, a, b, next((x for x in sorted(ev.toe_offs) if a < x < b), None))
+            for a, b in zip(hs[:-1], hs[1:])]
+
+
+def find_gait_cycle(time: np.ndarray, grf_vertical: np.ndarray, body_names: Sequence[str], side: str, *,
+                    cycle: int = 0, threshold_n: float = DEFAULT_THRESHOLD_N,
+                    hysteresis_n: float = DEFAULT_HYSTERESIS_N, edge_frames: int = DEFAULT_EDGE_FRAMES) -> GaitCycle:
+    """Full gait cycle number ``cycle`` (0 = the first) of ``side`` ('r', 'l' or a body name) from the
+    vertical GRF [K, B] (N) of the feet ``body_names``; the events of :func:`detect_gait_events`.
+
+    Raises PhysinvInputError naming the heel strikes found when there is no such cycle.
+    """
+    events = events_from_grf(time, grf_vertical, body_names, threshold_n=threshold_n, hysteresis_n=hysteresis_n,
+                             edge_frames=edge_frames)
+    if side not in events:
+        raise PhysinvInputError(f"no vertical GRF for side {side!r}: the external loads act on {list(body_names)}")
+    cycles = gait_cycles(events[side])
+    if not 0 <= cycle < len(cycles):
+        hs = ", ".join(f"{x:.3f}" for x in events[side].heel_strikes) or "none"
+        t = np.asarray(time, float)
+        raise PhysinvInputError(
+            f"the {side} foot has {len(cycles)} full gait cycle(s) in {t[0]:.3f}–{t[-1]:.3f} s (heel strikes at "
+            f"{hs} s, vertical GRF crossing {threshold_n:g} N upwards); cycle {cycle} does not exist")
+    return cycles[cycle]
+
+
+def cycle_window(cycle: GaitCycle, time: np.ndarray) -> tuple[float, float]:
+    """(start, end) s of ``cycle`` clipped to ``time``'s range (an extrapolated edge heel strike lies
+    up to a few frames outside the data)."""
+    t = np.asarray(time, float)
+    return max(cycle.start, float(t[0])), min(cycle.end, float(t[-1]))
 
 
 @dataclass(frozen=True)
@@ -251,19 +327,28 @@ class GaitTimeline:
         return sorted(marks)
 
     def resample(self, values: np.ndarray, n: int = 101) -> tuple[np.ndarray, np.ndarray]:
-        """``values`` [K, ...] on ``n`` equidistant points of the window → (x [n], values [n, ...])."""
+        """``values`` [K, ...] on ``n`` equidistant points of the window → (x [n], values [n, ...]).
+
+        Where the window reaches past the data (a cycle whose heel strike lies just outside the
+        samples) the edge sample is held for up to one sample step, and NaN beyond."""
         V = np.asarray(values, float)
         lo, hi = self.xlim
         xs = np.linspace(lo, hi, n)
         flat = V.reshape(V.shape[0], -1)
-        out = np.stack([np.interp(xs, self.x, flat[:, j]) for j in range(flat.shape[1])], axis=1)
+        step = float(np.median(np.abs(np.diff(self.x)))) if self.x.size > 1 else 0.0
+        x0, x1 = float(self.x[0]), float(self.x[-1])
+        xq = np.where((xs < x0) & (xs >= x0 - step), x0, np.where((xs > x1) & (xs <= x1 + step), x1, xs))
+        out = np.stack([np.interp(xq, self.x, flat[:, j], left=np.nan, right=np.nan)
+                        for j in range(flat.shape[1])], axis=1)
         return xs, out.reshape((n,) + V.shape[1:])
 
     @staticmethod
     def build(time: np.ndarray, events: Mapping[str, GaitEvents] | None, side: str | None = None,
-              cycle: int = 0) -> "GaitTimeline":
+              cycle: int = 0, known: GaitCycle | None = None) -> "GaitTimeline":
         """The timeline for ``side`` (default: 'r' if present, else the first foot); ``cycle`` picks
-        which full cycle (0 = the first) when there are several."""
+        which full cycle (0 = the first) when there are several. ``known``: a cycle chosen before the
+        solve (``--cycle``; its heel strikes may lie just outside the samples), used when its side is
+        the timeline's."""
         t = np.asarray(time, float).reshape(-1)
         events = dict(events or {})
         if not events:
@@ -275,9 +360,10 @@ class GaitTimeline:
             raise PhysinvInputError(f"no gait events for side {side!r}; the GRF has feet {sorted(events)}")
         ev = events[side]
         hs = sorted(ev.heel_strikes)
-        cycles = [GaitCycle(side, a, b, next((x for x in sorted(ev.toe_offs) if a < x < b), None))
-                  for a, b in zip(hs[:-1], hs[1:])]
+        cycles = gait_cycles(ev)
         name = {"r": "right", "l": "left"}.get(side, side)
+        if known is not None and known.side == side:
+            cycles, cycle = [known], 0
         if not cycles:
             note = (f"the trial ({t[0]:.2f}–{t[-1]:.2f} s) holds no full {name} gait cycle "
                     f"({len(hs)} {name} heel strike{'s' if len(hs) != 1 else ''}): plots use time (s) with the "

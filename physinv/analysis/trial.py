@@ -23,7 +23,14 @@ from physinv.analysis.diagnostics import (
     run_warnings,
 )
 from physinv.analysis.emg_agreement import DEFAULT_MAX_LAG_S, DEFAULT_ONSET_FRACTION, EmgAgreement, compare_emg
-from physinv.analysis.gait import DEFAULT_HYSTERESIS_N, DEFAULT_THRESHOLD_N, GaitTimeline, events_from_grf
+from physinv.analysis.gait import (
+    DEFAULT_HYSTERESIS_N,
+    DEFAULT_THRESHOLD_N,
+    GaitCycle,
+    GaitTimeline,
+    events_from_grf,
+    gait_cycles,
+)
 from physinv.errors import PhysinvInputError
 from physinv.result import Result
 
@@ -44,7 +51,8 @@ def emg_side(result: Result) -> str | None:
 def gait_timeline(result: Result, side: str | None = None, *, threshold_n: float = DEFAULT_THRESHOLD_N,
                   hysteresis_n: float = DEFAULT_HYSTERESIS_N, cycle: int = 0) -> GaitTimeline:
     """The gait-plot x-axis of ``result`` from ``extras["grf_vertical"]`` and
-    ``provenance["grf_body_names"]``; side defaults to the EMG's side, else right."""
+    ``provenance["grf_body_names"]``; side defaults to the EMG's side, else the first of right and
+    left with a full gait cycle, else right."""
     grf = result.extras.get("grf_vertical") if result.extras else None
     if grf is None:
         return GaitTimeline.build(result.time, None)
@@ -54,11 +62,23 @@ def gait_timeline(result: Result, side: str | None = None, *, threshold_n: float
     if not bodies:
         bodies = ["calcn_r", "calcn_l"][: grf.shape[1]] if grf.shape[1] <= 2 else [f"foot{i}" for i in range(grf.shape[1])]
     events = events_from_grf(result.time, grf, bodies, threshold_n=threshold_n, hysteresis_n=hysteresis_n)
+    known = _known_cycle(result)
     if side is None:
         side = emg_side(result)
-        if side not in events:
-            side = None
-    return GaitTimeline.build(result.time, events, side, cycle)
+        if side not in events:  # the cycle chosen at import, else the first of right, left with a full cycle
+            side = known.side if known is not None and known.side in events else next(
+                (s for s in ("r", "l") if s in events and gait_cycles(events[s])), None)
+    return GaitTimeline.build(result.time, events, side, cycle, known=known)
+
+
+def _known_cycle(result: Result) -> GaitCycle | None:
+    """``provenance["gait_cycle"]`` = {"side", "start", "end"[, "toe_off"]} (s): the cycle the time
+    window was cut to (``--cycle``), whose heel strikes may lie a fraction of a sample outside it."""
+    c = (result.provenance or {}).get("gait_cycle") if isinstance(result.provenance, dict) else None
+    if not isinstance(c, dict) or not {"side", "start", "end"} <= set(c):
+        return None
+    return GaitCycle(str(c["side"]), float(c["start"]), float(c["end"]),
+                     None if c.get("toe_off") is None else float(c["toe_off"]))
 
 
 @dataclass(frozen=True)
@@ -82,7 +102,13 @@ class TrialAnalysis:
 
     @property
     def worst_reserve(self) -> ReserveRow | None:
-        return max(self.reserves, key=lambda r: r.ratio, default=None)
+        """The checked dof with the largest reserve ratio (dofs below the moment floor excluded)."""
+        return max((r for r in self.reserves if r.checked), key=lambda r: r.ratio, default=None)
+
+    @property
+    def reserves_unchecked(self) -> list[ReserveRow]:
+        """Dofs whose peak moment is below the floor (:func:`~physinv.analysis.diagnostics.reserve_floor_nm`)."""
+        return [r for r in self.reserves if not r.checked]
 
     def summary(self) -> dict[str, Any]:
         """JSON-ready key numbers (for batch pages and notebooks)."""
@@ -96,6 +122,7 @@ class TrialAnalysis:
             "reserve_guideline": RESERVE_GUIDELINE,
             "reserves_pass": self.reserves_pass,
             "worst_reserve": w.to_dict() if w else None,
+            "reserves_unchecked": [r.dof for r in self.reserves_unchecked],
             "warnings": list(self.warnings),
         }
 

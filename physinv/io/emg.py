@@ -31,6 +31,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from physinv.errors import PhysinvInputError
+from physinv.hints import hint
 from physinv.io.sto import PhysinvDataWarning, read_table
 
 __all__ = ["EmgData", "read_emg", "resample_emg", "map_channels"]
@@ -210,5 +211,6 @@ def map_channels(
         warnings.warn(
             f"EMG channel(s) {unmatched} match no muscle (rule: exact name, or name + '_r'/'_l'); they are "
             "kept in the data but used by no muscle. Map them with an override, e.g. "
-            f"emg_map={{{unmatched[0]!r}: ['<muscle>']}}.", PhysinvDataWarning, stacklevel=2)
+            + hint(python=f"emg_map={{{unmatched[0]!r}: ['<muscle>']}}", cli=f"--emg-map '{unmatched[0]}=<MUSCLE>'")
+            + ".", PhysinvDataWarning, stacklevel=2)
     return out

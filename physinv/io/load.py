@@ -6,41 +6,72 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from physinv.errors import PhysinvInputError
 
 DEFAULT_IMPORT_RATE_HZ = 100.0
 """Grid of an OpenSim import when no sample rate is given (the reference export's 0.01 s)."""
 
-OPENSIM_INPUTS = ("model", "coordinates", "external_loads", "emg", "function_based_paths")
+OPENSIM_INPUTS = ("model", "coordinates", "external_loads", "emg", "function_based_paths", "c3d", "ik_tasks")
+"""Input files of an OpenSim import; ``c3d`` (+ ``ik_tasks``) stands for the kinematics and external loads."""
 
 
 def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name: str | None = None,
-                   output: str | os.PathLike | None = None, timeout_s: float = 1800.0) -> Any:
+                   output: str | os.PathLike | None = None, timeout_s: float = 1800.0,
+                   c3d_files: str | os.PathLike | None = None, progress: Callable[[str], None] | None = None) -> Any:
     """Import OpenSim ``inputs`` (model, coordinates, optional external_loads, emg,
-    function_based_paths) with the import ``options`` (parsed, see :mod:`physinv.options`) into a
-    :class:`~physinv.problem.Problem`, at ``options['sample_rate']`` (default 100 Hz) on
-    [t0, t1] (s); saved to ``output`` when given."""
+    function_based_paths; or model and c3d, optional ik_tasks, coordinates = a given IK .mot) with the
+    import ``options`` (parsed, see :mod:`physinv.options`) into a :class:`~physinv.problem.Problem`,
+    at ``options['sample_rate']`` (default 100 Hz) on [t0, t1] (s); saved to ``output`` when given.
+
+    A C3D import writes the files it derives (TRC, IK .mot, external loads) to ``c3d_files``
+    (default: ``<output stem>_c3d/`` beside ``output``, else ``physinv-runs/<c3d stem>_c3d_inputs/``);
+    they stay, since the problem's provenance names them."""
     from physinv.io.opensim.importer import import_trial
     from physinv.problem import Problem
 
-    if not inputs.get("model") or not inputs.get("coordinates"):
-        raise PhysinvInputError("an OpenSim import needs a model (.osim) and coordinates (.sto/.mot)")
     t0, t1 = options.get("t0"), options.get("t1")
-    bundle = import_trial(
-        inputs["model"], inputs["coordinates"], external_loads=inputs.get("external_loads"), emg=inputs.get("emg"),
-        emg_map=options.get("emg_map") or None, function_based_paths=inputs.get("function_based_paths"),
+    kw = dict(
+        emg_map=options.get("emg_map") or None, emg_side=options.get("emg_side"),
+        function_based_paths=inputs.get("function_based_paths"),
         time_range=(t0, t1) if t0 is not None and t1 is not None else None,
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
         model_processing=options.get("model_processing") or "mocoinverse",
         extra_coordinate_actuators=list(options.get("coordinate_actuators") or ()) or None, timeout_s=timeout_s)
-    problem = Problem.from_arrays(bundle, name=name or Path(inputs["coordinates"]).stem,
-                                  source=str(inputs["coordinates"]))
+    if inputs.get("c3d"):
+        bundle, source = _import_c3d(inputs, kw, output, c3d_files, progress)
+    else:
+        if not inputs.get("model") or not inputs.get("coordinates"):
+            raise PhysinvInputError("an OpenSim import needs a model (.osim) and coordinates (.sto/.mot), or a model "
+                                    "and a C3D trial (c3d)")
+        bundle = import_trial(inputs["model"], inputs["coordinates"], external_loads=inputs.get("external_loads"),
+                              emg=inputs.get("emg"), **kw)
+        source = Path(inputs["coordinates"])
+    problem = Problem.from_arrays(bundle, name=name or source.stem, source=str(source))
     problem = window(problem, t0=t0, t1=t1)
     if output:
         problem.save(output)
     return problem
+
+
+def _import_c3d(inputs: Mapping[str, Any], kw: dict[str, Any], output: str | os.PathLike | None,
+                c3d_files: str | os.PathLike | None, progress: Callable[[str], None] | None) -> tuple[Any, Path]:
+    from physinv.io.opensim.c3d_import import import_c3d
+
+    if not inputs.get("model"):
+        raise PhysinvInputError("a C3D import needs the model (.osim) too")
+    if inputs.get("external_loads"):
+        raise PhysinvInputError("a C3D import builds the external loads from the C3D's force plates; leave "
+                                "external_loads (--external-loads) out")
+    c3d = Path(inputs["c3d"])
+    if c3d_files is None:
+        c3d_files = (Path(output).parent / f"{Path(output).stem}_c3d" if output
+                     else Path("physinv-runs") / f"{c3d.stem}_c3d_inputs")
+    emg = inputs.get("emg") or True  # an EMG file, else the C3D's own analog EMG
+    bundle, _ = import_c3d(c3d, inputs["model"], derived_dir=c3d_files, ik_tasks=inputs.get("ik_tasks"),
+                           coordinates=inputs.get("coordinates"), emg=emg, progress=progress, **kw)
+    return bundle, c3d
 
 
 def window(problem: Any, *, t0: float | None = None, t1: float | None = None,
@@ -54,7 +85,8 @@ def window(problem: Any, *, t0: float | None = None, t1: float | None = None,
 
 
 def load_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name: str | None = None,
-                 save_import_to: str | os.PathLike | None = None, timeout_s: float = 1800.0) -> Any:
+                 save_import_to: str | os.PathLike | None = None, timeout_s: float = 1800.0,
+                 c3d_files: str | os.PathLike | None = None, progress: Callable[[str], None] | None = None) -> Any:
     """The problem to solve: ``inputs['problem']`` (a problem file, windowed and resampled by the
     transform options) or the OpenSim import of ``inputs`` (see :func:`import_problem`)."""
     from physinv.problem import Problem
@@ -62,4 +94,5 @@ def load_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name:
     if inputs.get("problem"):
         p = Problem.load(inputs["problem"])
         return window(p, t0=options.get("t0"), t1=options.get("t1"), sample_rate=options.get("sample_rate"))
-    return import_problem(inputs, options, name=name, output=save_import_to, timeout_s=timeout_s)
+    return import_problem(inputs, options, name=name, output=save_import_to, timeout_s=timeout_s,
+                          c3d_files=c3d_files, progress=progress)

@@ -10,6 +10,7 @@ Files (columns keep the OpenSim muscle/actuator names):
   phase1_*.csv and classical_*.csv when those phases ran
   emg.sto/.csv and emg_map.json (the problem's EMG envelopes and channel → muscle map), extra_*.csv
   (e.g. vertical ground reaction forces, N)
+  moment_arms.csv (each muscle's time-mean moment arm on each dof, m: the report's muscle functions)
   identification.json (the identified linear activation models), summary.json (settings, versions,
   timings, statuses, per-block table, the problem's provenance)
 """
@@ -30,6 +31,7 @@ from physinv.jsonable import to_jsonable
 from physinv.result import Result
 
 COMPLETE_MARKER = "summary.json"
+MOMENT_ARMS_FILE = "moment_arms.csv"
 
 
 def default_output_dir(name: str, root: str | Path = "physinv-runs") -> Path:
@@ -64,6 +66,28 @@ def _table(out: Path, stem: str, time: np.ndarray, columns: list[str], data: np.
     if sto and len(columns):
         files.append(write_table(out / f"{stem}.sto", time, columns, np.nan_to_num(data, nan=0.0), name=stem))
     return files
+
+
+def _moment_arm_csv(path: Path, muscles: list[str], dofs: list[str], R: np.ndarray) -> Path:
+    import pandas as pd
+
+    df = pd.DataFrame(np.asarray(R, float), index=pd.Index(muscles, name="muscle"), columns=dofs)
+    text = df.to_csv(float_format="%.6g")
+    return atomic_write(path, lambda f: f.write(text.encode("utf-8")))
+
+
+def _read_moment_arms(path: Path, muscles: list[str], dofs: list[str]) -> np.ndarray | None:
+    """moment_arms.csv as [J, N] in the result's muscle and dof order (None when absent: older runs)."""
+    import pandas as pd
+
+    if not path.is_file():
+        return None
+    try:
+        df = pd.read_csv(path, index_col=0)
+        return df.loc[muscles, dofs].to_numpy(dtype=np.float64)
+    except (OSError, ValueError, KeyError) as exc:
+        raise PhysinvInputError(f"{path}: cannot read the moment arms ({exc}); re-run the solve to rewrite "
+                                "it") from None
 
 
 def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -103,6 +127,8 @@ def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, An
     for key, arr in result.extras.items():
         arr2 = arr.reshape(arr.shape[0], -1)
         files += _table(out, f"extra_{key}", t, [f"{key}_{i}" for i in range(arr2.shape[1])], arr2, sto=False)
+    if result.mean_moment_arms is not None:
+        files.append(_moment_arm_csv(out / MOMENT_ARMS_FILE, m, result.dof_names, result.mean_moment_arms))
     files.append(write_json(out / "identification.json", {"models": result.identification}))
     summary = result.summary()
     summary["provenance"] = result.provenance
@@ -243,4 +269,5 @@ def read_result(out: str | Path) -> Result:
         identification=list(identification), timings={k: float(v) for k, v in (summary.get("timings_s") or {}).items()},
         versions=dict(summary.get("versions") or {}), emg=emg, extras=extras,
         provenance=dict(summary.get("provenance") or {}),
+        mean_moment_arms=_read_moment_arms(out / MOMENT_ARMS_FILE, muscles, dofs),
     )

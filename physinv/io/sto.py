@@ -45,6 +45,7 @@ import numpy as np
 
 from physinv.atomic import atomic_write
 from physinv.errors import PhysinvInputError
+from physinv.text import span
 
 __all__ = [
     "PhysinvDataWarning",
@@ -428,7 +429,7 @@ def detect_degrees_mislabelled(
         mx, rg = float(np.max(np.abs(x))), float(np.ptp(x))
         if mx > max_abs_rad or rg > max_range_rad:
             flagged.append(c)
-            detail.append(f"{c!r} (range {x.min():.4g}..{x.max():.4g})")
+            detail.append(f"{c!r} (range {span(x.min(), x.max(), sig=4)})")
     if flagged:
         msg = (f"{table._where()}: inDegrees=no but rotational column(s) {', '.join(detail)} are implausible "
                "as radians (|q| > 7 or range > 2π): they are probably in degrees. Convert them, or (for "

@@ -38,6 +38,27 @@ def new_figure(fig: Any, figsize: tuple[float, float], *, nrows: int = 1, ncols:
     return fig
 
 
+def top_legend(fig: Any, handles: list[Any], labels: list[str], *, fontsize: float = 8, max_cols: int = 4,
+               title_in: float = 0.4) -> Any:
+    """A figure legend above the panels that is never clipped: as many columns as fit the figure's
+    width (entries estimated from their text length), and the figure grown at the top, axes kept,
+    when its rows and the panel titles (``title_in`` inches) need more room than the top margin."""
+    w, h = fig.get_size_inches()
+    entry_in = max((0.5 + 0.075 * len(x) * fontsize / 8 for x in labels), default=1.0)
+    ncols = max(1, min(max_cols, len(labels)))
+    while ncols > 1 and ncols * entry_in > w - 0.2:
+        ncols -= 1
+    rows = int(np.ceil(len(labels) / ncols)) if labels else 0
+    need = 0.1 + 0.22 * rows * fontsize / 8 + title_in
+    top_in, bottom_in = (1 - fig.subplotpars.top) * h, fig.subplotpars.bottom * h
+    if need > top_in:
+        h2 = h + need - top_in
+        fig.set_size_inches(w, h2)
+        fig.subplots_adjust(top=1 - need / h2, bottom=bottom_in / h2)
+    return fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=ncols, fontsize=fontsize,
+                      frameon=False)
+
+
 def grid(fig: Any, n: int, ncols: int, sharex: bool = True) -> list[Any]:
     """``n`` axes on a grid of ``ncols`` columns (unused cells removed; an axes with no axes
     below it keeps its x tick labels)."""
@@ -74,8 +95,15 @@ def decorate(ax: Any, tl: GaitTimeline, *, labels: bool = True, xlabel: bool = T
         ax.set_xlabel(tl.xlabel)
 
 
+CYCLE_POINTS = 101
+"""Curves on a gait-cycle axis are resampled to 0, 1, ..., 100 % (as gait labs report them)."""
+
+
 def masked(tl: GaitTimeline, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(x, values) restricted to the timeline's window."""
+    """(x, values) of the timeline's window: resampled to :data:`CYCLE_POINTS` points of the gait
+    cycle on a cycle axis, the samples themselves on a time axis."""
+    if tl.is_cycle:
+        return tl.resample(values, CYCLE_POINTS)
     return tl.x[tl.mask], np.asarray(values)[tl.mask]
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +20,7 @@ from physinv.errors import PhysinvInputError
 from physinv.io.results import read_result
 from physinv.atomic import atomic_write
 from physinv.report.markup import esc, page
-from physinv.report.sections import RANDOM_STARTS_FILE, SECTIONS, ReportContext
+from physinv.report.sections import RANDOM_STARTS_FILE, SECTIONS, ReportContext, failed_section
 from physinv.result import Result
 
 __all__ = ["REPORT_FILE", "render_report", "write_report"]
@@ -36,10 +37,20 @@ def render_report(result: Result, *, summary: dict[str, Any] | None = None, out_
     from physinv import __version__
 
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    body = "\n".join(s(ctx) for s in SECTIONS)
+    body = "\n".join(_section(s, ctx) for s in SECTIONS)
     body += (f"<footer class='muted'><p>Written by physinv {esc(__version__)} on {esc(stamp)}. Method: Pipeleers et al. "
              "(2008), physiological inverse of measured motion (convex Phase I hot-starts the exact Phase II).</p></footer>")
     return page(f"physinv report — {result.name}", body)
+
+
+def _section(section: Any, ctx: ReportContext) -> str:
+    """One section's HTML; a section that fails shows its error in its place (never stops the report)."""
+    try:
+        return section(ctx)
+    except Exception as exc:  # noqa: BLE001 - any failure of one figure or table must leave the others
+        warnings.warn(f"report section {getattr(section, '__name__', section)} failed ({type(exc).__name__}: {exc}); "
+                      "the report shows the error in its place", RuntimeWarning, stacklevel=2)
+        return failed_section(section, exc)
 
 
 def _read_json(path: Path) -> dict[str, Any] | None:
@@ -54,8 +65,8 @@ def _read_json(path: Path) -> dict[str, Any] | None:
 def write_report(out_dir: str | Path, *, path: str | Path | None = None, side: str | None = None) -> Path:
     """Write ``out_dir/report.html`` (or ``path``) for the run in ``out_dir``; returns the path.
 
-    ``side`` ('r' or 'l') chooses the reference foot of the gait axis (default: the EMG's side,
-    else right).
+    ``side`` ('r' or 'l') chooses the reference foot of the gait axis (default: the EMG's side, else the
+    first of right and left with a full gait cycle, else right).
     """
     out = Path(out_dir)
     result = read_result(out)

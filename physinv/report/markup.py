@@ -29,7 +29,8 @@ td.num{text-align:right;font-variant-numeric:tabular-nums;white-space:nowrap}
 .badge{display:inline-block;padding:1px 9px;border-radius:10px;font-size:.85em;font-weight:600;color:#fff}
 .ok{background:#2e8540} .warn{background:#c7831a} .bad{background:#c0392b} .info{background:#5b6b7b}
 td.pass{color:#2e8540;font-weight:600} td.fail{color:#c0392b;font-weight:600}
-ul.warnings li{margin:2px 0} .muted{color:#6b7682;font-size:.9em}
+ul.warnings li{margin:2px 0} p.error{color:#c0392b}
+pre{white-space:pre-wrap;font-size:.85em;background:#fbf3f2;padding:6px} .muted{color:#6b7682;font-size:.9em}
 figure{margin:10px 0 22px} figure img{max-width:100%;height:auto;border:1px solid #e3e7ec}
 figcaption{font-size:.86em;color:#4a5560;max-width:1000px}
 details{margin:6px 0} summary{cursor:pointer;color:#1f5fa8}

@@ -8,7 +8,9 @@ shading and event lines (``timeline=None`` derives it from the result's vertical
 * :func:`plot_excitation_vs_emg` — computed excitations (Phase II, Phase I) vs EMG envelopes scaled
   to the computed peak ([P08] Fig. 3);
 * :func:`plot_classical_vs_physiological` — forces of the physiological vs the classical inverse
-  ([P08] Fig. 4: soleus, gastrocnemius, tibialis anterior);
+  ([P08] Fig. 4), by default the largest plantarflexor, dorsiflexor, knee extensor and flexor, hip
+  extensor and flexor of the reference side, chosen from the moment arms
+  (:mod:`physinv.analysis.muscle_function`);
 * :func:`plot_random_starts` — random starts vs the hot start ([P08] Fig. 5) from
   ``RandomStartStudy.to_dict()``;
 * :func:`plot_joint_moments` — muscle moments vs inverse dynamics, with reserves and the 5 % band;
@@ -19,6 +21,7 @@ shading and event lines (``timeline=None`` derives it from the result's vertical
 """
 from __future__ import annotations
 
+import textwrap
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -30,15 +33,19 @@ from physinv.analysis.diagnostics import (
 )
 from physinv.analysis.emg_agreement import EmgAgreement, pearson
 from physinv.analysis.gait import GaitTimeline
+from physinv.analysis.muscle_function import FUNCTIONS, muscle_functions, representatives
 from physinv.analysis.trial import gait_timeline
 from physinv.errors import PhysinvInputError
+from physinv.hints import hint
 from physinv.report.gait_axes import (
+    CYCLE_POINTS,
     STANCE_COLOR,
     decorate,
     grid,
     is_bottom,
     masked,
     new_figure,
+    top_legend,
 )
 from physinv.result import Result
 from physinv.status import Status
@@ -74,11 +81,25 @@ def side_muscles(result: Result, side: str | None) -> list[str]:
 
 
 def default_fig4_muscles(result: Result, side: str | None) -> list[str]:
-    """Soleus, gastrocnemius (both heads) and tibialis anterior of ``side`` when the model has them."""
+    """One muscle per function (plantarflexor, dorsiflexor, knee extensor/flexor, hip extensor/flexor)
+    of ``side`` from the moment arms; without moment arms (runs written before moment_arms.csv) the
+    six muscles of the side with the largest peak force."""
     s = side if side in ("r", "l") else "r"
-    wanted = [f"soleus_{s}", f"gasmed_{s}", f"gaslat_{s}", f"tibant_{s}"]
-    have = [m for m in wanted if m in result.muscle_names]
-    return have or list(result.muscle_names[:3])
+    reps = [m.muscle for m in representatives(result, s)]
+    if reps:
+        return reps
+    pool = side_muscles(result, s)
+    peak = np.nan_to_num(result.force[:, [result.muscle_index(m) for m in pool]]).max(axis=0)
+    return [pool[j] for j in np.argsort(-peak)[:6]]
+
+
+def function_labels(result: Result, side: str | None) -> dict[str, str]:
+    """muscle → its functions ("plantarflexor, knee flexor"), for panel titles."""
+    out: dict[str, list[str]] = {}
+    for f, ms in muscle_functions(result, side if side in ("r", "l") else "r").items():
+        for m in ms:
+            out.setdefault(m.muscle, []).append(f)
+    return {m: ", ".join(fs) for m, fs in out.items()}
 
 
 # ----------------------------------------------------------------------------- Fig. 3
@@ -91,10 +112,17 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
     A channel mapped to several muscles is compared with their mean excitation.
     """
     if result.emg is None:
-        raise PhysinvInputError(f"result {result.name!r} has no EMG; import EMG with the trial (--emg-file) to compare")
+        raise PhysinvInputError(f"result {result.name!r} has no EMG; import EMG with the trial ("
+                                + hint(python="import_trial(..., emg=FILE)", cli="--emg-file FILE") + ") to compare")
     tl = _timeline(result, timeline)
     mmap = result.emg["muscle_map"]
-    chans = [c for c in result.emg["channels"] if mmap.get(c)] if channels is None else list(channels)
+    roles = function_labels(result, tl.side)
+    if channels is None:  # grouped by function (plantarflexors first, as FUNCTIONS), then file order
+        rank = {f: i for i, f in enumerate(FUNCTIONS)}
+        chans = sorted((c for c in result.emg["channels"] if mmap.get(c)),
+                       key=lambda c: rank.get(roles.get(mmap[c][0], "").split(",")[0], len(FUNCTIONS)))
+    else:
+        chans = list(channels)
     unknown = [c for c in chans if c not in result.emg["channels"]]
     if unknown:
         raise PhysinvInputError(f"unknown EMG channel(s) {unknown}; channels: {result.emg['channels']}")
@@ -107,7 +135,7 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
         ncols = max(1, min(ncols, len(chans)))
         nrows = int(np.ceil(len(chans) / ncols))
         fig = new_figure(fig, (5.2 * ncols, 1.9 * nrows + 0.9), nrows=nrows, ncols=ncols, left=0.65, right=0.15,
-                         top=0.6, bottom=0.5, hspace=0.42, wspace=0.5)
+                         top=0.6, bottom=0.5, hspace=0.55, wspace=0.5)
         axes = grid(fig, len(chans), ncols)
     E = np.asarray(result.emg["data"], float)
     p1 = result.phase1.get("excitation") if result.phase1 else None
@@ -116,7 +144,7 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
         cols = [result.muscle_index(m) for m in ms]
         x, u2 = masked(tl, result.excitation[:, cols].mean(axis=1))
         _, e = masked(tl, E[:, result.emg["channels"].index(ch)])
-        scale = float(np.nanmax(u2)) / float(np.max(e)) if np.max(e) > 0 else 1.0
+        scale = float(np.nanmax(u2)) / float(np.nanmax(e)) if np.nanmax(e) > 0 else 1.0
         a.fill_between(x, 0, e * scale, color=EMG_COLOR, alpha=0.35, lw=0, label="EMG (scaled to computed peak)")
         if p1 is not None:
             _, u1 = masked(tl, np.asarray(p1)[:, cols].mean(axis=1))
@@ -124,7 +152,9 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
         a.plot(x, u2, color=PHASE2_COLOR, lw=1.5, label="Phase II excitation")
         r = agreement.channel(ch).r if agreement is not None else pearson(u2, e)
         who = ms[0] if len(ms) == 1 else f"mean of {', '.join(ms)}"
-        a.set_title(f"{ch.replace('_', ' ')} — {who}   r = {r:.2f}", fontsize=8.5, loc="left")
+        who += f" ({roles[ms[0]]})" if ms and ms[0] in roles else ""
+        title = f"{ch.replace('_', ' ')} — {who}   r = {r:.2f}"
+        a.set_title(textwrap.fill(title, 78, subsequent_indent="   "), fontsize=8.5, loc="left")
         a.set_ylim(bottom=0)
         row, col = divmod(i, max(1, len(axes) if ax is not None else ncols))
         decorate(a, tl, labels=row == 0, xlabel=ax is not None or is_bottom(i, len(chans), ncols))
@@ -132,7 +162,7 @@ def plot_excitation_vs_emg(result: Result, channels: Sequence[str] | None = None
             a.set_ylabel("excitation")
     handles, labels = axes[0].get_legend_handles_labels()
     if ax is None:
-        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=3, fontsize=8, frameon=False)
+        top_legend(fig, handles, labels, title_in=0.3)
     else:
         ax.legend(fontsize=7, loc="upper right").set_zorder(10)
     return fig
@@ -143,20 +173,22 @@ def plot_classical_vs_physiological(result: Result, muscles: Sequence[str] | Non
                                     timeline: GaitTimeline | None = None, show_phase1: bool = True,
                                     fig: Any = None, ax: Any = None) -> Any:
     """Muscle forces of the physiological inverse (Phase II, and Phase I) vs the classical inverse
-    (static optimization) for ``muscles`` (default soleus, gastrocnemii, tibialis anterior)."""
+    (static optimization) for ``muscles`` (default :func:`default_fig4_muscles`: one per function)."""
     if not result.classical:
-        raise PhysinvInputError(f"result {result.name!r} has no classical-inverse forces; run with --phases "
-                                "phase1,phase2,classical")
+        raise PhysinvInputError(f"result {result.name!r} has no classical-inverse forces; run with "
+                                + hint(python="Settings(phases=('phase1', 'phase2', 'classical'))",
+                                       cli="--phases phase1,phase2,classical"))
     tl = _timeline(result, timeline)
     ms = list(muscles) if muscles is not None else default_fig4_muscles(result, tl.side)
+    roles = function_labels(result, tl.side)
     _one_panel(ax, len(ms), "muscles", "muscles=['soleus_r']")
     if ax is not None:
         fig, axes = ax.figure, [ax]
     else:
-        ncols = min(len(ms), 4)
+        ncols = min(len(ms), 3 if len(ms) in (5, 6) else 4)
         nrows = int(np.ceil(len(ms) / ncols))
-        fig = new_figure(fig, (3.4 * ncols, 2.9 * nrows + 0.5), nrows=nrows, ncols=ncols, left=0.7, right=0.15,
-                         top=0.6, bottom=0.5, hspace=0.45, wspace=0.55)
+        fig = new_figure(fig, (max(3.4 * ncols, 6.0), 2.9 * nrows + 0.6), nrows=nrows, ncols=ncols, left=0.7,
+                         right=0.15, top=0.7, bottom=0.5, hspace=0.6, wspace=0.55)
         axes = grid(fig, len(ms), ncols)
     for i, (a, m) in enumerate(zip(axes, ms)):
         j = result.muscle_index(m)
@@ -167,14 +199,14 @@ def plot_classical_vs_physiological(result: Result, muscles: Sequence[str] | Non
             _, f1 = masked(tl, result.phase1["force"][:, j])
             a.plot(x, f1, color=PHASE1_COLOR, ls=":", lw=1.3, label="physiological, Phase I")
         a.plot(x, f2, color=PHASE2_COLOR, lw=1.6, label="physiological, Phase II")
-        a.set_title(m, fontsize=9)
+        a.set_title(m + (f"\n({roles[m]})" if m in roles else ""), fontsize=8.5)
         a.set_ylim(bottom=0)
         decorate(a, tl, labels=True, xlabel=ax is not None or is_bottom(i, len(ms), ncols))
-        if i == 0:
+        if i % ncols == 0:
             a.set_ylabel("force (N)")
     handles, labels = axes[0].get_legend_handles_labels()
     if ax is None:
-        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=3, fontsize=8, frameon=False)
+        top_legend(fig, handles, labels)
     else:
         ax.legend(fontsize=7).set_zorder(10)
     return fig
@@ -266,20 +298,20 @@ def plot_joint_moments(result: Result, dofs: Sequence[str] | None = None, *, tim
         idx = [k for k, (nm, ad) in enumerate(zip(result.actuator_names, result.actuator_dofs)) if ad == d and is_reserve(nm)]
         res = np.nan_to_num(result.actuator_force[:, idx]).sum(axis=1) if idx else np.zeros(result.time.size)
         _, res = masked(tl, res)
-        peak = float(np.max(np.abs(tau))) if tau.size else 0.0
+        peak = float(np.nanmax(np.abs(tau))) if tau.size else 0.0
         a.axhspan(-guideline * peak, guideline * peak, color="tab:red", alpha=0.12, lw=0,
                   label=f"±{100 * guideline:.0f} % of peak moment (reserve guideline)")
         a.plot(x, tau, color="k", lw=1.8, label="inverse dynamics")
         a.plot(x, mm, color=PHASE1_COLOR, ls="--", lw=1.4, label="muscles Σ R·F")
         a.plot(x, res, color=CLASSICAL_COLOR, lw=1.2, label="reserve")
-        pr = float(np.max(np.abs(res))) if res.size else 0.0
+        pr = float(np.nanmax(np.abs(res))) if res.size else 0.0
         a.set_title(f"{d}\nreserve peak {pr:.2g} N·m ({100 * pr / peak if peak else 0:.2g} % of peak)", fontsize=8.5)
         decorate(a, tl, labels=i < ncols, xlabel=ax is not None or is_bottom(i, len(dofs), ncols))
         if i % ncols == 0:
             a.set_ylabel("moment (N·m)")
     handles, labels = axes[0].get_legend_handles_labels()
     if ax is None:
-        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=4, fontsize=8, frameon=False)
+        top_legend(fig, handles, labels, title_in=0.45)
     else:
         ax.legend(fontsize=7).set_zorder(10)
     return fig
@@ -296,7 +328,7 @@ def plot_activation_heatmap(result: Result, muscles: Sequence[str] | None = None
     tl = _timeline(result, timeline)
     ms = list(muscles) if muscles is not None else side_muscles(result, tl.side)
     cols = [result.muscle_index(m) for m in ms]
-    xs, V = tl.resample(np.nan_to_num(getattr(result, quantity)[:, cols]), n=201)
+    xs, V = tl.resample(np.nan_to_num(getattr(result, quantity)[:, cols]), n=CYCLE_POINTS if tl.is_cycle else 201)
     fig = new_figure(fig, (9.0, 0.15 * len(ms) + 1.8), nrows=2, left=1.1, right=0.3, top=0.35, bottom=0.55,
                      hspace=0.08)
     strip, hm = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [0.35, max(4.0, 0.15 * len(ms) * 4)]})
@@ -376,7 +408,8 @@ def plot_gait_events(result: Result, *, timeline: GaitTimeline | None = None, fi
     grf = result.extras.get("grf_vertical") if result.extras else None
     if grf is None:
         raise PhysinvInputError(f"result {result.name!r} has no vertical GRF (extras['grf_vertical']); import the "
-                                "trial with --external-loads to detect gait events")
+                                "trial with " + hint(python="import_trial(..., external_loads=XML)",
+                                                     cli="--external-loads XML") + " to detect gait events")
     tl = _timeline(result, timeline)
     G = np.asarray(grf, float).reshape(result.time.size, -1)
     mass = (result.provenance or {}).get("body_mass_kg")

@@ -12,7 +12,14 @@ from typing import Any, Callable
 
 import numpy as np
 
-from physinv.analysis.diagnostics import RESERVE_GUIDELINE, is_reserve, is_residual
+from physinv.analysis.diagnostics import (
+    RESERVE_FLOOR_FRACTION,
+    RESERVE_FLOOR_NM,
+    RESERVE_GUIDELINE,
+    is_reserve,
+    is_residual,
+    reserve_floor_nm,
+)
 from physinv.analysis.trial import TrialAnalysis
 from physinv.report import plots
 from physinv.report.gait_axes import caption as axis_caption
@@ -20,6 +27,7 @@ from physinv.report.markup import badge, esc, figure, fmt, table
 from physinv.result import Result
 
 JOINT_REACTIONS_FILE = "joint_reactions.csv"
+JOINT_REACTIONS_ERROR_FILE = "joint_reactions_error.txt"
 RANDOM_STARTS_FILE = "random_starts.json"
 
 
@@ -220,9 +228,18 @@ def moments_section(ctx: ReportContext) -> str:
     a, r = ctx.analysis, ctx.result
     rows, classes = [], []
     for x in a.reserves:
+        if not x.checked:
+            continue
         rows.append([x.dof, ", ".join(x.actuators) or "(none)", fmt(x.peak_reserve, ".3g"), fmt(x.peak_moment, ".1f"),
                      fmt(100 * x.ratio, ".2g"), "yes" if x.passes else "NO"])
         classes.append(["", "", "", "", "", "pass" if x.passes else "fail"])
+    skipped = a.reserves_unchecked
+    floor = reserve_floor_nm([x.peak_moment for x in a.reserves])
+    listed = ", ".join(f"{x.dof} (reserve {fmt(x.peak_reserve, '.2g')} N·m, moment {fmt(x.peak_moment, '.2g')} N·m)"
+                       for x in skipped)
+    skipped_p = (f"<p class='muted'>Not checked, peak net moment below the {fmt(floor, '.3g')} N·m floor (max of "
+                 f"{RESERVE_FLOOR_NM:g} N·m and {100 * RESERVE_FLOOR_FRACTION:g} % of the largest peak moment; a "
+                 f"ratio to such a moment says nothing): {esc(listed)}.</p>") if skipped else ""
     tab = table(["dof", "reserve actuator", "peak |reserve| (N·m)", "peak |net moment| (N·m)", "reserve / peak (%)",
                  f"within {100 * RESERVE_GUIDELINE:.0f} %"], rows, numeric=(2, 3, 4), cell_classes=classes)
     other = []
@@ -246,7 +263,7 @@ def moments_section(ctx: ReportContext) -> str:
                "strength, the kinematics and the inverse dynamics.")
     return (f'<section id="moments"><h2>Joint moments and reserves</h2><p>Guideline (Hicks et al. 2015): on every '
             f"muscle-driven dof the peak reserve moment stays below {100 * RESERVE_GUIDELINE:.0f} % of the peak net "
-            f"joint moment. {verdict}</p>{tab}{other_tab}{fig}</section>")
+            f"joint moment. {verdict}</p>{tab}{skipped_p}{other_tab}{fig}</section>")
 
 
 # ----------------------------------------------------------------------------- joint contact (hook)
@@ -255,8 +272,14 @@ def contact_section(ctx: ReportContext) -> str:
     ``--joint-loads``: physinv.io.opensim.joint_reactions), else how to compute them."""
     path = ctx.out_dir / JOINT_REACTIONS_FILE if ctx.out_dir is not None else None
     if path is None or not path.is_file():
+        err = ctx.out_dir / JOINT_REACTIONS_ERROR_FILE if ctx.out_dir is not None else None
+        if err is not None and err.is_file():
+            return ('<section id="contact"><h2>Joint contact forces</h2><p class="error"><b>The joint-load '
+                    f"computation failed:</b></p><pre>{esc(err.read_text(errors='replace'))}</pre></section>")
+        demo = str(ctx.summary.get("trial", "")).startswith("embedded default")
+        cmd = "physinv demo --joint-loads" if demo else f"physinv joint-loads {ctx.out_dir or 'OUTDIR'}"
         return ('<section id="contact"><h2>Joint contact forces</h2><p>Not computed (needs OpenSim: '
-                "<code>physinv run --joint-loads</code>).</p></section>")
+                f"<code>{esc(cmd)}</code>).</p></section>")
     from physinv.errors import PhysinvInputError
     from physinv.io.opensim.joint_reactions import IN_VIVO_KNEE_PEAK_BW, JointReactionResult
 
@@ -276,7 +299,7 @@ def contact_section(ctx: ReportContext) -> str:
     joints = [j for j in jr.joints if j.lower().endswith("_" + side)] or list(jr.joints)
 
     def draw(f: Any) -> None:
-        from physinv.report.gait_axes import decorate, grid, new_figure
+        from physinv.report.gait_axes import decorate, grid, new_figure, top_legend
 
         n = len(joints)
         new_figure(f, (3.6 * min(n, 3), 2.9 * int(np.ceil(n / 3)) + 0.6), nrows=int(np.ceil(n / 3)), ncols=min(n, 3),
@@ -300,8 +323,7 @@ def contact_section(ctx: ReportContext) -> str:
         for a in axes:
             for h, lab in zip(*a.get_legend_handles_labels()):
                 handles.setdefault(lab, h)
-        f.legend(list(handles.values()), list(handles), loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=3,
-                 fontsize=8, frameon=False)
+        top_legend(f, list(handles.values()), list(handles), title_in=0.3)
 
     fig = _figure(draw, "joint contact forces", "Resultant joint reaction (contact) force in body weights "
                   f"(OpenSim JointReaction, from {esc(path.name)}; body mass {jr.body_mass_kg:.4g} kg) for the "
@@ -309,6 +331,15 @@ def contact_section(ctx: ReportContext) -> str:
     return (f'<section id="contact"><h2>Joint contact forces</h2><p>Instrumented knee implants measure 1.8–3.0 BW '
             "peak knee contact force in walking; effort-minimizing estimates are known to over-predict it.</p>"
             f"{tab}{fig}</section>")
+
+
+def record_joint_loads_error(out_dir: Path, exc: BaseException) -> Path:
+    """Keep a failed joint-load computation's message in the run folder: the report shows it
+    (:func:`contact_section`; a joint_reactions.csv written later takes precedence)."""
+    from physinv.atomic import atomic_write
+
+    text = f"{type(exc).__name__}: {exc}\n"
+    return atomic_write(Path(out_dir) / JOINT_REACTIONS_ERROR_FILE, lambda f: f.write(text.encode("utf-8")))
 
 
 # ----------------------------------------------------------------------------- random starts
@@ -406,6 +437,15 @@ def provenance_section(ctx: ReportContext) -> str:
     folder = f"<p class='muted'>Output folder: {esc(ctx.out_dir)}</p>" if ctx.out_dir else ""
     return (f'<section id="provenance"><h2>Provenance</h2>{facts_tab}{inputs}{notes}<h3>Versions</h3>{vers}{folder}'
             "</section>")
+
+
+def failed_section(section: Callable[[ReportContext], str], exc: BaseException) -> str:
+    """What a section that raised shows instead: its name and the error (the rest of the report stands)."""
+    key = getattr(section, "__name__", "section").replace("_section", "")
+    name = key.replace("_", " ")
+    return (f'<section id="{esc(key)}-failed"><h2>{esc(name.capitalize())}</h2><p class="error"><b>This section '
+            f"could not be drawn</b> ({esc(type(exc).__name__)}): {esc(exc)}</p><p class='muted'>The other sections "
+            "are unaffected; please report this with the run folder.</p></section>")
 
 
 SECTIONS: tuple[Callable[[ReportContext], str], ...] = (

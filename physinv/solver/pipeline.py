@@ -281,4 +281,5 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
                                               "muscle_map": {k: list(v) for k, v in problem.emg.muscle_map.items()}},
         extras={k: np.asarray(v) for k, v in problem.extras.items()},
         provenance=dict(problem.provenance),
+        mean_moment_arms=np.asarray(R, float).mean(axis=0).T,
     )

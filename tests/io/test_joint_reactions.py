@@ -132,6 +132,7 @@ def demo_run(tmp_path_factory):
 def test_demo_knee_contact_force_peaks(demo_run):
     out, _ = demo_run
     doc = json.loads((out / JSON_FILE).read_text())
+    assert doc["joints"] == list(JOINTS)  # the default: found by the coordinates they carry
     assert set(doc["methods"]) == {"physiological", "classical"}
     for m in ("physiological", "classical"):
         knee = doc["peaks_bw"][m]["walker_knee_r"]

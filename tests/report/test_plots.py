@@ -28,7 +28,7 @@ def _close_figures():
 
 
 def test_every_kind_draws_on_the_gait_cycle_axis_with_stance_marked(gait_result):
-    expected_axes = {"excitation": 1, "activation": 1, "force": 1, "emg": 2, "classical": 3, "moments": 4,
+    expected_axes = {"excitation": 1, "activation": 1, "force": 1, "emg": 2, "classical": 6, "moments": 4,
                      "heatmap": 3, "identification": 2, "gait": 1}
     assert set(expected_axes) == set(plots.PLOT_KINDS)
     for kind, n in expected_axes.items():

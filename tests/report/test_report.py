@@ -42,7 +42,7 @@ def test_demo_report_is_self_contained_with_all_sections_and_figures(demo_run):
         assert img["src"].startswith("data:image/png;base64,") and img["alt"]
         w, h = _png_size(img["src"])
         assert w >= 600 and h >= 250
-    assert "Not computed (needs OpenSim: <code>physinv run --joint-loads</code>)" in text
+    assert "Not computed (needs OpenSim: <code>physinv demo --joint-loads</code>)" in text
 
 
 @pytest.mark.slow

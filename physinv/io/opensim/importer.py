@@ -34,10 +34,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from physinv.errors import OpenSimUnavailableError, PhysinvInputError
+from physinv.hints import hint
 from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
 from physinv.io.grf import read_external_loads, vertical_grf
 from physinv.atomic import atomic_write
 from physinv.io.sto import PhysinvDataWarning, detect_degrees_mislabelled, read_table, write_table
+from physinv.text import span
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
            "save_bundle", "OUTPUT_KEYS"]
@@ -205,7 +207,7 @@ def _check_cover(t: np.ndarray, grid: np.ndarray, what: str, where) -> None:
     if grid[0] < t[0] - _TOL or grid[-1] > t[-1] + _TOL:
         raise PhysinvInputError(
             f"the grid {float(grid[0])!r}..{float(grid[-1])!r} s leaves the {what} time range {float(t[0])!r}..{float(t[-1])!r} s of "
-            f"{where}; cut time_range to the data")
+            f"{where}; cut " + hint(python="time_range", cli="--t0/--t1") + " to the data")
 
 
 def _tail(path: Path, n: int = 15) -> str:
@@ -374,7 +376,8 @@ def import_trial(
         k, j = np.argwhere(~np.isfinite(sub))[0]
         raise PhysinvInputError(
             f"{coords_p}: kinematics column {kin.columns[j]!r} is NaN/inf at time {float(kin.time[rows][k])!r} s "
-            f"(within the {window[0]:g}..{window[1]:g} s used); fill the gap or cut time_range")
+            f"(within the {window[0]:g}..{window[1]:g} s used); fill the gap or cut "
+            + hint(python="time_range", cli="--t0/--t1"))
 
     # ---- GRF and EMG on the grid (before the slow part: fail fast)
     grf_v = np.zeros((g.size, 0))
@@ -523,8 +526,8 @@ def _report_assembly(msgs: list[str], info: dict, res: dict, coords_p: Path) -> 
             _warn(msgs, depth=1, msg=(
                 f"{coords_p.name}: column {c['column']!r} (coupled coordinate {n!r}) was replaced by the value "
                 f"recomputed from {ind!r} when assembling the model: max change {d:.4g} (file "
-                f"{c['file_min']:.4g}..{c['file_max']:.4g}, assembled {c['assembled_min']:.4g}.."
-                f"{c['assembled_max']:.4g})"
+                f"{span(c['file_min'], c['file_max'], sig=4)}, assembled "
+                f"{span(c['assembled_min'], c['assembled_max'], sig=4)})"
                 + (". The file's values look like degrees although inDegrees=no (known defect of "
                    "moco3dwalking/coordinates.sto); tools that do not assemble get wrong pelvis moments."
                    if looks_deg else ".")))
@@ -556,8 +559,10 @@ def _report_actuation(msgs: list[str], res: dict, root_coordinates: Sequence[str
         res_k = [k for k, c in enumerate(acoord) if c == n and areserve[k]]
         have = (f"only a reserve actuator of {float(aforce[res_k[0]]):g} {unit}, which would then dominate the "
                 "objective" if res_k else "no actuator, so the problem is infeasible there")
-        fix = ("It is a root (ground) dof: add residual actuators (model_processing='mocoinverse' adds them, "
-               "see residuals=)." if n in root_coordinates else
-               f"Add a torque actuator, e.g. extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)].")
+        fix = ("It is a root (ground) dof: add residual actuators ("
+               + hint(python="model_processing='mocoinverse' adds them, see residuals=",
+                      cli="--model-processing mocoinverse adds them") + ")." if n in root_coordinates else
+               "Add a torque actuator, e.g. " + hint(python=f"extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)]",
+                                                     cli=f"--coordinate-actuator {n}:100:-1:1") + ".")
         _warn(msgs, depth=1, msg=f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
                                  f"{have}. {fix}")

@@ -58,13 +58,15 @@ from physinv.errors import OpenSimUnavailableError, PhysinvInputError
 from physinv.io.opensim.importer import _file, _sha256, opensim_available, run_worker
 from physinv.atomic import atomic_write
 from physinv.io.sto import PhysinvDataWarning, write_table
+from physinv.text import distinct
 
 __all__ = ["joint_reactions", "joint_reactions_for_run", "forces_from_run", "resolve_run_inputs",
            "JointReactionResult", "write_joint_reactions", "plot_joint_reactions", "DEFAULT_JOINTS",
            "STANDARD_GRAVITY", "CSV_FILE", "JSON_FILE", "PNG_FILE"]
 
-#: hip, knee and ankle of both legs in the Rajagopal-family models (moco3dwalking)
-DEFAULT_JOINTS = ("hip_r", "walker_knee_r", "ankle_r", "hip_l", "walker_knee_l", "ankle_l")
+DEFAULT_JOINTS = ("auto",)
+"""``("auto",)``: the model's hip, knee and ankle joints of both sides, found by the coordinates they carry
+(hip_flexion_r, knee_angle_r, ankle_angle_r, ...: walker_knee_r in Rajagopal models, knee_r in gait2392)."""
 STANDARD_GRAVITY = 9.80665  # m/s², OpenSim's default gravity; BW = N / (mass · g)
 CSV_FILE, JSON_FILE, PNG_FILE = "joint_reactions.csv", "joint_reactions.json", "joint_reactions.png"
 #: peak knee contact force measured with instrumented implants in walking (docs/PEERS.md), BW
@@ -468,7 +470,8 @@ def joint_reactions(
     model_processing, residuals, reserves_optimal_force, extra_coordinate_actuators, lowpass_hz,
         kinematics_window : as `import_trial` (defaults: a run's provenance, else 'mocoinverse',
         (250, 50, 1), 1.0, none, none, the forces' range ± 0.5 s).
-    joints : joint names of the model (default `DEFAULT_JOINTS`).
+    joints : joint names of the model, or ``("auto",)`` (default, `DEFAULT_JOINTS`): its hip, knee and
+        ankle joints, found in the worker by the coordinates they carry.
     express_in : frame of the components: 'child' (default), 'parent', 'ground' or a frame/body name;
         one for all joints or one per joint.
     apply_on : 'child' (default) or 'parent': the body the reported reaction acts on.
@@ -580,8 +583,8 @@ def joint_reactions(
         window = (t_lo - 0.5, t_hi + 0.5)  # the importer's default padding (clipped to the file by the worker)
     window = [float(window[0]), float(window[1])]
     if t_lo < window[0] - 1e-9 or t_hi > window[1] + 1e-9:
-        raise PhysinvInputError(f"the forces cover {t_lo:g}..{t_hi:g} s, outside the kinematics window "
-                                f"{window[0]:g}..{window[1]:g} s")
+        (a, c), (b, d) = distinct(t_lo, window[0], 6), distinct(t_hi, window[1], 6)
+        raise PhysinvInputError(f"the forces cover {a}..{b} s, outside the kinematics window {c}..{d} s")
 
     joints = [str(j) for j in joints]
     if not joints or len(set(joints)) != len(joints):
@@ -590,6 +593,9 @@ def joint_reactions(
     on = [apply_on] if isinstance(apply_on, str) else [str(x) for x in apply_on]
     if any(o.lower() not in ("child", "parent") for o in on):
         raise PhysinvInputError(f"apply_on must be 'child' or 'parent' (one, or one per joint), got {apply_on!r}")
+    if joints == ["auto"] and (len(ex) > 1 or len(on) > 1):
+        raise PhysinvInputError("joints='auto' takes one express_in and one apply_on for all joints; name the joints "
+                                "to give one per joint")
     for what, v in (("express_in", ex), ("apply_on", on)):
         if len(v) not in (1, len(joints)):
             raise PhysinvInputError(f"{what}: give one value or one per joint ({len(joints)}), got {len(v)}")

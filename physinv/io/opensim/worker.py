@@ -1,4 +1,5 @@
-"""OpenSim side of the importer: the ONLY physinv module that imports ``opensim``.
+"""OpenSim side of the importer: with :mod:`~physinv.io.opensim.ik_worker` (C3D inverse kinematics,
+request kind ``"inverse_kinematics"``), the only physinv modules that import ``opensim``.
 
 Run as ``python -m physinv.io.opensim.worker request.json`` by `physinv.io.opensim.importer`, in a
 process started with a clean environment (``opensim`` cannot share a process with ``casadi``).
@@ -171,7 +172,9 @@ def _uniform(osim, kin, where: str, warns: list):
             out.addTableMetaDataString(key, kin.getTableMetaDataAsString(key))
         except Exception:  # non-string metadata is not needed downstream
             pass
-    warns.append(f"{where}: time stamps are not uniform (steps {d.min():.3g}..{d.max():.3g} s); resampled "
+    from physinv.text import span
+
+    warns.append(f"{where}: time stamps are not uniform (steps {span(d.min(), d.max(), unit='s')}); resampled "
                  f"linearly to a uniform {dt:.6g} s step before low-pass filtering (OpenSim's filter would "
                  "resample at the smallest step).")
     return out
@@ -648,6 +651,33 @@ def _couplers(osim, model, strict: bool = False):
     return out
 
 
+GAIT_JOINT_COORDINATES = (("hip_flexion", "hip"), ("knee_angle", "knee"), ("ankle_angle", "ankle"))
+
+
+def _gait_joints(jset, model_path: str) -> tuple:
+    """(joints, missing): the hip, knee and ankle joints of each side (right first), the joints carrying
+    the coordinates hip_flexion_<s>, knee_angle_<s> (not a coupled _beta) and ankle_angle_<s>,
+    whatever their names; and the ones the model lacks."""
+    carried = {}
+    for i in range(jset.getSize()):
+        j = jset.get(i)
+        carried[j.getName()] = [j.get_coordinates(k).getName() for k in range(j.numCoordinates())]
+    out, missing = [], []
+    for side in ("r", "l"):
+        for stem, what in GAIT_JOINT_COORDINATES:
+            hit = [jn for jn, cs in carried.items()
+                   if any(c.startswith(stem) and c.endswith("_" + side) and "beta" not in c for c in cs)]
+            if hit:
+                out.append(hit[0])
+            else:
+                missing.append(f"{what} ({stem}_{side})")
+    if not out:
+        raise WorkerInputError(f"model {model_path} has no joint carrying hip_flexion_r/l, knee_angle_r/l or "
+                               f"ankle_angle_r/l; give the joints (--joints J1,J2,...). Its joints and coordinates: "
+                               f"{carried}")
+    return out, missing
+
+
 def run_joint_reactions(req: dict) -> dict:
     """AnalyzeTool + JointReaction for each force set of ``req["methods"]`` (see the section comment)."""
     import opensim as osim
@@ -666,6 +696,10 @@ def run_joint_reactions(req: dict) -> dict:
     jset = model.getJointSet()
     jnames = [jset.get(i).getName() for i in range(jset.getSize())]
     joints = list(req["joints"])
+    if joints == ["auto"]:
+        joints, missing = _gait_joints(jset, req["model"])  # the result's table names the joints found
+        if missing:
+            warns.append(f"model {req['model']} has no joint carrying {', '.join(missing)}: not analysed")
     bad = [j for j in joints if j not in jnames]
     if bad:
         raise WorkerInputError(f"joint(s) {bad} are not in model {req['model']}; its joints are {jnames}")
@@ -843,8 +877,18 @@ def main(argv: list[str]) -> int:
             arrays = run(req)
         elif kind == "joint_reactions":
             arrays = run_joint_reactions(req)
+        elif kind == "inverse_kinematics":
+            import opensim as osim
+
+            from physinv.io.opensim.ik_worker import run_inverse_kinematics
+
+            try:
+                arrays = run_inverse_kinematics(osim, req)
+            except ValueError as e:
+                raise WorkerInputError(str(e)) from None
         else:
-            raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import' or 'joint_reactions')")
+            raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import', 'joint_reactions' or "
+                                   "'inverse_kinematics')")
         _atomic_savez(req["output"], arrays)
         _atomic_json(status, {"ok": True, "output": req["output"]})
         return 0
