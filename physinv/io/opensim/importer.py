@@ -40,6 +40,8 @@ from physinv.io.grf import read_external_loads, vertical_grf
 from physinv.atomic import atomic_write
 from physinv.io.sto import PhysinvDataWarning, detect_degrees_mislabelled, read_table, write_table
 from physinv.text import span
+from physinv.io.opensim import cache as model_cache
+from physinv.io.opensim.constraints import ASSEMBLY_MODES
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
            "save_bundle", "OUTPUT_KEYS"]
@@ -263,6 +265,30 @@ def _warn(msgs: list[str], msg: str, depth: int = 0) -> None:
     warnings.warn(msg, PhysinvDataWarning, stacklevel=3 + depth)
 
 
+def opensim_version() -> str | None:
+    """The installed opensim package's version (read from its metadata, without importing it)."""
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("opensim")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+#: request entries that change the processed model (and so the per-model cache key)
+MODEL_OPTIONS = ("model_processing", "residuals", "reserves_optimal_force", "extra_coordinate_actuators")
+
+
+def _cache_request(cache, model_p: Path, fbp_p: Path | None, req: Mapping[str, Any]) -> dict:
+    """cache_root / cache_key / cache_entry / cache_desc entries of the worker request ({} when off)."""
+    root = model_cache.cache_root() if cache is True else (Path(cache).expanduser() if cache else None)
+    if root is None:
+        return {}
+    key, desc = model_cache.model_key(model_p, {k: req[k] for k in MODEL_OPTIONS}, opensim_version() or "?", fbp_p)
+    return dict(cache_root=str(root), cache_key=key, cache_entry=str(model_cache.entry_path(root, key)),
+                cache_desc=desc)
+
+
 # ----------------------------------------------------------------------------- main entry
 def import_trial(
     model: str | os.PathLike,
@@ -285,6 +311,8 @@ def import_trial(
     output: str | os.PathLike | None = None,
     timeout_s: float = 1800.0,
     keep_workdir: str | os.PathLike | None = None,
+    assembly: str = "auto",
+    cache: bool | str | os.PathLike = True,
 ) -> dict[str, np.ndarray]:
     """Model + kinematics (+ GRF, EMG) -> the arrays of a muscle-redundancy problem on a time grid.
 
@@ -321,6 +349,14 @@ def import_trial(
     output : also write the arrays there (npz, atomically). Nothing is written on error.
     timeout_s : limit for the OpenSim worker process.
     keep_workdir : keep the worker's files (request, log, ID model/setup/output) in this folder.
+    assembly : how the kinematics are made consistent with the model's constraints: ``"auto"``
+        (default) computes coupled coordinates from their coupler functions when the only
+        constraints are simple couplers (exact, ~1 ms), else runs OpenSim's assembler row by row;
+        ``"opensim"`` always assembles, as MocoInverse and the reference bundles do (bit-identical to
+        them; ~10 ms a row). The assembler stops at its tolerance (~2e-9 rad), which the 1 kHz
+        splines turn into up to ~0.1 N of tau_id on moco3dwalking; see `physinv.io.opensim.constraints`.
+    cache : per-model cache (`physinv.io.opensim.cache`): True = the default folder
+        (``$PHYSINV_CACHE``, else ``~/.cache/physinv``), a folder, or False (off).
 
     Returns
     -------
@@ -358,6 +394,8 @@ def import_trial(
     if not float(reserves_optimal_force) > 0:
         raise PhysinvInputError(f"reserves_optimal_force must be > 0, got {reserves_optimal_force!r}")
     specs = [_as_spec(x) for x in (extra_coordinate_actuators or [])]
+    if assembly not in ASSEMBLY_MODES:
+        raise PhysinvInputError(f"assembly must be one of {ASSEMBLY_MODES}, got {assembly!r}")
 
     # ---- kinematics: time range, grid, NaN within the window used
     kin = read_table(coords_p, allow_nonfinite=True)
@@ -430,9 +468,10 @@ def import_trial(
             extra_coordinate_actuators=[s.as_request() for s in specs],
             lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
             kinematics_window=None if kinematics_padding is None else list(window),
-            grid=[float(x) for x in g], workdir=str(wd),
+            grid=[float(x) for x in g], workdir=str(wd), assembly=assembly,
             output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
         )
+        req.update(_cache_request(cache, model_p, fbp_p, req))
         worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd,
                               task=f"import the trial (model {model_p.name}, coordinates {coords_p.name})")
         with np.load(req["output"], allow_pickle=False) as z:
@@ -499,7 +538,9 @@ def import_trial(
                       lowpass_hz=lowpass_hz, kinematics_window=list(window),
                       kinematics_cleaned_copy=bool(kin.n_dropped),
                       kinematics_padding=kinematics_padding, emg_map=dict(emg_map or {}), emg_side=emg_side,
-                      welded_joints=info.get("welded_joints", []),
+                      welded_joints=info.get("welded_joints", []), assembly=assembly,
+                      assembly_method=info.get("assembly"), model_cache=info.get("cache"),
+                      muscle_paths=info.get("paths"),
                       inverse_dynamics="OpenSim InverseDynamicsTool, actuators excluded, no filter on the "
                                        "(already filtered if lowpass_hz) assembled kinematics, linear "
                                        "interpolation onto the grid; coupled coordinates folded"),

@@ -35,6 +35,11 @@ import traceback
 
 import numpy as np
 
+from physinv.io.opensim import cache, paths, polynomial_paths
+from physinv.io.opensim.constraints import assemble_rows
+from physinv.io.opensim.constraints import coord_of_label as _coord_of_label
+from physinv.io.opensim.constraints import table_to_numpy as _table_to_numpy
+
 PARAMS = ["max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal",
           "max_contraction_velocity", "activation_time_constant", "deactivation_time_constant",
           "tendon_strain_at_one_norm_force", "passive_fiber_strain_at_one_norm_force",
@@ -117,38 +122,6 @@ def _build_model(osim, req, info):
     return mp.process()
 
 
-def _table_to_numpy(table):
-    t = np.array(table.getIndependentColumn(), dtype=float)
-    labels = list(table.getColumnLabels())
-    X = np.empty((len(t), len(labels)))
-    for j, lab in enumerate(labels):
-        col = table.getDependentColumn(lab)
-        X[:, j] = [col[i] for i in range(col.size())]
-    return t, labels, X
-
-
-def _coord_of_label(label: str) -> str:
-    m = re.match(r"^/?(?:.*/)?([^/]+)/value$", label)
-    return m.group(1) if (m and "/" in label) else label
-
-
-def _assemble(osim, model, kin, coords_all):
-    """``StatesTrajectory.createFromStatesTable(model, kin, True, True, True)`` -> (t [N], q [N, Ja]).
-
-    As MocoInverse and the reference export: each row's coordinates are set and the model is
-    assembled, so dependent (coupled) coordinates are recomputed from the independent ones.
-    (~15 ms per row for the 3-D model. Splitting the rows over processes was tried: it changes q
-    by ~1e-16 because the assembler carries state from row to row, which the quintic splines
-    amplify to ~2e-3 N·m in tau_id; so it stays serial.)
-    """
-    st = osim.StatesTrajectory.createFromStatesTable(model, kin, True, True, True)
-    tab = st.exportToTable(model)
-    t = np.array(tab.getIndependentColumn(), dtype=float)
-    q = np.column_stack([tab.getDependentColumn(c.getAbsolutePathString() + "/value").to_numpy()
-                         for c in coords_all]) if coords_all else np.zeros((t.size, 0))
-    return t, q
-
-
 def _uniform(osim, kin, where: str, warns: list):
     """The table on a uniform grid (median step, linear interpolation) if it is not uniform.
 
@@ -180,19 +153,49 @@ def _uniform(osim, kin, where: str, warns: list):
     return out
 
 
+def _model_for_request(osim, req, info, timings):
+    """(model, state, cached meta or None): the processed model from the per-model cache entry when
+    it exists, else built (`_build_model`)."""
+    tic = time.perf_counter()
+    entry = req.get("cache_entry")
+    meta = None
+    if entry and cache.is_complete(entry):
+        with open(os.path.join(entry, "meta.json")) as f:
+            meta = json.load(f)
+        model = osim.Model(os.path.join(entry, "model.osim"))
+        info.update(meta.get("build_info", {}))
+        info["cache"] = dict(status="hit", entry=entry)
+    else:
+        model = _build_model(osim, req, info)
+        info["cache"] = dict(status="miss" if entry else "off", entry=entry)
+    state = model.initSystem()
+    timings["build_model"] = time.perf_counter() - tic
+    return model, state, meta
+
+
+def _store_in_cache(osim, req, model, meta, info) -> None:
+    """Write the cache entry (atomically; a concurrent writer's equal entry wins)."""
+    def fill(tmp):
+        model.printToXML(os.path.join(tmp, "model.osim"))
+        _atomic_json(os.path.join(tmp, "meta.json"), meta)
+
+    try:
+        _, written = cache.write_entry(req["cache_root"], req["cache_key"], fill)
+        info["cache"]["written"] = written
+    except OSError as e:  # a read-only or full cache must not fail the import
+        info["cache"]["error"] = f"could not write the cache entry: {e}"
+
+
 def run(req: dict) -> dict:
     import opensim as osim
 
     osim.Logger.setLevelString(req.get("log_level", "error"))
     timings, info, warns = {}, {}, []
-    tic = time.perf_counter()
-    model = _build_model(osim, req, info)
-    state = model.initSystem()
-    timings["build_model"] = time.perf_counter() - tic
+    model, state, meta = _model_for_request(osim, req, info, timings)
     grid = np.asarray(req["grid"], dtype=float)
     NT = grid.size
 
-    # ---------------- kinematics: processed + assembled, as MocoInverse / export_bundle.py
+    # ---------------- kinematics: processed, then made consistent with the constraints
     tic = time.perf_counter()
     kin = osim.TableProcessor(req["coordinates"]).processAndConvertToRadians(model)
     if req.get("lowpass_hz"):
@@ -218,7 +221,10 @@ def run(req: dict) -> dict:
     if missing:
         warns.append(f"{req['coordinates']}: no column for free coordinate(s) {missing}; they are held at "
                      "their default values. Check the column names against the model.")
-    tk, qk = _assemble(osim, model, kin, coords_all)
+    try:
+        tk, qk, info["assembly"] = assemble_rows(osim, model, state, kin, coords_all, req.get("assembly", "auto"))
+    except ValueError as e:
+        raise WorkerInputError(f"{req['model']}: {e}") from None
     timings["assemble"] = time.perf_counter() - tic
     # how much assembly changed each file column (reports mislabelled dependent coordinates)
     _, _, Xk = _table_to_numpy(kin)
@@ -232,6 +238,7 @@ def run(req: dict) -> dict:
                             file_min=float(np.min(xf)), file_max=float(np.max(xf)),
                             assembled_min=float(np.min(qk[:, j])), assembled_max=float(np.max(qk[:, j]))))
     info["assembly_changes"] = changed
+    del Xk
 
     tic = time.perf_counter()
     Q, QD, QDD = _splined(osim, all_paths, tk, qk, grid)
@@ -242,13 +249,36 @@ def run(req: dict) -> dict:
     coord_types = [mtype[j] for j in free]
     timings["splines"] = time.perf_counter() - tic
 
+    model_couplers = _couplers(osim, model, strict=True)
     couplers = []
-    for cpl in _couplers(osim, model, strict=True):
+    for cpl in model_couplers:
         ji = all_names.index(cpl["independent"])
         dd = np.array([cpl["fn"](float(Q[i, ji])) for i in range(NT)])
         couplers.append(dict(dependent=cpl["dependent"], independent=cpl["independent"], ddep_dind=dd))
 
-    # ---------------- muscles
+    # ---------------- muscle paths: per model (cached), then per frame
+    tic = time.perf_counter()
+    if meta is None:
+        # check poses: the model's default pose and two of the trial's frames
+        poses = np.vstack([[c.getDefaultValue() for c in coords_all], Q[[NT // 3, (2 * NT) // 3]]])
+        geometric = None
+        if req.get("function_based_paths"):
+            gmodel = osim.Model(req["model"])
+            geometric = (gmodel, gmodel.initSystem())
+        meta = dict(paths.analyse_paths(osim, model, state, coords_all, free, model_couplers, poses, geometric),
+                    build_info={k: info[k] for k in ("welded_joints",) if k in info}, key=req.get("cache_desc"),
+                    created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+        timings["analyse_paths"] = time.perf_counter() - tic
+        if req.get("cache_entry"):
+            _store_in_cache(osim, req, model, meta, info)
+    spanning = paths.spanning_from_meta(meta, coord_names)
+    for m, c, r in spanning.added_numerically:
+        warns.append(f"muscle {m!r}: moment arm {r:.3g} m about coordinate {c!r}, which its path's bodies do not "
+                     "span (a path defect?); kept, as OpenSim's computeMomentArm gives it")
+    info["paths"] = {k: meta.get(k) for k in ("polynomial_vs_opensim", "fit_vs_geometric")}
+    info["paths"]["moment_arms"] = sorted(set(spanning.method))
+    info["paths"]["max_velocity_vs_computeMomentArm_m"] = spanning.max_velocity_vs_cma_m
+    info["paths"]["n_spanned"] = int(sum(len(c) for c in spanning.coords))
     tic = time.perf_counter()
     muscles = model.getMuscles()
     M = muscles.getSize()
@@ -286,38 +316,38 @@ def run(req: dict) -> dict:
             par["fiber_damping"][i] = d.get_fiber_damping()
             par["default_activation"][i] = d.get_default_activation()
             flags["ignore_passive_fiber_force"][i] = bool(d.get_ignore_passive_fiber_force())
-    LMT, VMT = np.zeros((NT, M)), np.zeros((NT, M))
-    R = np.zeros((NT, M, len(free)))
     LMN, VMN, COSA = np.zeros((NT, M)), np.zeros((NT, M)), np.zeros((NT, M))
     FL, FV, FP = np.zeros((NT, M)), np.zeros((NT, M)), np.zeros((NT, M))
-    for i in range(M):
-        if dgf[i] is not None:
-            dgf[i].setActivation(state, 1.0)
-    for it, t in enumerate(grid):
-        state.setTime(float(t))
-        for j, c in enumerate(coords_all):
-            c.setValue(state, Q[it, j], False)
-            c.setSpeedValue(state, QD[it, j])
-        model.realizeVelocity(state)
-        for i in range(M):
-            mu = muscles.get(i)
-            LMT[it, i] = mu.getLength(state)
-            VMT[it, i] = mu.getLengtheningSpeed(state)
-            for jj, j in enumerate(free):
-                R[it, i, jj] = mu.computeMomentArm(state, coords_all[j])
+    use_dgf = [(i, d) for i, d in enumerate(dgf) if d is not None]
+    for i, d in use_dgf:
+        d.setActivation(state, 1.0)
+
+    def fiber_quantities(it):  # the model is realized to Velocity at frame it
         model.realizeDynamics(state)
-        for i in range(M):
-            d = dgf[i]
-            if d is None:  # other muscle models: their fiber state is not defined by q alone
-                continue
+        for i, d in use_dgf:
             LMN[it, i] = d.getNormalizedFiberLength(state)
             VMN[it, i] = d.getNormalizedFiberVelocity(state)
             COSA[it, i] = d.getCosPennationAngle(state)
             FL[it, i] = d.getActiveForceLengthMultiplier(state)
             FV[it, i] = d.getForceVelocityMultiplier(state)
             FP[it, i] = d.getPassiveForceMultiplier(state)
+
+    evaluator = paths.PathEvaluator(osim, model, state, coords_all, free, model_couplers)
+    if meta.get("polynomials") is not None:
+        # polynomial paths: lengths, speeds and moment arms for all frames at once (numpy); OpenSim
+        # only for the fiber quantities
+        LMT, VMT, R = polynomial_paths.evaluate(paths.polynomials_for(meta["polynomials"], all_names), free, Q, QD)
+        info["paths"]["evaluation"] = "polynomials (numpy)"
+        if use_dgf:
+            for it in range(NT):
+                evaluator.set_pose(Q[it], QD[it], grid[it])
+                model.realizeVelocity(state)
+                fiber_quantities(it)
+    else:
+        LMT, VMT, R = evaluator.evaluate(Q, QD, grid, spanning, fiber_quantities if use_dgf else None)
+        info["paths"]["evaluation"] = "OpenSim paths, spanned coordinates only"
     for i in range(M):
-        if dgf[i] is None:
+        if dgf[i] is None:  # other muscle models: their fiber state is not defined by q alone
             for X in (LMN, VMN, COSA, FL, FV, FP):
                 X[:, i] = np.nan
     F0 = par["max_isometric_force"][None, :]
@@ -504,9 +534,8 @@ def _spline_kinematics(osim, model, state, req, times, warns):
     if missing:
         warns.append(f"{req['coordinates']}: no column for free coordinate(s) {missing}; they are held at "
                      "their default values")
-    fast = None if req.get("exact_assembly") else _coupler_assemble(osim, model, state, kin, coords_all)
-    tk, qk = fast if fast is not None else _assemble(osim, model, kin, coords_all)
-    assembly_method = "coupler functions" if fast is not None else "OpenSim assembler (StatesTrajectory)"
+    tk, qk, assembly_method = assemble_rows(osim, model, state, kin, coords_all,
+                                            "opensim" if req.get("exact_assembly") else "auto")
     Q, QD, QDD = _splined(osim, [c.getAbsolutePathString() for c in coords_all], tk, qk, times)
     return coords_all, Q, QD, QDD, assembly_method
 
@@ -527,39 +556,6 @@ def _splined(osim, paths, tk, qk, times):
             x = osim.Vector(1, float(t))
             Q[i, j], QD[i, j], QDD[i, j] = f.calcValue(x), f.calcDerivative(d1, x), f.calcDerivative(d2, x)
     return Q, QD, QDD
-
-
-def _coupler_assemble(osim, model, state, kin, coords_all):
-    """What ``_assemble`` gives, without the assembler, when the only constraints are enabled
-    CoordinateCouplerConstraints with one independent (free) coordinate and no coordinate is locked
-    or prescribed: the free coordinates are the file's, each dependent one is f(independent). (The
-    assembler meets these constraints to its tolerance, ~1e-10, and spends ~15 ms per row on a full-body
-    model.) Returns (t, q) or None when the model needs the assembler."""
-    cs = model.getConstraintSet()
-    names = [c.getName() for c in coords_all]
-    rules = []
-    for k in range(cs.getSize()):
-        con = cs.get(k)
-        cc = osim.CoordinateCouplerConstraint.safeDownCast(con)
-        if cc is None or not con.isEnforced(state):
-            return None
-        ind = cc.getIndependentCoordinateNames()
-        if ind.getSize() != 1 or ind.get(0) not in names or cc.getDependentCoordinateName() not in names:
-            return None
-        rules.append((names.index(cc.getDependentCoordinateName()), names.index(ind.get(0)), cc.getFunction()))
-    deps = {d for d, _, _ in rules}
-    if any(i in deps for _, i, _ in rules) or len(deps) != len(rules):
-        return None  # chained or doubly-constrained couplers: let the assembler solve them
-    if any(c.get_locked() or c.get_prescribed() for c in coords_all):
-        return None
-    t, labels, X = _table_to_numpy(kin)
-    col = {_coord_of_label(lab): j for j, lab in enumerate(labels)}
-    q = np.empty((t.size, len(coords_all)))
-    for j, c in enumerate(coords_all):
-        q[:, j] = X[:, col[c.getName()]] if c.getName() in col else c.get_default_value()
-    for d, i, fn in rules:
-        q[:, d] = [fn.calcValue(osim.Vector(1, float(x))) for x in q[:, i]]
-    return t, q
 
 
 def _with_external_loads(osim, model_or_path, xml):

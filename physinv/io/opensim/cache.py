@@ -1,0 +1,160 @@
+"""Per-model cache of the OpenSim importer (standard library only: used by the importer and the worker).
+
+An entry holds what depends on the model alone, not on the trial: the processed model
+(``model.osim``, after the MocoInverse operators, function-based paths, extra actuators and reserves),
+the spanned coordinates of each muscle and how their moment arms are evaluated, the path
+polynomials and their fit error against the geometric paths (``meta.json``). The next trial of the same
+subject skips building and analysing the model.
+
+Key: sha256 of the cache format, the OpenSim version, the processing options, and the bytes of the
+``.osim``, of the function-based path set and of every non-geometry file the ``.osim`` names (mesh files
+only draw the model). Any change gives a new key, so stale entries are never read; ``physinv cache
+clear`` removes them.
+
+Location: ``$PHYSINV_CACHE``, else ``$XDG_CACHE_HOME/physinv``, else ``~/.cache/physinv``
+(``PHYSINV_CACHE=off`` disables it). Writes are atomic and safe with concurrent writers: an entry
+is filled in a private temporary folder and renamed into place; when two processes build the same
+entry, the first rename wins and the other's copy is discarded (both are equal), so a reader sees a
+complete entry or none.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+FORMAT = 1
+ENTRY_FILES = ("model.osim", "meta.json")
+_GEOMETRY = (".vtp", ".obj", ".stl", ".ply")
+_REFERENCED = re.compile(r">\s*([^<>\s][^<>]*?\.(?:osim|xml|sto|mot|csv|txt|vtp|obj|stl|ply))\s*<", re.I)
+
+
+def cache_root(env: Mapping[str, str] | None = None) -> Path | None:
+    """The cache folder, or None when disabled (``PHYSINV_CACHE=off``)."""
+    env = os.environ if env is None else env
+    v = env.get("PHYSINV_CACHE")
+    if v is not None and v.strip().lower() in ("off", "0", "none", "no", "false", ""):
+        return None
+    if v:
+        return Path(v).expanduser()
+    xdg = env.get("XDG_CACHE_HOME")
+    return (Path(xdg).expanduser() if xdg else Path.home() / ".cache") / "physinv"
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def referenced_files(model: Path) -> list[Path]:
+    """Existing non-geometry files that the ``.osim`` names (relative to its folder or absolute)."""
+    text = Path(model).read_text(errors="replace")
+    out = []
+    for name in sorted(set(_REFERENCED.findall(text))):
+        if name.lower().endswith(_GEOMETRY):
+            continue
+        p = Path(name) if os.path.isabs(name) else Path(model).parent / name
+        if p.is_file() and p.resolve() != Path(model).resolve():
+            out.append(p.resolve())
+    return out
+
+
+def model_key(model: Path, options: Mapping[str, Any], opensim_version: str,
+              function_based_paths: Path | None = None) -> tuple[str, dict]:
+    """(key, description) of a model + processing options + OpenSim version."""
+    files = {"model": Path(model)}
+    if function_based_paths is not None:
+        files["function_based_paths"] = Path(function_based_paths)
+    for k, p in enumerate(referenced_files(Path(model))):
+        files[f"referenced_{k}"] = p
+    desc = dict(format=FORMAT, opensim_version=opensim_version,
+                options=json.loads(json.dumps(dict(options), sort_keys=True, default=str)),
+                files={k: dict(path=str(p), sha256=_sha256(p)) for k, p in files.items()})
+    blob = json.dumps({**desc, "files": {k: v["sha256"] for k, v in desc["files"].items()}}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:32], desc
+
+
+def entry_path(root: Path, key: str) -> Path:
+    return Path(root) / f"model-{key}"
+
+
+def is_complete(entry: Path) -> bool:
+    return all((Path(entry) / f).is_file() for f in ENTRY_FILES)
+
+
+def write_entry(root: Path, key: str, fill) -> tuple[Path, bool]:
+    """Create entry ``key`` atomically: ``fill(tmpdir)`` writes ENTRY_FILES, then the folder is renamed.
+
+    Returns (entry, written); written is False when another process created it first.
+    """
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    final = entry_path(root, key)
+    if is_complete(final):
+        return final, False
+    tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{key}-", dir=root))
+    try:
+        fill(tmp)
+        missing = [f for f in ENTRY_FILES if not (tmp / f).is_file()]
+        if missing:
+            raise RuntimeError(f"cache entry {key}: fill() did not write {missing}")
+        try:
+            os.rename(tmp, final)  # atomic; fails if another writer's entry is already there
+            return final, True
+        except OSError:
+            if is_complete(final):
+                return final, False
+            raise
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _size(p: Path) -> int:
+    return sum(f.stat().st_size for f in p.rglob("*") if f.is_file())
+
+
+def entries(root: Path) -> list[dict]:
+    """Complete entries under ``root``: key, path, model, bytes, created (UTC ISO), age (s)."""
+    out = []
+    if not Path(root).is_dir():
+        return out
+    for e in sorted(Path(root).glob("model-*")):
+        if not is_complete(e):
+            continue
+        try:
+            meta = json.loads((e / "meta.json").read_text())
+        except (OSError, ValueError):
+            meta = {}
+        out.append(dict(key=e.name[len("model-"):], path=str(e), bytes=_size(e),
+                        model=meta.get("key", {}).get("files", {}).get("model", {}).get("path"),
+                        opensim_version=meta.get("key", {}).get("opensim_version"),
+                        created=meta.get("created_utc"), age_s=time.time() - e.stat().st_mtime))
+    return out
+
+
+def clear(root: Path, *, older_than_s: float | None = None) -> int:
+    """Remove entries (all, or those older than ``older_than_s``) and stale temporary folders; returns
+    the number of entries removed."""
+    root = Path(root)
+    if not root.is_dir():
+        return 0
+    n = 0
+    now = time.time()
+    for e in root.glob("model-*"):
+        if older_than_s is None or now - e.stat().st_mtime > older_than_s:
+            shutil.rmtree(e, ignore_errors=True)
+            n += 1
+    for t in root.glob(".tmp-*"):
+        if now - t.stat().st_mtime > 3600:  # a writer that died; live writers finish within minutes
+            shutil.rmtree(t, ignore_errors=True)
+    return n
