@@ -220,6 +220,10 @@ def _tail(path: Path, n: int = 15) -> str:
     return "\n".join(lines[-n:])
 
 
+#: module run as ``python -m WORKER_MODULE request.json`` (benchmarks point it at an older worker)
+WORKER_MODULE = "physinv.io.opensim.worker"
+
+
 def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, show_log: bool) -> float:
     """Run the OpenSim worker on request ``req`` in folder ``wd`` with a clean environment.
 
@@ -233,7 +237,7 @@ def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, sh
     t_w = _time.perf_counter()
     with open(log, "w") as logf:
         try:
-            proc = subprocess.run([sys.executable, "-m", "physinv.io.opensim.worker", str(req_path)],
+            proc = subprocess.run([sys.executable, "-m", WORKER_MODULE, str(req_path)],
                                   env=clean_environment(), cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT,
                                   timeout=timeout_s)
         except subprocess.TimeoutExpired:
