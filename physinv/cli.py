@@ -241,6 +241,27 @@ def cmd_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_cache(args: argparse.Namespace) -> int:
+    from physinv.io.opensim import cache
+
+    root = Path(args.dir).expanduser() if args.dir else cache.cache_root()
+    if root is None:
+        print("the per-model cache is off (PHYSINV_CACHE=off)")
+        return 0
+    if args.action == "info":
+        entries = cache.entries(root)
+        total = sum(e["bytes"] for e in entries)
+        print(f"{root}: {len(entries)} model entr{'y' if len(entries) == 1 else 'ies'}, {total / 1e6:.1f} MB")
+        for e in entries:
+            print(f"  {e['key']}  {e['bytes'] / 1e6:7.2f} MB  {e['created'] or '?'}  OpenSim {e['opensim_version'] or '?'}"
+                  f"  {e['model'] or '?'}")
+        return 0
+    days = args.older_than
+    n = cache.clear(root, older_than_s=None if days is None else days * 86400.0)
+    print(f"removed {n} entr{'y' if n == 1 else 'ies'} from {root}")
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from physinv.report.batch import (
         default_batch_path,
@@ -387,6 +408,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_import_inputs(p, required=True, command="import")
     p.add_argument("--output", "-o", required=True, help="problem file to write (.npz)")
     p.set_defaults(func=cmd_import)
+    p = sub.add_parser("cache", help="show or clear the OpenSim importer's per-model cache",
+                       description="The importer caches each processed model and its muscle-path analysis "
+                                   "(location: $PHYSINV_CACHE, else ~/.cache/physinv).")
+    p.add_argument("action", choices=["info", "clear"])
+    p.add_argument("--dir", default=None, help="cache folder (default: $PHYSINV_CACHE or ~/.cache/physinv)")
+    p.add_argument("--older-than", type=float, default=None, metavar="DAYS", help="clear: only entries older than this")
+    p.set_defaults(func=cmd_cache)
     p = sub.add_parser("identify", help="identify linear activation models at a sample rate",
                        description="Simulates the nonlinear activation dynamics on gait-like excitations (or the "
                                    "envelopes in --emg) and fits output-error models of order 1 and 2 with DC gain 1.")

@@ -34,3 +34,15 @@ def shared() -> Path:
     if not SHARED.exists():
         pytest.skip(f"shared data not available at {SHARED}")
     return SHARED
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _private_import_cache(tmp_path_factory):
+    """Tests never read or fill the user's OpenSim import cache (~/.cache/physinv)."""
+    old = os.environ.get("PHYSINV_CACHE")
+    os.environ["PHYSINV_CACHE"] = str(tmp_path_factory.mktemp("physinv_cache"))
+    yield
+    if old is None:
+        os.environ.pop("PHYSINV_CACHE", None)
+    else:
+        os.environ["PHYSINV_CACHE"] = old

@@ -24,17 +24,26 @@ from tests.conftest import requires_opensim, shared_path  # noqa: E402
 
 pytestmark = [pytest.mark.opensim, pytest.mark.slow, pytest.mark.shared, requires_opensim]
 
-# max |importer - reference| allowed. Measured: 0 for every array (bit-identical) with the same
-# OpenSim build; tau_id is kept at 1e-2 N·m because ~1e-16 changes of the assembled q (e.g.
-# another assembly order) already move it by ~2e-3 N·m through the quintic-spline 2nd derivative.
-TOL = dict(time=1e-12, q=1e-9, qdot=1e-7, qddot=1e-4, q_all=1e-9, qdot_all=1e-7, qddot_all=1e-4,
-           tau_id=1e-2, tau_id_all=1e-2, lmt=1e-10, vmt=1e-8, moment_arm=1e-10, coupler_ddep_dind=1e-9,
-           norm_fiber_length=1e-9, norm_fiber_velocity=1e-7, cos_pennation=1e-9, fl_active=1e-9, fv=1e-7,
-           f_passive=1e-9, fmax_eff=1e-4, f_damping=1e-6, f_passive_tendon=1e-6)
+# max |importer - reference| allowed with assembly="opensim" (MocoInverse's and the reference's
+# assembler). Measured with the same OpenSim build: q_all 3e-16, tau_id 1e-8 N·m (the cached
+# processed model, re-read from its .osim, assembles ~1e-16 differently), moment arms 4e-17 m,
+# lmt 4e-16 m (function-based paths evaluated with numpy), 0 for gait10dof (no constraints).
+TOL = dict(time=1e-12, q=1e-12, qdot=1e-10, qddot=1e-6, q_all=1e-12, qdot_all=1e-10, qddot_all=1e-6,
+           tau_id=1e-6, tau_id_all=1e-6, lmt=1e-12, vmt=1e-12, moment_arm=1e-12, coupler_ddep_dind=1e-12,
+           norm_fiber_length=1e-12, norm_fiber_velocity=1e-12, cos_pennation=1e-12, fl_active=1e-12, fv=1e-12,
+           f_passive=1e-12, fmax_eff=1e-9, f_damping=1e-9, f_passive_tendon=1e-9)
+# the default assembly="auto" computes the coupled coordinates from their coupler functions: the
+# assembler's ~2e-9 rad tolerance is then absent from q, which the 1 kHz quintic splines amplify to
+# 3e-3 rad/s² in qddot and up to 0.11 N (pelvis_tx) / 0.04 N·m in tau_id (measured); everything
+# derived from q moves by ~1e-10
+TOL_COUPLERS = dict(TOL, q=5e-9, qdot=2e-6, qddot=1e-2, q_all=5e-9, qdot_all=2e-6, qddot_all=1e-2, tau_id=0.2,
+                    tau_id_all=0.2, lmt=1e-9, vmt=1e-6, moment_arm=1e-9, coupler_ddep_dind=1e-8,
+                    norm_fiber_length=1e-8, norm_fiber_velocity=1e-6, cos_pennation=1e-8, fl_active=1e-8, fv=1e-6,
+                    f_passive=1e-8, fmax_eff=1e-3, f_damping=1e-5, f_passive_tendon=1e-5)
 REPORT: dict[str, dict[str, float]] = {}
 
 
-def _compare(out: dict, ref, case: str) -> dict[str, float]:
+def _compare(out: dict, ref, case: str, tol: dict = TOL) -> dict[str, float]:
     diffs = {}
     for k in ref.files:
         if k.startswith(("moco_", "check_")):
@@ -59,7 +68,7 @@ def _compare(out: dict, ref, case: str) -> dict[str, float]:
         if k.startswith(("param_", "act_")):
             np.testing.assert_allclose(a[fin], b[fin], rtol=1e-12, atol=0, err_msg=k)
         else:
-            assert d <= TOL[k], f"{case}: {k} differs by {d:.3g} > {TOL[k]:.1g}"
+            assert d <= tol[k], f"{case}: {k} differs by {d:.3g} > {tol[k]:.1g}"
     REPORT[case] = diffs
     print(f"\n{case}: max |import - reference| per array:\n" +
           "\n".join(f"  {k:44s} {v:.3e}" for k, v in diffs.items()))
@@ -78,7 +87,8 @@ def walk3d(tmp_path_factory):
             emg=d / "electromyography.sto", emg_side="r",
             emg_map={"gastrocnemius": ["gasmed_r", "gaslat_r"], "tibialis_anterior": "tibant_r"},
             function_based_paths=d / "subject_walk_scaled_FunctionBasedPathSet.xml",
-            time_range=(0.48, 1.61), sample_rate=100.0, output=out_path)
+            time_range=(0.48, 1.61), sample_rate=100.0, output=out_path, assembly="opensim",
+            cache=tmp_path_factory.mktemp("walk3d_cache"))
     wall = time.perf_counter() - t0
     print(f"\nmoco3dwalking import wall time: {wall:.1f} s")
     return dict(out=out, path=out_path, warnings=[str(w.message) for w in rec
@@ -91,6 +101,25 @@ def test_3dwalking_matches_reference(walk3d):
     out = walk3d["out"]
     assert out["time"].size == 114 and out["muscle_names"].size == 80 and out["coord_names"].size == 29
     _compare(out, ref, "3dwalking_dt0.01")
+
+
+def test_3dwalking_default_assembly_from_couplers(tmp_path):
+    d = shared_path("data", "opensim", "moco3dwalking")
+    ref = np.load(shared_path("reference", "export", "3dwalking_dt0.01", "bundle.npz"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysinvDataWarning)
+        out = import_trial(d / "subject_walk_scaled.osim", d / "coordinates.sto", external_loads=d / "grf_walk.xml",
+                           function_based_paths=d / "subject_walk_scaled_FunctionBasedPathSet.xml",
+                           time_range=(0.48, 1.61), sample_rate=100.0, cache=tmp_path)
+    prov = json.loads(str(out["provenance"]))
+    assert prov["settings"]["assembly_method"] == "coupler functions"
+    paths = prov["settings"]["muscle_paths"]
+    assert paths["evaluation"] == "polynomials (numpy)" and paths["polynomial_vs_opensim"]["length_m"] < 1e-12
+    assert paths["fit_vs_geometric"]["max_length_m"] > 0  # reported, against the .osim's GeometryPaths
+    _compare(out, ref, "3dwalking_dt0.01 (couplers)", TOL_COUPLERS)
+    # the coupled coordinate is exactly the coupler function of the knee angle
+    names = out["all_coord_names"].tolist()
+    assert np.max(np.abs(out["q_all"][:, names.index("knee_angle_r_beta")] - ref["q_all"][:, names.index("knee_angle_r_beta")])) < 5e-9
 
 
 def test_3dwalking_reports_defects(walk3d):
