@@ -19,6 +19,8 @@ import re
 
 import numpy as np
 
+from physinv.io.opensim.progress import steps
+
 ASSEMBLY_MODES = ("auto", "couplers", "opensim")
 
 
@@ -40,8 +42,9 @@ def table_to_numpy(table):
 
 def coupler_rules(osim, model, state, coords_all):
     """[(dependent column, independent column, Function)] when the model's only constraints are enforced
-    CoordinateCouplerConstraints with one independent coordinate (not chained, no coordinate locked or
-    prescribed), else None (the assembler is needed)."""
+    CoordinateCouplerConstraints with one independent coordinate (not chained, no coordinate prescribed,
+    none of theirs locked), else None (the assembler is needed). Locked coordinates keep their locked
+    value, as OpenSim's ``Coordinate.setValue`` and the assembler do."""
     cs = model.getConstraintSet()
     names = [c.getName() for c in coords_all]
     rules = []
@@ -57,21 +60,23 @@ def coupler_rules(osim, model, state, coords_all):
     deps = {d for d, _, _ in rules}
     if any(i in deps for _, i, _ in rules) or len(deps) != len(rules):
         return None  # chained or doubly-constrained couplers: let the assembler solve them
-    if any(c.get_locked() or c.get_prescribed() for c in coords_all):
+    coupled = {d for d, _, _ in rules} | {i for _, i, _ in rules}
+    if any(c.get_prescribed() or (c.get_locked() and j in coupled) for j, c in enumerate(coords_all)):
         return None
     return rules
 
 
 def _file_columns(coords_all, labels, X, state):
-    """q [N, all coordinates]: the file's column where there is one, else the coordinate's default."""
+    """q [N, all coordinates]: the file's column where there is one and the coordinate is not locked, else
+    its value in ``state`` (the default, or the locked value)."""
     col = {coord_of_label(lab): j for j, lab in enumerate(labels)}
     q = np.empty((X.shape[0], len(coords_all)))
     for j, c in enumerate(coords_all):
-        q[:, j] = X[:, col[c.getName()]] if c.getName() in col else c.getValue(state)
+        q[:, j] = X[:, col[c.getName()]] if c.getName() in col and not c.get_locked() else c.getValue(state)
     return q, col
 
 
-def assemble_rows(osim, model, state, kin, coords_all, mode: str = "auto"):
+def assemble_rows(osim, model, state, kin, coords_all, mode: str = "auto", progress=None):
     """(t [N], q [N, all coordinates], method) of the kinematics table ``kin`` (radians) made consistent
     with the model's constraints.
 
@@ -80,6 +85,7 @@ def assemble_rows(osim, model, state, kin, coords_all, mode: str = "auto"):
     ``StatesTrajectory.createFromStatesTable(model, kin, True, True, True)`` computes (same values to the
     last bit) without storing a State per row; each row starts from the previous row's solution for
     the coordinates the file lacks; ``auto``: ``couplers`` when possible, else ``opensim``.
+    ``progress(done, total)`` is called now and then during the assembler's loop.
     """
     if mode not in ASSEMBLY_MODES:
         raise ValueError(f"assembly must be one of {ASSEMBLY_MODES}, got {mode!r}")
@@ -88,8 +94,8 @@ def assemble_rows(osim, model, state, kin, coords_all, mode: str = "auto"):
     if mode == "couplers" and rules is None:
         raise ValueError("assembly='couplers' needs a model whose only constraints are coordinate couplers "
                          "with one independent coordinate; use assembly='auto' or 'opensim'")
-    if model.getConstraintSet().getSize() == 0 and not any(c.get_locked() for c in coords_all):
-        rules = []  # nothing to assemble: Model.assemble would return the file's values
+    if model.getConstraintSet().getSize() == 0 and mode != "opensim":
+        rules = []  # nothing to assemble: Model.assemble returns the file's values (locked ones: their value)
     if rules is not None:
         q, _ = _file_columns(coords_all, labels, X, state)
         for d, i, fn in rules:
@@ -100,7 +106,10 @@ def assemble_rows(osim, model, state, kin, coords_all, mode: str = "auto"):
     col = {coord_of_label(lab): j for j, lab in enumerate(labels)}
     setters = [(c, col[c.getName()]) for c in coords_all if c.getName() in col]
     q = np.empty((t.size, len(coords_all)))
+    report_at = steps(t.size)
     for r in range(t.size):
+        if progress is not None and r in report_at:
+            progress(r + 1, t.size)
         s.setTime(float(t[r]))
         for c, j in setters:
             c.setValue(s, float(X[r, j]), False)

@@ -42,6 +42,8 @@ from physinv.io.sto import PhysinvDataWarning, detect_degrees_mislabelled, read_
 from physinv.text import span
 from physinv.io.opensim import cache as model_cache
 from physinv.io.opensim.constraints import ASSEMBLY_MODES
+from physinv.io.opensim.progress import PREFIX as PROGRESS_PREFIX
+from physinv.io.opensim.progress import WorkerProgress
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
            "save_bundle", "OUTPUT_KEYS"]
@@ -214,7 +216,7 @@ def _check_cover(t: np.ndarray, grid: np.ndarray, what: str, where) -> None:
 
 def _tail(path: Path, n: int = 15) -> str:
     try:
-        lines = path.read_text(errors="replace").splitlines()
+        lines = [ln for ln in path.read_text(errors="replace").splitlines() if not ln.startswith(PROGRESS_PREFIX)]
     except OSError:
         return ""
     return "\n".join(lines[-n:])
@@ -235,15 +237,30 @@ def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, sh
     log = wd / "worker.log"
     where = log if show_log else "worker.log"
     t_w = _time.perf_counter()
+    progress = WorkerProgress(log, "OpenSim " + task.split(" (")[0])
     with open(log, "w") as logf:
+        proc = subprocess.Popen([sys.executable, "-m", WORKER_MODULE, str(req_path)], env=clean_environment(),
+                                cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT)
         try:
-            proc = subprocess.run([sys.executable, "-m", WORKER_MODULE, str(req_path)],
-                                  env=clean_environment(), cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT,
-                                  timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            raise PhysinvInputError(
-                f"OpenSim worker did not finish within {timeout_s:g} s ({task}); raise timeout_s "
-                f"or shorten the trial. Last log lines:\n{_tail(log)}") from None
+            while True:
+                try:
+                    proc.wait(timeout=0.25)
+                    break
+                except subprocess.TimeoutExpired:
+                    progress.poll()
+                    if _time.perf_counter() - t_w > timeout_s:
+                        proc.kill()
+                        proc.wait()
+                        raise PhysinvInputError(
+                            f"OpenSim worker did not finish within {timeout_s:g} s ({task}); raise timeout_s "
+                            f"or shorten the trial. Last log lines:\n{_tail(log)}") from None
+        except BaseException:
+            if proc.poll() is None:  # interrupted: do not leave the worker running
+                proc.kill()
+                proc.wait()
+            raise
+        finally:
+            progress.close()
     rc = proc.returncode
     status_path = Path(req["status"])
     status = json.loads(status_path.read_text()) if status_path.is_file() else {}

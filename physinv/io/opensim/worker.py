@@ -35,7 +35,7 @@ import traceback
 
 import numpy as np
 
-from physinv.io.opensim import cache, paths, polynomial_paths
+from physinv.io.opensim import cache, paths, polynomial_paths, progress
 from physinv.io.opensim.constraints import assemble_rows
 from physinv.io.opensim.constraints import coord_of_label as _coord_of_label
 from physinv.io.opensim.constraints import table_to_numpy as _table_to_numpy
@@ -191,11 +191,13 @@ def run(req: dict) -> dict:
 
     osim.Logger.setLevelString(req.get("log_level", "error"))
     timings, info, warns = {}, {}, []
+    progress.emit("model")
     model, state, meta = _model_for_request(osim, req, info, timings)
     grid = np.asarray(req["grid"], dtype=float)
     NT = grid.size
 
     # ---------------- kinematics: processed, then made consistent with the constraints
+    progress.emit("kinematics")
     tic = time.perf_counter()
     kin = osim.TableProcessor(req["coordinates"]).processAndConvertToRadians(model)
     if req.get("lowpass_hz"):
@@ -222,7 +224,8 @@ def run(req: dict) -> dict:
         warns.append(f"{req['coordinates']}: no column for free coordinate(s) {missing}; they are held at "
                      "their default values. Check the column names against the model.")
     try:
-        tk, qk, info["assembly"] = assemble_rows(osim, model, state, kin, coords_all, req.get("assembly", "auto"))
+        tk, qk, info["assembly"] = assemble_rows(osim, model, state, kin, coords_all, req.get("assembly", "auto"),
+                                                   progress=lambda i, n: progress.emit("assembly", i, n))
     except ValueError as e:
         raise WorkerInputError(f"{req['model']}: {e}") from None
     timings["assemble"] = time.perf_counter() - tic
@@ -257,6 +260,7 @@ def run(req: dict) -> dict:
         couplers.append(dict(dependent=cpl["dependent"], independent=cpl["independent"], ddep_dind=dd))
 
     # ---------------- muscle paths: per model (cached), then per frame
+    progress.emit("muscle paths")
     tic = time.perf_counter()
     if meta is None:
         # check poses: the model's default pose and two of the trial's frames
@@ -272,9 +276,13 @@ def run(req: dict) -> dict:
         if req.get("cache_entry"):
             _store_in_cache(osim, req, model, meta, info)
     spanning = paths.spanning_from_meta(meta, coord_names)
+    added: dict[str, list[str]] = {}
     for m, c, r in spanning.added_numerically:
-        warns.append(f"muscle {m!r}: moment arm {r:.3g} m about coordinate {c!r}, which its path's bodies do not "
-                     "span (a path defect?); kept, as OpenSim's computeMomentArm gives it")
+        added.setdefault(m, []).append(f"{c} ({r:.2g} m)")
+    if added:
+        warns.append(f"{len(added)} muscle(s) have moment arms (OpenSim's computeMomentArm) about coordinates their "
+                     "path's bodies do not span, kept as OpenSim computes them (a path or wrapping defect?): "
+                     + "; ".join(f"{m}: {', '.join(cs)}" for m, cs in added.items()))
     info["paths"] = {k: meta.get(k) for k in ("polynomial_vs_opensim", "fit_vs_geometric")}
     info["paths"]["moment_arms"] = sorted(set(spanning.method))
     info["paths"]["max_velocity_vs_computeMomentArm_m"] = spanning.max_velocity_vs_cma_m
@@ -322,7 +330,11 @@ def run(req: dict) -> dict:
     for i, d in use_dgf:
         d.setActivation(state, 1.0)
 
+    report_at = progress.steps(NT)
+
     def fiber_quantities(it):  # the model is realized to Velocity at frame it
+        if it in report_at:
+            progress.emit("muscles", it + 1, NT)
         model.realizeDynamics(state)
         for i, d in use_dgf:
             LMN[it, i] = d.getNormalizedFiberLength(state)
@@ -368,6 +380,7 @@ def run(req: dict) -> dict:
                          is_reserve=bool(re.match(r".*reserve_.*", "/forceset/" + ca.getName()))))
 
     # ---------------- inverse dynamics (InverseDynamicsTool, actuators excluded)
+    progress.emit("inverse dynamics")
     tic = time.perf_counter()
     wd = req["workdir"]
     id_model = os.path.join(wd, "id_model.osim")
