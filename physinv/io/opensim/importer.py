@@ -342,7 +342,7 @@ def import_trial(
     model : ``.osim`` file.
     coordinates : kinematics ``.sto``/``.mot`` (IK or RRA output; degrees converted when
         ``inDegrees=yes``). Coupled (dependent) coordinates are recomputed from the independent ones
-        by assembling the model, so wrong values there (shared moco3dwalking: knee_angle_*_beta in
+        (see ``assembly``), so wrong values there (shared moco3dwalking: knee_angle_*_beta in
         degrees) are harmless; they are reported.
     external_loads : ExternalLoads ``.xml`` (its data file is resolved like OpenSim does); used by the
         InverseDynamicsTool and for ``grf_vertical``. Without it ``tau_id`` has no ground reaction.

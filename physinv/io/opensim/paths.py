@@ -44,12 +44,6 @@ class Spanning:
         return dict(coords=self.coords, method=self.method, added_numerically=self.added_numerically,
                     max_velocity_vs_cma_m=self.max_velocity_vs_cma_m)
 
-    @classmethod
-    def from_json(cls, d: dict) -> "Spanning":
-        return cls(coords=[list(map(int, c)) for c in d["coords"]], method=list(d["method"]),
-                   added_numerically=[tuple(x) for x in d.get("added_numerically", [])],
-                   max_velocity_vs_cma_m=float(d.get("max_velocity_vs_cma_m", 0.0)))
-
 
 # ----------------------------------------------------------------------------- topology
 def _joint_tree(model) -> dict[str, tuple[str, list[str]]]:
@@ -215,7 +209,6 @@ class PathEvaluator:
                         added.append((self._mus[i].getName(), free_names[jj], float(r)))
                     if jj in spans[i] or abs(vel[(i, jj)]) > NONZERO_TOL_M:
                         max_dev[i] = max(max_dev[i], abs(vel[(i, jj)] - r))
-        # coordinates found numerically at a later pose: recheck agreement is covered by max over poses
         method = ["velocity" if max_dev[i] <= AGREE_TOL_M else "computeMomentArm" for i in range(self.M)]
         agree = [max_dev[i] for i in range(self.M) if method[i] == "velocity"]
         return Spanning(coords=[sorted(s) for s in spans], method=method, added_numerically=added,

@@ -3,8 +3,8 @@ request kind ``"inverse_kinematics"``), the only physinv modules that import ``o
 
 Run as ``python -m physinv.io.opensim.worker request.json`` by `physinv.io.opensim.importer`, in a
 process started with a clean environment (``opensim`` cannot share a process with ``casadi``).
-It imports only the standard library, numpy and opensim (not physinv's other modules), reads the
-JSON request, and writes
+Besides opensim it uses only the standard library, numpy and its numpy-only helpers in this package
+(`constraints`, `paths`, `polynomial_paths`, `cache`, `progress`), reads the JSON request, and writes
 
 * ``request["output"]``: an npz with every OpenSim-derived array (written atomically), and
 * ``request["status"]``: a JSON file ``{"ok": true, ...}`` or ``{"ok": false, "error": "..."}``.
@@ -12,13 +12,17 @@ JSON request, and writes
 The processing reproduces ``shared/reference/scripts/export_bundle.py`` (OpenSim 4.6):
 
 1. model: ``ModelProcessor`` with the MocoInverse operators (or none), optional function-based
-   paths, optional extra ``CoordinateActuator``s added before ``ModOpAddReserves``;
+   paths, optional extra ``CoordinateActuator``s added before ``ModOpAddReserves``; or, when the
+   request names an existing per-model cache entry, that processed model (`cache`);
 2. kinematics: ``TableProcessor(...).processAndConvertToRadians(model)`` (optional
-   ``TabOpLowPassFilter``), then ``StatesTrajectory.createFromStatesTable(..., assemble=True)``:
-   dependent (coupled) coordinates are recomputed from the independent ones;
+   ``TabOpLowPassFilter``), then dependent (coupled) coordinates recomputed from the independent
+   ones: from the coupler functions, or with OpenSim's assembler row by row (`constraints`;
+   ``assembly="opensim"`` = ``StatesTrajectory.createFromStatesTable(..., assemble=True)``'s numbers);
 3. quintic ``GCVSplineSet`` of the assembled coordinates -> q, qdot, qddot on the grid;
-4. per grid time: muscle lengths, lengthening speeds, ``computeMomentArm`` for each free
-   coordinate, DeGrooteFregly2016 fiber quantities at activation 1;
+4. muscle paths, once per model (cached): the coordinates each muscle spans and how to evaluate
+   its moment arms (`paths`); per grid time: lengths, lengthening speeds and moment arms about the
+   spanned coordinates (function-based path polynomials: all frames at once with numpy), and
+   DeGrooteFregly2016 fiber quantities at activation 1;
 5. ``InverseDynamicsTool`` on the assembled kinematics with the external loads, actuators
    excluded, interpolated linearly onto the grid; coupled-coordinate forces folded onto the
    independent coordinate (``tau[ind] += tau[dep] * d dep / d ind``).
