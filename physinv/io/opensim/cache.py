@@ -47,7 +47,8 @@ def cache_root(env: Mapping[str, str] | None = None) -> Path | None:
     return (Path(xdg).expanduser() if xdg else Path.home() / ".cache") / "physinv"
 
 
-def _sha256(path: Path) -> str:
+def sha256_file(path: Path) -> str:
+    """Hex sha256 of a file's bytes."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -78,7 +79,7 @@ def model_key(model: Path, options: Mapping[str, Any], opensim_version: str,
         files[f"referenced_{k}"] = p
     desc = dict(format=FORMAT, opensim_version=opensim_version,
                 options=json.loads(json.dumps(dict(options), sort_keys=True, default=str)),
-                files={k: dict(path=str(p), sha256=_sha256(p)) for k, p in files.items()})
+                files={k: dict(path=str(p), sha256=sha256_file(p)) for k, p in files.items()})
     blob = json.dumps({**desc, "files": {k: v["sha256"] for k, v in desc["files"].items()}}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:32], desc
 

@@ -15,7 +15,6 @@ grid, settings, OpenSim version, warnings, created UTC).
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import importlib.util
 import json
 import math
@@ -157,14 +156,6 @@ def clean_environment(env: Mapping[str, str] | None = None) -> dict[str, str]:
 
 
 # ----------------------------------------------------------------------------- helpers
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _file(path, role: str) -> Path:
     if path is None:
         raise PhysinvInputError(f"{role}: no file given")
@@ -548,7 +539,7 @@ def import_trial(
         tool="physinv.io.opensim.import_trial", physinv_version=physinv_version,
         opensim_version=info.get("opensim_version"), opensim_build=info.get("opensim_build"),
         python=platform.python_version(), numpy=np.__version__,
-        inputs={k: dict(path=str(v), sha256=_sha256(v), bytes=v.stat().st_size) for k, v in inputs.items()},
+        inputs={k: dict(path=str(v), sha256=model_cache.sha256_file(v), bytes=v.stat().st_size) for k, v in inputs.items()},
         emg_source=None if emg_data is None else str(emg_data.path or "EmgData object"),
         time_range=[float(g[0]), float(g[-1])],
         grid=dict(n=int(g.size), start=float(g[0]), end=float(g[-1]), explicit=grid is not None,
