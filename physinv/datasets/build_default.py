@@ -54,6 +54,7 @@ def build(shared: Path, output: Path) -> dict:
         external_loads=d / "grf_walk.xml", emg=d / "electromyography.sto", emg_map=EMG_MAP_RIGHT,
         function_based_paths=d / "subject_walk_scaled_FunctionBasedPathSet.xml",
         time_range=TIME_RANGE, sample_rate=SAMPLE_RATE, model_processing="mocoinverse",
+        assembly="opensim",  # the embedded trial stays MocoInverse's / the reference export's numbers
     )
     wall = time.perf_counter() - t0
     n_t, n_m = full["time"].size, full["muscle_names"].size
