@@ -480,9 +480,10 @@ def joint_reactions(
         (``physinv run --reserves``); a run folder fills it in. Added as CoordinateActuators.
     shared : folder holding ``data/opensim/...`` for provenance paths starting with ``shared/``.
     problem : the run's `Problem` (or its file) for the classical actuators' optimal forces (run folders).
-    exact_assembly : assemble every kinematics row with OpenSim's assembler, as the importer does (~15 ms a
-        row on the full-body model). Default False: when the model's only constraints are coordinate
-        couplers, the coupled coordinates are computed from the coupler functions: the same q to ~1e-8 rad;
+    exact_assembly : assemble every kinematics row with OpenSim's assembler, as MocoInverse does (and the
+        importer with ``assembly="opensim"``; ~10 ms a row on the full-body model). Default False: when the
+        model's only constraints are coordinate couplers, the coupled coordinates are computed from the
+        coupler functions (the importer's default too): the same q to ~1e-8 rad;
         on the shared walking trial the reactions change by < 1e-5 N and the run takes ~15 s instead of ~50 s;
         only the force check's "function_based" residual grows (3e-7 -> 0.1 N, from the re-fitted splines'
         accelerations, which the reactions do not use).
