@@ -15,7 +15,8 @@ Every import runs in its own fresh process, one after the other, measured from o
   for tau_id with ``assembly="opensim"`` (MocoInverse's assembler, bit-compatible).
 
 Trials: moco3dwalking (80 muscles, FunctionBasedPaths as MocoInverse, 0.48-1.61 s = 114 samples),
-gait10dof18musc (18 muscles, geometric paths, 0.6-1.9 s = 131 samples) and a 5-cycle walk: the
+the same with the model's GeometryPaths (moco3dwalking_geometric: ``physinv import`` without
+``--function-based-paths``, the case measured in the issue), gait10dof18musc (18 muscles, geometric paths, 0.6-1.9 s = 131 samples) and a 5-cycle walk: the
 moco3dwalking gait cycle (0.48-1.61 s) repeated five times, pelvis_tx and the centres of pressure
 advanced by one cycle's displacement each time (the other coordinates jump slightly at the
 seams; good enough for timing, not for biomechanics). The previous importer is not run on the
@@ -64,6 +65,10 @@ def trial_specs(shared: Path) -> dict[str, dict]:
                               external_loads=w / "grf_walk.xml",
                               function_based_paths=w / "subject_walk_scaled_FunctionBasedPathSet.xml",
                               time_range=[0.48, 1.61]),
+        # the same trial as a new user imports it without --function-based-paths (the issue's 42 s / 2.9 GB)
+        "moco3dwalking_geometric": dict(model=w / "subject_walk_scaled.osim", coordinates=w / "coordinates.sto",
+                                        external_loads=w / "grf_walk.xml", time_range=[0.48, 1.61],
+                                        note="the .osim's GeometryPaths (no FunctionBasedPathSet)"),
         "gait10dof18musc": dict(model=g / "subject01.osim", coordinates=g / "subject_adjusted_Kinematics_q_dedup.sto",
                                 external_loads=g / "subject01_walk_grf.xml", time_range=[0.6, 1.9],
                                 extra_coordinate_actuators=[["lumbar_extension", 100.0, -1.0, 1.0, "lumbar_ext"]],
@@ -256,6 +261,8 @@ def main() -> None:
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--work", default=None)
     ap.add_argument("--out", default=str(HERE / "results"))
+    ap.add_argument("--only", action="append", default=[], metavar="TRIAL",
+                    help="re-measure only this trial (repeatable) and replace its row in the existing JSON")
     args = ap.parse_args()
     from physinv.io.opensim.importer import clean_environment, opensim_available
 
@@ -272,6 +279,19 @@ def main() -> None:
     meta = dict(command="python benchmarks/import_speed.py " + " ".join(sys.argv[1:]), machine=machine_info(),
                 git=git_state(), previous_importer_commit=base, work=str(work), targets=TARGETS)
     specs = trial_specs(shared)
+    if args.only:
+        path = Path(args.out) / "import_speed.json"
+        out = json.loads(path.read_text())
+        new = {n: bench_trial(n, specs[n], work, env, (mod, base)) for n in args.only}
+        names = [r["trial"] for r in out["trials"]]
+        for n, row in new.items():
+            if n in names:
+                out["trials"][names.index(n)] = row
+            else:
+                out["trials"].insert(len([x for x in names if x in specs]), row)
+        out["meta"].setdefault("remeasured", []).append(dict(meta, trials=args.only, loadavg_at_end=list(os.getloadavg())))
+        print(f"wrote {write_json(path, out)}")
+        return
     rows = [bench_trial(n, s, work, env, (mod, base)) for n, s in specs.items()]
     if not args.quick:
         rows.append(bench_trial("moco3dwalking_5cycles", build_long_trial(shared, work / "long_trial"), work, env,
@@ -287,7 +307,7 @@ def main() -> None:
                    physinv_whole_process_s=e2e["physinv_whole_process_s"], end_to_end_detail=e2e["detail"])
     else:
         out.update(end_to_end_vs_mocoinverse=None, mocoinverse_whole_process_s=None, physinv_whole_process_s=None)
-    w = rows[0]
+    w = rows[0]  # moco3dwalking
     out["targets_met"] = dict(
         import_s=w["import_s"] <= TARGETS["import_s"], import_cached_s=w["import_cached_s"] <= TARGETS["import_cached_s"],
         peak_rss_mb=w["peak_rss_mb"] <= TARGETS["peak_rss_mb"],

@@ -8,8 +8,8 @@ between the bodies its path touches (path points, moving/conditional points' coo
 objects' bodies), plus the independent coordinate of a coupled (dependent) one. That set comes
 from the model's topology, so a muscle whose moment arm is zero at some poses (a wrapping path
 that leaves its cylinder, a conditional via point) keeps its coordinate. It is then checked at a
-few poses against OpenSim's ``computeMomentArm`` for every free coordinate: a nonzero moment arm
-about a coordinate the topology missed is added (and reported), never dropped.
+few poses against OpenSim's ``computeMomentArm`` (every free coordinate at the first pose): a
+nonzero moment arm about a coordinate the topology missed is added (and reported), never dropped.
 
 *Moment arms.* ``computeMomentArm`` costs ~0.1 ms a call; the geometric definition
 ``r_j = -dL/dq_j`` along the coordinate's motion (with coupled coordinates following their coupler)
@@ -190,19 +190,23 @@ class PathEvaluator:
 
     def detect(self, poses: np.ndarray, topo: list[set[str]], free_names: list[str]) -> Spanning:
         """Spanned coordinates: the topology's, plus any free coordinate with |computeMomentArm| >
-        NONZERO_TOL_M at one of ``poses`` [K, all coordinates]; and per muscle the evaluation method."""
+        NONZERO_TOL_M at one of ``poses`` [K, all coordinates] (every coordinate at the first pose; at the
+        others those spanned so far or with a nonzero velocity-based moment arm, which costs ~1/25 of
+        computeMomentArm); and per muscle the evaluation method."""
         J = len(self.free)
         spans = [{free_names.index(c) for c in topo[i]} for i in range(self.M)]
         added = []
         max_dev = np.zeros(self.M)
         every = {jj: list(range(self.M)) for jj in range(J)}
-        for q in poses:
+        for k, q in enumerate(poses):
             self.set_pose(q, None)
             self.model.realizePosition(self.state)
             vel = self.velocity_moment_arms(q, every)
             self.model.realizePosition(self.state)
             for i in range(self.M):
                 for jj in range(J):
+                    if k > 0 and jj not in spans[i] and abs(vel[(i, jj)]) <= NONZERO_TOL_M:
+                        continue
                     r = self.cma(i, jj)
                     if abs(r) > NONZERO_TOL_M and jj not in spans[i]:
                         spans[i].add(jj)
