@@ -38,6 +38,7 @@ INITIAL_CONDITIONS = ("steady", "free", "periodic")
 PHASES = ("phase1", "phase2", "classical")
 CONTRACTIONS = ("affine", "exact")
 MODEL_PROCESSING = ("mocoinverse", "none")
+ASSEMBLY_MODES = ("auto", "couplers", "opensim")
 
 
 # ----------------------------------------------------------------------------- value constraints
@@ -407,6 +408,14 @@ _OPTIONS: tuple[Option, ...] = (
            "both sides", commands=("run", "import"), nullable=True),
     Option("coordinate_actuators", "import", CoordinateActuators(), (), "add a CoordinateActuator (e.g. lumbar_extension:100:-1:1 for a model without lumbar muscles)",
            flag="--coordinate-actuator", commands=("run", "import"), repeatable=True),
+    Option("assembly", "import", Choice(ASSEMBLY_MODES), "auto",
+           "coupled coordinates: auto = from the coupler functions when the model's only constraints are "
+           "couplers (exact), else OpenSim's assembler; opensim = always the assembler, as MocoInverse "
+           "(bit-identical to it, ~10 ms a kinematics row; its 2e-9 rad tolerance moves tau_id by up to ~0.1 N)",
+           commands=("run", "import")),
+    Option("import_cache", "import", Flag(), True,
+           "use the per-model import cache ($PHYSINV_CACHE, default ~/.cache/physinv; see `physinv cache`)",
+           commands=("run", "import"), in_manifest=False),
 )
 OPTIONS: dict[str, Option] = {o.name: o for o in _OPTIONS}
 MANIFEST_KEYS: dict[str, Option] = {**{o.name: o for o in _OPTIONS if o.in_manifest},

@@ -38,7 +38,8 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
         time_range=(t0, t1) if t0 is not None and t1 is not None else None,
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
         model_processing=options.get("model_processing") or "mocoinverse",
-        extra_coordinate_actuators=list(options.get("coordinate_actuators") or ()) or None, timeout_s=timeout_s)
+        extra_coordinate_actuators=list(options.get("coordinate_actuators") or ()) or None, timeout_s=timeout_s,
+        assembly=options.get("assembly") or "auto", cache=options.get("import_cache", True) is not False)
     if inputs.get("c3d"):
         bundle, source = _import_c3d(inputs, kw, output, c3d_files, progress)
     else:

@@ -20,8 +20,7 @@ import re
 import numpy as np
 
 from physinv.io.opensim.progress import steps
-
-ASSEMBLY_MODES = ("auto", "couplers", "opensim")
+from physinv.options import ASSEMBLY_MODES
 
 
 def coord_of_label(label: str) -> str:

@@ -40,9 +40,9 @@ from physinv.atomic import atomic_write
 from physinv.io.sto import PhysinvDataWarning, detect_degrees_mislabelled, read_table, write_table
 from physinv.text import span
 from physinv.io.opensim import cache as model_cache
-from physinv.io.opensim.constraints import ASSEMBLY_MODES
 from physinv.io.opensim.progress import PREFIX as PROGRESS_PREFIX
 from physinv.io.opensim.progress import WorkerProgress
+from physinv.options import ASSEMBLY_MODES
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
            "save_bundle", "OUTPUT_KEYS"]
