@@ -415,7 +415,7 @@ _OPTIONS: tuple[Option, ...] = (
            commands=("run", "import")),
     Option("import_cache", "import", Flag(), True,
            "use the per-model import cache ($PHYSINV_CACHE, default ~/.cache/physinv; see `physinv cache`)",
-           commands=("run", "import"), in_manifest=False),
+           commands=("run", "import")),
 )
 OPTIONS: dict[str, Option] = {o.name: o for o in _OPTIONS}
 MANIFEST_KEYS: dict[str, Option] = {**{o.name: o for o in _OPTIONS if o.in_manifest},

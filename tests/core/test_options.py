@@ -39,7 +39,8 @@ TRANSFORMS = {"t0": ("0.5", 0.5), "t1": ("1.0", 1.0), "sample_rate": ("60", 60.0
 IMPORTS = {"lowpass": ("6", 6.0), "model_processing": ("none", "none"),
            "emg_map": ("soleus=soleus_r+soleus_l", {"soleus": ["soleus_r", "soleus_l"]}),
            "emg_side": ("l", "l"),
-           "coordinate_actuators": ("lumbar_extension:100:-1:1", (("lumbar_extension", 100.0, -1.0, 1.0),))}
+           "coordinate_actuators": ("lumbar_extension:100:-1:1", (("lumbar_extension", 100.0, -1.0, 1.0),)),
+           "assembly": ("opensim", "opensim"), "import_cache": ("off", False)}
 
 
 def test_every_option_is_covered_here():
