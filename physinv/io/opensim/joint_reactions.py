@@ -55,7 +55,8 @@ from typing import Any, Mapping, Sequence, Union
 import numpy as np
 
 from physinv.errors import OpenSimUnavailableError, PhysinvInputError
-from physinv.io.opensim.importer import _file, _sha256, opensim_available, run_worker
+from physinv.io.opensim.cache import sha256_file as _sha256
+from physinv.io.opensim.importer import _file, opensim_available, run_worker
 from physinv.atomic import atomic_write
 from physinv.io.sto import PhysinvDataWarning, write_table
 from physinv.text import distinct
