@@ -28,6 +28,8 @@ import numpy as np
 NONZERO_TOL_M = 1e-9
 #: max |velocity-based - computeMomentArm| (m) for a muscle to use the velocity-based evaluation
 AGREE_TOL_M = 1e-9
+#: max |numpy - OpenSim| (m) of path polynomials at the check poses for the numpy evaluation to be used
+POLYNOMIAL_TOL_M = 1e-9
 
 
 @dataclass
@@ -323,6 +325,10 @@ def analyse_paths(osim, model, state, coords_all, free, couplers, poses: np.ndar
     Lo, Ro = _opensim_values(ev, poses, pairs)
     meta["polynomial_vs_opensim"] = dict(length_m=float(np.abs(Lp - Lo).max()),
                                          moment_arm_m=float(np.abs(Rp_pairs - Ro).max(initial=0.0)))
+    if max(meta["polynomial_vs_opensim"].values()) > POLYNOMIAL_TOL_M:
+        # not the polynomial OpenSim evaluates (another term order?): let OpenSim evaluate the paths
+        meta["polynomials"] = None
+        return meta
     if geometric is not None:
         gmodel, gstate = geometric
         gcoords = [gmodel.getCoordinateSet().get(k) for k in range(gmodel.getCoordinateSet().getSize())]
