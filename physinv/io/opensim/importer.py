@@ -156,6 +156,10 @@ def clean_environment(env: Mapping[str, str] | None = None) -> dict[str, str]:
 
 
 # ----------------------------------------------------------------------------- helpers
+#: sha256 of a file (other import modules use this name)
+_sha256 = model_cache.sha256_file
+
+
 def _file(path, role: str) -> Path:
     if path is None:
         raise PhysinvInputError(f"{role}: no file given")
