@@ -11,6 +11,8 @@
     physinv joint-loads OUTDIR [--shared DIR | --model M.osim --coordinates Q.sto ...]   joint reaction forces (OpenSim)
     physinv batch MANIFEST --out DIR [--scheduler ADDRESS] [--workers N] [--time-limit S] [--report]
     physinv random-starts PROBLEM --starts N --chunk C --out DIR [--scheduler ADDRESS]
+    physinv calibrate-emg PROBLEM [PROBLEM ...] --emg-weight W --output scales.json [--emg-fit-delays]
+                                                    EMG scale factors (and delays) of a subject, for --emg-scales
 
 Heavy modules (cvxpy, CasADi, OpenSim's worker) are imported only by the commands that need them.
 """
@@ -85,6 +87,13 @@ def _add_import_inputs(p: argparse.ArgumentParser, required: bool, command: str)
     add_arguments(g, command, kinds=("import", "transform") if command == "import" else ("import",))
 
 
+def _add_emg_map_options(p: argparse.ArgumentParser, command: str) -> None:
+    """The EMG channel-map options of a command that solves problem files (demo, calibrate-emg)."""
+    from physinv.options import add_arguments
+
+    add_arguments(p.add_argument_group("EMG channels"), command, kinds=("import",))
+
+
 def _options(args: argparse.Namespace) -> dict[str, Any]:
     """The options given on the command line, parsed and checked by the options table."""
     from physinv.options import parsed_options
@@ -114,6 +123,19 @@ def _load_problem(args: argparse.Namespace, output: str | None = None):
                         progress=_progress_printer(getattr(args, "quiet", False)))
 
 
+def _print_emg_map(problem, settings, quiet: bool) -> None:
+    """The EMG channel -> muscle table on stderr (tracked, compared only, unmapped)."""
+    if quiet or problem.emg is None:
+        return
+    from physinv.emg_tracking import emg_active, tracked_channels
+    from physinv.io.emg import mapping_table
+
+    e = problem.emg
+    tracked = tracked_channels(settings.objective.emg, e.channels, e.muscle_map, problem.name) \
+        if settings is not None and emg_active(settings.objective) else None
+    print("EMG channels:\n" + mapping_table(e.channels, e.muscle_map, tracked), file=sys.stderr)
+
+
 def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None) -> int:
     from physinv.io.results import default_output_dir, write_result
     from physinv.solver.pipeline import solve
@@ -124,6 +146,7 @@ def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None)
     if say:
         say(f"{problem.name}: {problem.n_muscles} muscles, {problem.n_dofs} dofs, {problem.n_samples} samples at "
             f"{problem.sample_rate:.4g} Hz; phases {', '.join(settings.phases)}")
+    _print_emg_map(problem, settings, args.quiet)
     t0 = time.perf_counter()
     result = solve(problem, settings, progress=say)
     wall = time.perf_counter() - t0
@@ -237,6 +260,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_import(args: argparse.Namespace) -> int:
     p = _load_problem(args, output=args.output)
     print(p.describe())
+    _print_emg_map(p, None, False)
     print(f"wrote {args.output}")
     return 0
 
@@ -275,6 +299,30 @@ def cmd_report(args: argparse.Namespace) -> int:
     if args.batch_out or len(dirs) > 1:
         target = Path(args.batch_out) if args.batch_out else default_batch_path(args.dirs)
         print(f"wrote {write_batch_report(dirs, target)}")
+    return 0
+
+
+def cmd_calibrate_emg(args: argparse.Namespace) -> int:
+    from physinv.emg_calibration import calibrate
+    from physinv.io.emg_scales import save_calibration
+    from physinv.io.load import load_problem
+
+    settings = _settings(args)
+    problems = []
+    for path in args.problems:
+        p = load_problem({"problem": path}, _options(args))
+        _print_emg_map(p, settings, args.quiet)
+        problems.append(p)
+    doc = calibrate(problems, settings, fit_delay=args.emg_fit_delays, progress=_progress_printer(args.quiet))
+    path = save_calibration(doc, args.output)
+    if args.json:
+        print(json.dumps(doc, indent=1))
+        return 0
+    print(f"{'scale factor':<24}{'value':>8}{'spread':>8}{'delay ms':>10}")
+    for g, v in doc["scales"].items():
+        d = doc["delays_s"].get(g)
+        print(f"{g:<24}{v:>8.3f}{doc['scale_spread'][g]:>8.3f}{'' if d is None else format(1000 * d, '.0f'):>10}")
+    print(f"wrote {path} ({len(doc['trials'])} calibration trial(s))")
     return 0
 
 
@@ -394,6 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Runs identification, Phase I, Phase II and the classical inverse on the embedded "
                                    "80-muscle walking trial and writes the output files.")
     _add_solve_options(p, "demo", report=True)
+    _add_emg_map_options(p, "demo")
     _add_joint_load_options(p, flag=True)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("run", help="solve a problem file or OpenSim inputs",
@@ -501,6 +550,18 @@ def build_parser() -> argparse.ArgumentParser:
     _add_batch_options(p)
     _add_solve_options(p, "random-starts")
     p.set_defaults(func=cmd_random_starts)
+    p = sub.add_parser("calibrate-emg", help="fit EMG scale factors (and delays) on a subject's calibration trials",
+                       description="Solves each calibration trial with EMG tracking and the scale factors free, and "
+                                   "writes their mean (and every trial's values) to --output, a small JSON file that "
+                                   "`physinv run/demo/batch --emg-scales FILE` applies to the subject's other trials "
+                                   "with the scale factors (and delays) fixed. See physinv.emg_calibration.")
+    p.add_argument("problems", nargs="+", metavar="PROBLEM", help="calibration trials (.npz problem files), one subject")
+    p.add_argument("--output", "-o", required=True, metavar="FILE", help="calibration file to write (.json)")
+    p.add_argument("--emg-fit-delays", action="store_true",
+                   help="also fit each tracked channel's electromechanical delay in 0–100 ms (Phase I search)")
+    _add_solve_options(p, "calibrate-emg")
+    _add_emg_map_options(p, "calibrate-emg")
+    p.set_defaults(func=cmd_calibrate_emg)
     return ap
 
 

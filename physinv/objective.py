@@ -13,7 +13,9 @@ Terms (each summed over samples with quadrature weights q_k and over muscles/act
 * ``excitation``: Σ w_u q_k u_kj²;  ``activation``: Σ w_a q_k a_kj².
 * ``actuator``: Σ w_c q_k c_ki² over actuator controls (reserves, residuals, coordinate actuators);
   reserves can get their own weight.
-* ``emg``: Σ w_e q_k (u_kj − s·EMG_kc)² over EMG-mapped muscles, scale s fixed (EMG is max-normalized).
+* ``emg``: Σ w_e q_k (u_kj − s_c·EMG_kc)² over the tracked EMG-mapped muscles, scale factors s_c
+  decision variables (bounded, or fixed); modes, bands, delays and the weight's meaning in
+  :mod:`physinv.emg_tracking`. The "hybrid" mode drops the effort terms of the tracked muscles.
 
 The MocoInverse-compatible cost (:meth:`Objective.mocoinverse`) is ∫ Σ u² over all controls
 (muscle excitations and actuator controls, each actuator's control = its force / optimal force),
@@ -24,11 +26,12 @@ quadratures differ by 0.19 %.)
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Callable, Literal
 
 import numpy as np
 
+from physinv.emg_tracking import EmgTerm, EmgTracking, check_emg, emg_term
 from physinv.errors import PhysinvInputError
 from physinv.problem import Problem
 
@@ -48,8 +51,8 @@ class Objective:
     actuator: float = 1.0
     reserve: float | None = None
     emg_tracking: float = 0.0
-    emg_scale: float = 1.0
     quadrature: Quadrature = "sum"
+    emg: EmgTracking = field(default_factory=EmgTracking)
 
     def __post_init__(self) -> None:
         for name in ("force", "excitation", "activation", "actuator", "emg_tracking"):
@@ -66,8 +69,8 @@ class Objective:
             )
         if self.quadrature not in ("sum", "trapezoidal", "simpson"):
             raise PhysinvInputError(f"quadrature must be 'sum', 'trapezoidal' or 'simpson', got {self.quadrature!r}")
-        if not (np.isfinite(self.emg_scale) and self.emg_scale > 0):
-            raise PhysinvInputError(f"emg_scale must be positive, got {self.emg_scale}")
+        if not isinstance(self.emg, EmgTracking):
+            raise PhysinvInputError(f"objective emg must be an EmgTracking, got {type(self.emg).__name__}")
         if self.force + self.excitation + self.activation == 0:
             raise PhysinvInputError("the objective has no muscle term: give force, excitation or activation a weight > 0")
 
@@ -127,9 +130,7 @@ class ObjectiveData:
     excitation_weight: np.ndarray | None  # [K*J]
     activation_weight: np.ndarray | None  # [K*J]
     actuator_weight: np.ndarray | None  # [K*A]
-    emg_weight: np.ndarray | None  # [K*P]
-    emg_index: np.ndarray  # [K*P] flat index into u of each tracked (sample, muscle)
-    emg_target: np.ndarray  # [K*P] s·EMG
+    emg: EmgTerm | None  # tracked EMG entries and their scale factors (None: no EMG term)
     force_scale: np.ndarray  # [J] C, so that the force term uses F/C
 
 
@@ -137,42 +138,32 @@ def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
     """The weights of ``objective`` on ``problem``'s grid, muscles and actuators."""
     K, J, A = problem.n_samples, problem.n_muscles, len(problem.actuators)
     q = quadrature_weights(objective.quadrature, K, problem.sample_period)
-    kj = lambda w: None if w == 0 else np.repeat(q, J) * w  # noqa: E731
+    # A block without tracked EMG (e.g. the left leg when only right-leg EMG was recorded) simply
+    # has no EMG term; `check_emg_tracking` rejects a whole problem without EMG.
+    emg = emg_term(objective, problem, q)
+    effort = np.ones(J)
+    if emg is not None and objective.emg.mode == "hybrid":
+        effort[emg.tracked_muscles] = 0.0  # tracked muscles follow their EMG instead
+    kj = lambda w: None if w == 0 else np.outer(q, effort).ravel() * w  # noqa: E731
     act_w = np.full(A, objective.actuator, float)
     if objective.reserve is not None:
         act_w[problem.actuators.is_reserve] = objective.reserve
     actuator_weight = (np.repeat(q, A) * np.tile(act_w, K)) if A and act_w.any() else None
-    emg_weight, emg_index, emg_target = None, np.zeros(0, int), np.zeros(0)
-    # A block without EMG-mapped muscles (e.g. the left leg when only right-leg EMG was recorded)
-    # simply has no tracking term; `check_emg_tracking` rejects a whole problem without EMG.
-    if objective.emg_tracking > 0 and problem.emg is not None and problem.emg.pairs():
-        pairs = problem.emg.pairs()
-        cols = np.array([c for c, _ in pairs])
-        mus = np.array([problem.muscle_index(m) for _, m in pairs])
-        P = len(pairs)
-        emg_index = (np.arange(K)[:, None] * J + mus[None, :]).ravel()
-        emg_target = (objective.emg_scale * problem.emg.data[:, cols]).ravel()
-        emg_weight = np.repeat(q, P) * objective.emg_tracking
     return ObjectiveData(
         force_weight=kj(objective.force),
         force_power=objective.force_power,
         excitation_weight=kj(objective.excitation),
         activation_weight=kj(objective.activation),
         actuator_weight=actuator_weight,
-        emg_weight=emg_weight,
-        emg_index=emg_index,
-        emg_target=emg_target,
+        emg=emg,
         force_scale=force_scale(objective, problem),
     )
 
 
 def check_emg_tracking(objective: Objective, problem: Problem) -> None:
-    """Raise when ``objective`` tracks EMG but ``problem`` (the whole problem, before it is split
-    into blocks) has no EMG channel mapped to a muscle."""
-    if objective.emg_tracking > 0 and (problem.emg is None or not problem.emg.pairs()):
-        raise PhysinvInputError(
-            f"EMG tracking weight {objective.emg_tracking} was set but problem {problem.name!r} has no EMG mapped "
-            "to its muscles; import EMG (--emg-file, --emg-map) or set the weight to 0")
+    """Raise when ``objective`` uses EMG that ``problem`` (the whole problem, before it is split
+    into blocks) cannot give: none mapped to a muscle, raw EMG, inconsistent EMG options."""
+    check_emg(objective, problem)
 
 
 WeightedSum = Callable[[np.ndarray, Any, int], Any]
@@ -182,7 +173,7 @@ def objective_terms(data: ObjectiveData, *, force_normalized: Any, activation: A
                     actuator: Any, emg_residual: Any, wsum: WeightedSum) -> dict[str, Any]:
     """The cost terms (name -> expression) from flat decision quantities in any language.
 
-    ``force_normalized`` = F/C, ``emg_residual`` = u[emg_index] − emg_target (or None).
+    ``force_normalized`` = F/C, ``emg_residual`` = u[emg.index] − s·e (or None).
     ``wsum(weights, x, power)`` = Σ weights · x**power in the caller's language.
     """
     terms: dict[str, Any] = {}
@@ -194,8 +185,8 @@ def objective_terms(data: ObjectiveData, *, force_normalized: Any, activation: A
         terms["activation"] = wsum(data.activation_weight, activation, 2)
     if data.actuator_weight is not None and actuator is not None:
         terms["actuator"] = wsum(data.actuator_weight, actuator, 2)
-    if data.emg_weight is not None and emg_residual is not None:
-        terms["emg"] = wsum(data.emg_weight, emg_residual, 2)
+    if data.emg is not None and data.emg.weight is not None and emg_residual is not None:
+        terms["emg"] = wsum(data.emg.weight, emg_residual, 2)
     return terms
 
 

@@ -275,6 +275,30 @@ def _muscle_list(s: str, where: str) -> list[str]:
     return [m for m in re.split(r"[+,\s]+", s) if m]
 
 
+@dataclass(frozen=True)
+class Names(Constraint):
+    """Names (e.g. EMG channels), text separated by commas, '+' or spaces."""
+
+    metavar: str | None = "NAME[,NAME...]"
+
+    def parse(self, value: Any, where: str) -> tuple[str, ...]:
+        items = tuple(str(x) for x in _items(value))
+        if not items:
+            raise _fail(where, "one or more names", value)
+        return items
+
+    def describe(self) -> str:
+        return "names separated by commas"
+
+
+def _delay(s: str, where: str) -> float:
+    return Interval(0.0, 0.1, unit="s").parse(s, where)
+
+
+def _positive(s: str, where: str) -> float:
+    return Interval(0.0, math.inf, closed="neither").parse(s, where)
+
+
 # ----------------------------------------------------------------------------- the table
 @dataclass(frozen=True)
 class Option:
@@ -328,7 +352,10 @@ class Option:
         return f"{d:g}" if isinstance(d, float) else str(d)
 
 
-SOLVE = ("demo", "run", "random-starts")
+SOLVE = ("demo", "run", "random-starts", "calibrate-emg")
+EMG_SOLVE = SOLVE
+EMG_MODES = ("tracking", "constrained", "hybrid")
+EMG_MAP = ("run", "import", "demo", "calibrate-emg")
 _OPTIONS: tuple[Option, ...] = (
     # --- objective
     Option("objective", "objective", Choice(OBJECTIVE_PRESETS), "stress2",
@@ -339,9 +366,37 @@ _OPTIONS: tuple[Option, ...] = (
            "weight of the squared actuator controls (reserves, residuals, coordinate actuators); none = the "
            "objective's own (1)", commands=SOLVE, nullable=True),
     Option("emg_weight", "objective", Interval(0, math.inf), 0.0,
-           "EMG tracking weight on muscles with EMG: adds Σ(u − EMG)² (0 = off). On the embedded trial 1 raises the "
-           "median EMG correlation from 0.61 to 0.76 with reserves < 0.2 % of peak moments; 3 and more drive "
-           "muscles to full activation", commands=SOLVE),
+           "EMG tracking weight w (0 = off): adds w·Σ_k q_k Σ (u − s·EMG)² over the tracked channels' muscles, s a "
+           "fitted scale factor per channel, q_k = 1 per sample with the stress costs, the trapezoidal rule in "
+           "seconds with the mocoinverse objective (then w means what MocoControlTrackingGoal's weight means); see "
+           "physinv.emg_tracking", commands=EMG_SOLVE),
+    Option("emg_mode", "objective", Choice(EMG_MODES), "tracking",
+           "tracking: effort + weighted least squares on u − s·EMG; constrained: |u − s·EMG| <= emg_band on the "
+           "tracked muscles (plus least squares if emg_weight > 0); hybrid: tracked muscles follow their EMG (least "
+           "squares, no effort term), the others minimize effort", commands=EMG_SOLVE),
+    Option("emg_track", "objective", Names(metavar="CH[,CH...]"), None,
+           "EMG channels to track; none = every mapped channel (the other mapped channels are only compared)",
+           commands=EMG_SOLVE, nullable=True),
+    Option("emg_scale_bounds", "objective", Pair(Interval(0, math.inf, closed="neither"), ("LO", "HI")), (0.01, 1.0),
+           "bounds of the fitted EMG scale factors (as MocoInverse's addScaleFactor)", commands=EMG_SOLVE),
+    Option("emg_scale_groups", "objective", KeyValues(_muscle_list, "NAME=CH[,CH]", metavar="NAME=CH[,CH]"), {},
+           "EMG channels sharing one scale factor; default one per channel", flag="--emg-scale-group",
+           commands=EMG_SOLVE, repeatable=True),
+    Option("emg_scales", "objective", Text(), None,
+           "fixed EMG scale factors and delays from a `physinv calibrate-emg --output FILE` file (calibrate, then "
+           "execute); a manifest path is relative to the working folder, its values enter the content key",
+           commands=("demo", "run", "random-starts"), nullable=True),
+    Option("emg_delays", "objective", KeyValues(_delay, "CH=SECONDS", metavar="CH=SECONDS"), {},
+           "electromechanical delay of an EMG channel in [0, 0.1] s: u(t) is compared with EMG(t − d)",
+           flag="--emg-delay", commands=EMG_SOLVE, repeatable=True),
+    Option("emg_band", "objective", Interval(0, math.inf, closed="neither"), 0.1,
+           "half-width of the constrained mode's band (excitation units)", commands=EMG_SOLVE),
+    Option("emg_per_duration", "objective", Flag(), False,
+           "divide the tracking term by the trial duration (s), so the weight does not grow with its length",
+           commands=EMG_SOLVE),
+    Option("emg_reference", "objective", Flag(), True,
+           "with EMG tracking, also solve without EMG to report what tracking cost (effort, reserves) and the "
+           "effort-only agreement", commands=EMG_SOLVE),
     # --- settings
     Option("activation", "settings", Choice(ACTIVATIONS), "degroote_fregly",
            "activation dynamics of Phase II: degroote_fregly (OpenSim 4.6, the same physiology as MocoInverse), he "
@@ -401,11 +456,23 @@ _OPTIONS: tuple[Option, ...] = (
     Option("model_processing", "import", Choice(MODEL_PROCESSING), "mocoinverse",
            "mocoinverse: rigid tendons, DeGrooteFregly muscles, residuals and 1 N·m reserves as OpenSim's "
            "exampleMocoInverse; none: the model as it is", commands=("run", "import")),
-    Option("emg_map", "import", KeyValues(_muscle_list, "CHANNEL=MUSCLE[+MUSCLE]", metavar="CHANNEL=MUSCLE[+MUSCLE]"),
-           {}, "map an EMG channel to muscles; default: by name", commands=("run", "import"), repeatable=True),
-    Option("emg_side", "import", Choice(("r", "l")), None,
-           "the leg the EMG was recorded on: channels named like muscles map to that side's muscles only; none = "
-           "both sides", commands=("run", "import"), nullable=True),
+    Option("emg_map", "import", KeyValues(_muscle_list, "CHANNEL=MUSCLE[,MUSCLE]", metavar="CHANNEL=MUSCLE[,MUSCLE]"),
+           {}, "map an EMG channel to muscles (CHANNEL= ignores it); default: by name (CHANNEL, CHANNEL_r, CHANNEL_l); "
+           "on a problem file it changes the file's map", commands=EMG_MAP, repeatable=True),
+    Option("emg_side", "import", Choice(("left", "right", "both", "r", "l")), None,
+           "keep one leg's mapped muscles (r, l: the same); both: keep both legs without the warning for channels mapped to both",
+           commands=EMG_MAP, nullable=True),
+    Option("emg_process", "import", Flag(), False,
+           "the EMG file is raw: band-pass, rectify, low-pass and normalize it before import (tracking raw EMG is "
+           "refused)", commands=("run", "import")),
+    Option("emg_bandpass", "import", Pair(Interval(0, math.inf, closed="neither", unit="Hz"), ("LO", "HI")),
+           (20.0, 450.0), "emg_process band-pass edges (HI below the Nyquist frequency)", unit="Hz",
+           commands=("run", "import")),
+    Option("emg_lowpass", "import", Interval(0, math.inf, closed="neither", unit="Hz"), 6.0,
+           "emg_process envelope low-pass cut-off", unit="Hz", commands=("run", "import")),
+    Option("emg_mvc", "import", KeyValues(_positive, "CHANNEL=VALUE", metavar="CHANNEL=VALUE"), {},
+           "emg_process: normalize each channel by its MVC envelope peak (raw EMG units; every channel); default: "
+           "the trial's maximum", commands=("run", "import"), repeatable=True),
     Option("coordinate_actuators", "import", CoordinateActuators(), (), "add a CoordinateActuator (e.g. lumbar_extension:100:-1:1 for a model without lumbar muscles)",
            flag="--coordinate-actuator", commands=("run", "import"), repeatable=True),
     Option("assembly", "import", Choice(ASSEMBLY_MODES), "auto",

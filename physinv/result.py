@@ -38,6 +38,7 @@ class BlockResult:
     muscles_at_upper_bound: list[str]
     contraction_r2_min: float
     infeasible: dict[str, list[float]] = field(default_factory=dict)
+    emg_scales: dict[str, float] = field(default_factory=dict)  # fitted (or fixed) EMG scale factors
 
     @property
     def status(self) -> Status:
@@ -75,6 +76,7 @@ class BlockResult:
             "max_dynamics_residual": _num(self.max_dynamics_residual),
             "muscles_at_upper_bound": self.muscles_at_upper_bound,
             "infeasible": self.infeasible,
+            **({"emg_scales": self.emg_scales} if self.emg_scales else {}),
         }
 
     def to_dict(self) -> dict[str, Any]:
@@ -119,6 +121,7 @@ class Result:
     extras: dict[str, np.ndarray] = field(default_factory=dict)  # problem time series, e.g. grf_vertical [K, 2] N
     provenance: dict[str, Any] = field(default_factory=dict)  # the problem's (files, body_mass_kg, ...)
     mean_moment_arms: np.ndarray | None = None  # [J, N] m, each muscle's moment arm on each dof, time mean
+    emg_tracking: dict[str, Any] = field(default_factory=dict)  # EMG-informed runs: scales, agreement, cost
 
     # ---------------------------------------------------------------- status
     @property
@@ -161,6 +164,7 @@ class Result:
             "timings_s": {k: round(v, 4) for k, v in self.timings.items()},
             "settings": self.settings,
             "versions": self.versions,
+            **({"emg_tracking": self.emg_tracking} if self.emg_tracking else {}),
         }
 
     def table(self) -> str:

@@ -4,6 +4,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Mapping
 
+from physinv.emg_tracking import EmgTracking
+from physinv.io.emg_scales import apply_calibration, load_calibration
 from physinv.errors import PhysinvInputError
 from physinv.objective import Objective
 from physinv.options import ACTIVATIONS, OPTIONS, settings_docstring, with_defaults
@@ -75,6 +77,22 @@ Attributes:
 """ + settings_docstring()
 
 
+def emg_tracking_from_options(values: Mapping[str, Any]) -> EmgTracking:
+    """The :class:`EmgTracking` of parsed ``emg_*`` options (rows of :mod:`physinv.options`); missing
+    ones take the dataclass defaults. ``emg_scales`` (a calibration file) fixes scales and delays."""
+    get = lambda k, d: d if values.get(k) is None else values[k]  # noqa: E731
+    d = EmgTracking()
+    opt = EmgTracking(mode=get("emg_mode", d.mode), track=values.get("emg_track") or None,
+                      scale_bounds=tuple(get("emg_scale_bounds", d.scale_bounds)),
+                      scale_groups=tuple((k, tuple(v)) for k, v in (values.get("emg_scale_groups") or {}).items()),
+                      delays=tuple((values.get("emg_delays") or {}).items()), band=get("emg_band", d.band),
+                      per_duration=bool(get("emg_per_duration", d.per_duration)),
+                      reference=bool(get("emg_reference", d.reference)))
+    if values.get("emg_scales"):
+        opt = apply_calibration(opt, load_calibration(values["emg_scales"]))
+    return opt
+
+
 def objective_from_options(values: Mapping[str, Any]) -> Objective:
     """The :class:`~physinv.objective.Objective` of the objective options (preset, then weights)."""
     obj = Objective.preset(values.get("objective") or OPTIONS["objective"].default)
@@ -84,7 +102,8 @@ def objective_from_options(values: Mapping[str, Any]) -> Objective:
         changes["actuator"] = changes["reserve"] = values["actuator_weight"]
     if values.get("emg_weight"):
         changes["emg_tracking"] = values["emg_weight"]
-    return replace(obj, **changes) if changes else obj
+    changes["emg"] = emg_tracking_from_options(values)
+    return replace(obj, **changes)
 
 
 def settings_from_options(values: Mapping[str, Any], *, command: str | None = None, where: str = "options") -> "Settings":

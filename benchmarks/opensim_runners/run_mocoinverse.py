@@ -14,6 +14,13 @@ which is exampleMocoInverse.py of opensim-core 4.6), re-stated here:
 * mesh interval 0.02 s, MocoInverse defaults otherwise (Hermite–Simpson, tolerances 1e-3,
   cost ∫Σu² over all controls, a(t0) = u(t0)).
 
+EMG tracking (3dwalking, ``--emg-weight W``): exampleMocoInverse.py's solveMocoInverseWithEMG() —
+a MocoControlTrackingGoal (weight W, ∫ Σ (u − s·EMG)² dt) on soleus_r ← soleus, gasmed_r and
+gaslat_r ← gastrocnemius, tibant_r ← tibialis_anterior of electromyography.sto; ``--emg-scales
+example`` multiplies the EMG by the example's fixed 0.77/0.87/0.37 (as the stored reference run),
+``--emg-scales fitted`` lets Moco fit one scale factor per tracked control in [0.01, 1]
+(``addScaleFactor``); the fitted values go to stats.json ("emg_scales").
+
 Writes into DIR: stats.json (objective, iterations, status, timings, own CPU time and peak RSS,
 versions), controls_excitations.csv (all controls), activations.csv, muscle_forces.csv
 (tendon forces), solution.sto. IPOPT's own log goes to stdout.
@@ -35,7 +42,14 @@ ap.add_argument("--maxiter", type=int, default=None, help="IPOPT iteration limit
 ap.add_argument("--tolerance", type=float, default=None,
                 help="convergence and constraint tolerance (default: MocoInverse's 1e-3); used by the "
                      "benchmark's objective-gap study only")
+ap.add_argument("--emg-weight", type=float, default=0.0, help="3dwalking: EMG tracking weight (0 = no tracking)")
+ap.add_argument("--emg-scales", choices=("example", "fitted"), default="fitted",
+                help="EMG scale factors: the example's fixed ones, or fitted by Moco in [0.01, 1] (default)")
 args = ap.parse_args()
+EMG_TRACKED = [("/forceset/soleus_r", "soleus", 0.77), ("/forceset/gasmed_r", "gastrocnemius", 0.87),
+               ("/forceset/gaslat_r", "gastrocnemius", 0.87), ("/forceset/tibant_r", "tibialis_anterior", 0.37)]
+if args.emg_weight and args.trial != "3dwalking":
+    sys.exit("--emg-weight: EMG tracking is defined for the 3dwalking trial only")
 
 t_import = time.perf_counter()
 import numpy as np  # noqa: E402
@@ -113,10 +127,50 @@ info["num_muscles"] = model.getMuscles().getSize()
 info["time_range"] = [t0, t1]
 
 cpu0 = time.process_time()
-with T("solve_total"):
-    isol = inverse.solve()
+outputs = None
+if args.emg_weight:
+    info["emg"] = {"weight": args.emg_weight, "scales": args.emg_scales, "tracked": [t[0] for t in EMG_TRACKED]}
+    with T("solve_total"):
+        study = inverse.initialize()
+        problem = study.updProblem()
+        goal = osim.MocoControlTrackingGoal("emg_tracking")
+        goal.setWeight(args.emg_weight)
+        ref = osim.TimeSeriesTable(os.path.join(D, "electromyography.sto"))
+        if args.emg_scales == "example":
+            for col, sc in {(c, s) for _, c, s in EMG_TRACKED}:
+                column = ref.updDependentColumn(col)
+                for i in range(ref.getNumRows()):
+                    column[i] = sc * column[i]
+        goal.setReference(osim.TableProcessor(ref))
+        for control, col, _ in EMG_TRACKED:
+            goal.setReferenceLabel(control, col)
+            if args.emg_scales == "fitted":
+                goal.addScaleFactor("scale_" + control.split("/")[-1], control, osim.MocoBounds(0.01, 1.0))
+        problem.addGoal(goal)
+        sol = study.solve()
+        if sol.isSealed():
+            sol.unseal()
+        # as MocoInverse::solve(): insert the prescribed kinematics, then compute the outputs
+        sol.insertStatesTrajectory(inverse.initializeKinematics())
+        paths = osim.StdVectorString()
+        paths.append(".*\\|tendon_force")
+        outputs = study.analyze(sol, paths)
+    if args.emg_scales == "fitted":
+        try:
+            names = list(sol.getParameterNames())
+            info["emg_scales"] = {n: float(sol.getParameter(n)) for n in names}
+        except Exception as exc:  # keep the run's files even if the bindings differ
+            info["emg_scales_error"] = repr(exc)
+    try:
+        info["objective_terms"] = {n: sol.getObjectiveTerm(n) for n in sol.getObjectiveTermNames()}
+    except Exception as exc:  # older bindings
+        info["objective_terms_error"] = repr(exc)
+else:
+    with T("solve_total"):
+        isol = inverse.solve()
+    sol = isol.getMocoSolution()
+    outputs = isol.getOutputs()
 info["cpu_s_solve_process"] = time.process_time() - cpu0
-sol = isol.getMocoSolution()
 info.update(success=bool(sol.success()), status=sol.getStatus(), objective=sol.getObjective(),
             iterations=sol.getNumIterations(), solver_duration_s=sol.getSolverDuration(),
             num_times=sol.getNumTimes(), num_states=sol.getNumStates(), num_controls=sol.getNumControls(),
@@ -128,7 +182,7 @@ table_to_csv(sol.exportToControlsTable(), os.path.join(out, "controls_excitation
 t, labs, X = table_to_numpy(sol.exportToStatesTable())
 ia = [i for i, lab in enumerate(labs) if lab.endswith("/activation")]
 write_csv(os.path.join(out, "activations.csv"), t, [labs[i] for i in ia], X[:, ia])
-tt, ol, OX = table_to_numpy(isol.getOutputs())
+tt, ol, OX = table_to_numpy(outputs)
 itf = [i for i, lab in enumerate(ol) if lab.endswith("|tendon_force")]
 write_csv(os.path.join(out, "muscle_forces.csv"), tt, [ol[i] for i in itf], OX[:, itf])
 info["timings_s"] = T.t

@@ -68,7 +68,7 @@ def trial_key(spec: TrialSpec, settings: Any) -> tuple[str, dict[str, Any]]:
         "kind": spec.kind,
         "inputs": files,
         "transforms": transforms(spec.options),
-        "import": import_options(spec.options) if spec.kind == "opensim" else {},
+        "import": import_options(spec.options, spec.kind),
         "settings": settings_record(settings),
     }
     return canonical_hash({**record, "inputs": {r: f["sha256"] for r, f in files.items()}}), record

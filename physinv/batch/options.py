@@ -42,6 +42,10 @@ def transforms(options: Mapping[str, Any]) -> dict[str, float]:
     return _of_kind(options, "transform")
 
 
-def import_options(options: Mapping[str, Any]) -> dict[str, Any]:
-    """The OpenSim import options that are set."""
-    return _of_kind(options, "import")
+def import_options(options: Mapping[str, Any], kind: str = "opensim") -> dict[str, Any]:
+    """The import options that are set and apply to the row's kind: all of them for OpenSim inputs,
+    the EMG channel map (``physinv.io.load.PROBLEM_FILE_OPTIONS``) for problem files."""
+    from physinv.io.load import PROBLEM_FILE_OPTIONS
+
+    opts = _of_kind(options, "import")
+    return opts if kind == "opensim" else {k: v for k, v in opts.items() if k in PROBLEM_FILE_OPTIONS}

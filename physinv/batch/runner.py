@@ -232,7 +232,7 @@ def _plan(spec: TrialSpec, out: Path, time_limit_s: float | None, *, force: bool
         return {**base, "status": "error", "error": str(exc)}, None
     job = TrialJob(id=spec.id, kind=spec.kind, inputs={k: str(v) for k, v in spec.inputs().items()},
                    settings=settings.replace(time_limit_s=limit, parallel=False), transforms=transforms(spec.options),
-                   import_options=import_options(spec.options) if spec.kind == "opensim" else {},
+                   import_options=import_options(spec.options, spec.kind),
                    out_dir=str(folder), input_hash=key, key_record=record, manifest=spec.where)
     return None, Task(key=spec.id, fn=run_trial, arg=job, marker=folder / STARTED_MARKER, limit_s=wall_limit(limit))
 

@@ -13,8 +13,10 @@ Channel-to-muscle rule (`map_channels`), in this order:
 2. a channel whose name equals a muscle name maps to that muscle (``soleus_r`` -> ``soleus_r``);
 3. otherwise the channel maps to the muscles named ``<channel>_r`` and/or ``<channel>_l``
    (``soleus`` -> ``soleus_r``, ``soleus_l``); ``side="r"`` or ``"l"`` keeps one side only
-   (one-sided EMG, the usual case);
-4. channels that match nothing map to ``[]`` and are listed in a `PhysinvDataWarning`
+   (one-sided EMG, the usual case); a channel left mapping to both legs is warned about unless
+   ``side="both"`` asks for it;
+4. an override with no muscles (``{"soleus": []}``, ``--emg-map soleus=``) ignores that channel;
+5. channels that match nothing map to ``[]`` and are listed in a `PhysinvDataWarning`
    (they are kept in the data, never silently dropped).
 
 Matching is case-sensitive (OpenSim names are).
@@ -34,7 +36,7 @@ from physinv.errors import PhysinvInputError
 from physinv.hints import hint
 from physinv.io.sto import PhysinvDataWarning, read_table
 
-__all__ = ["EmgData", "read_emg", "resample_emg", "map_channels"]
+__all__ = ["EmgData", "read_emg", "resample_emg", "map_channels", "raw_channels", "mapping_table"]
 
 
 @dataclass
@@ -96,9 +98,11 @@ def _check(e: EmgData, check_envelope: bool = True) -> None:
         raise PhysinvInputError(f"{where}: EMG time does not increase at sample {k} (t={float(e.time[k])!r} s)")
     if check_envelope and e.data.size:
         lo, hi = float(e.data.min()), float(e.data.max())
-        if hi > 0 and lo < -0.05 * hi:
-            msg = (f"{where}: EMG has negative values down to {lo:.3g} (max {hi:.3g}): it looks like raw "
-                   "EMG, not an envelope. Band-pass, rectify and low-pass it first.")
+        raw = raw_channels(e.data, e.channel_names, e.rate)
+        if raw or (hi > 0 and lo < -0.05 * hi):
+            which = f"channel(s) {raw} are zero-mean and broadband" if raw else f"negative values down to {lo:.3g} (max {hi:.3g})"
+            msg = (f"{where}: EMG has {which}: it looks like raw EMG, not an envelope. Band-pass, rectify and "
+                   "low-pass it first (--emg-process true); tracking raw EMG is refused.")
             e.warnings.append(msg)
             warnings.warn(msg, PhysinvDataWarning, stacklevel=3)
 
@@ -147,6 +151,33 @@ def _read_csv(p: Path) -> EmgData:
     return EmgData(arr[:, 0].copy(), arr[:, 1:].copy(), head[1:], p, _rate(arr[:, 0]), [])
 
 
+RAW_NEGATIVE_FRACTION = 0.2
+"""Raw EMG: at least this fraction of samples is negative (an envelope is >= 0 up to filter ripple)."""
+RAW_BROADBAND_FRACTION = 0.3
+"""Raw EMG: at least this fraction of the (mean-removed) power lies above ``RAW_EDGE_HZ`` (envelopes are
+low-passed at ~6 Hz, so almost none of theirs does)."""
+RAW_EDGE_HZ = 20.0
+
+
+def raw_channels(data: np.ndarray, channel_names: Sequence[str], rate_hz: float | None) -> list[str]:
+    """The channels of ``data`` [T, C] that look like raw EMG: zero-mean and sign-changing (more than
+    20 % negative samples, |mean| < std/2) and broadband (more than 30 % of the power above 20 Hz, or
+    above 0.2·rate when the rate is too low for 20 Hz; checked when the rate is known)."""
+    X = np.asarray(data, float)
+    if X.ndim != 2 or X.shape[0] < 8:
+        return []
+    mean, std = X.mean(axis=0), X.std(axis=0)
+    signed = ((X < 0).mean(axis=0) > RAW_NEGATIVE_FRACTION) & (np.abs(mean) < 0.5 * std)
+    broad = np.ones(X.shape[1], bool)
+    if rate_hz:
+        power = np.abs(np.fft.rfft(X - mean, axis=0)) ** 2
+        f = np.fft.rfftfreq(X.shape[0], 1.0 / rate_hz)
+        edge = min(RAW_EDGE_HZ, 0.2 * rate_hz)
+        total = power.sum(axis=0)
+        broad = power[f > edge].sum(axis=0) > RAW_BROADBAND_FRACTION * np.where(total > 0, total, np.inf)
+    return [str(channel_names[c]) for c in np.flatnonzero(signed & broad)]
+
+
 def resample_emg(time: np.ndarray, data: np.ndarray, new_time: np.ndarray, *, tol: float = 1e-9,
                  name: str = "EMG") -> np.ndarray:
     """Linear interpolation of ``data`` [T, C] from ``time`` onto ``new_time`` -> [T_new, C].
@@ -182,8 +213,8 @@ def map_channels(
     chans = list(channel_names)
     muscles = list(muscle_names)
     mset = set(muscles)
-    if side not in (None, "r", "l"):
-        raise PhysinvInputError(f"map_channels: side must be None, 'r' or 'l', got {side!r}")
+    if side not in (None, "r", "l", "both"):
+        raise PhysinvInputError(f"map_channels: side must be None, 'r', 'l' or 'both', got {side!r}")
     out: dict[str, list[str]] = {}
     override = dict(override or {})
     unknown = [c for c in override if c not in chans]
@@ -198,7 +229,7 @@ def map_channels(
                 f"EMG map: channel {c!r} maps to muscle(s) {bad} that are not in the model "
                 f"(muscles: {muscles[:10]}{' ...' if len(muscles) > 10 else ''})")
         out[c] = ms
-    suffixes = ["_r", "_l"] if side is None else ["_" + side]
+    suffixes = ["_r", "_l"] if side in (None, "both") else ["_" + side]
     for c in chans:
         if c in out:
             continue
@@ -206,7 +237,14 @@ def map_channels(
             out[c] = [c]
         else:
             out[c] = [c + s for s in suffixes if c + s in mset]
-    unmatched = [c for c in chans if not out[c]]
+    both = [c for c in chans if any(m.endswith("_r") for m in out[c]) and any(m.endswith("_l") for m in out[c])]
+    if both and side != "both":
+        warnings.warn(
+            f"EMG channel(s) {both} map to muscles on both legs ({', '.join(f'{c} -> {out[c]}' for c in both)}); one "
+            "electrode records one leg: give the side (--emg-side right|left, map_channels(side='r'|'l')) or a map "
+            "(--emg-map CHANNEL=MUSCLE), or --emg-side both if both legs are meant.", PhysinvDataWarning, stacklevel=2)
+    ignored = [c for c in override if not out[c]]
+    unmatched = [c for c in chans if not out[c] and c not in ignored]
     if unmatched:
         warnings.warn(
             f"EMG channel(s) {unmatched} match no muscle (rule: exact name, or name + '_r'/'_l'); they are "
@@ -214,3 +252,15 @@ def map_channels(
             + hint(python=f"emg_map={{{unmatched[0]!r}: ['<muscle>']}}", cli=f"--emg-map '{unmatched[0]}=<MUSCLE>'")
             + ".", PhysinvDataWarning, stacklevel=2)
     return out
+
+
+def mapping_table(channels: Sequence[str], mapping: Mapping[str, Sequence[str]],
+                  tracked: Sequence[str] | None = None) -> str:
+    """A plain-text table: each EMG channel, the muscles it maps to (or "unmapped"), tracked or not."""
+    width = max([len("channel")] + [len(c) for c in channels])
+    lines = [f"{'channel':<{width}}  muscles"]
+    for c in channels:
+        ms = list(mapping.get(c, ()))
+        mark = "" if tracked is None or not ms else ("  [tracked]" if c in tracked else "  [compared only]")
+        lines.append(f"{c:<{width}}  {', '.join(ms) if ms else '(unmapped: not used)'}{mark}")
+    return "\n".join(lines)

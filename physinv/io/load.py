@@ -15,6 +15,8 @@ DEFAULT_IMPORT_RATE_HZ = 100.0
 
 OPENSIM_INPUTS = ("model", "coordinates", "external_loads", "emg", "function_based_paths", "c3d", "ik_tasks")
 """Input files of an OpenSim import; ``c3d`` (+ ``ik_tasks``) stands for the kinematics and external loads."""
+PROBLEM_FILE_OPTIONS = ("emg_map", "emg_side")
+"""The import options that also apply to a problem file (they change its EMG channel map)."""
 
 
 def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name: str | None = None,
@@ -33,7 +35,7 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
 
     t0, t1 = options.get("t0"), options.get("t1")
     kw = dict(
-        emg_map=options.get("emg_map") or None, emg_side=options.get("emg_side"),
+        emg_map=options.get("emg_map") or None, emg_side=SIDES[options.get("emg_side")],
         function_based_paths=inputs.get("function_based_paths"),
         time_range=(t0, t1) if t0 is not None and t1 is not None else None,
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
@@ -47,7 +49,7 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
             raise PhysinvInputError("an OpenSim import needs a model (.osim) and coordinates (.sto/.mot), or a model "
                                     "and a C3D trial (c3d)")
         bundle = import_trial(inputs["model"], inputs["coordinates"], external_loads=inputs.get("external_loads"),
-                              emg=inputs.get("emg"), **kw)
+                              emg=emg_input(inputs.get("emg"), options), **kw)
         source = Path(inputs["coordinates"])
     problem = Problem.from_arrays(bundle, name=name or source.stem, source=str(source))
     problem = window(problem, t0=t0, t1=t1)
@@ -75,6 +77,57 @@ def _import_c3d(inputs: Mapping[str, Any], kw: dict[str, Any], output: str | os.
     return bundle, c3d
 
 
+SIDES = {"left": "l", "right": "r", "r": "r", "l": "l", "both": "both", None: None}
+"""emg_side values -> ``physinv.io.emg.map_channels``'s side."""
+
+
+def emg_input(path: Any, options: Mapping[str, Any]) -> Any:
+    """The EMG to import: the file as it is, or with ``emg_process`` its raw signals band-passed,
+    rectified, low-passed and normalized (by the trial's maximum, or the ``emg_mvc`` values)."""
+    if not options.get("emg_process"):
+        return path
+    if not path:
+        raise PhysinvInputError("emg_process (--emg-process true) needs the raw EMG file (--emg-file)")
+    import warnings
+
+    from physinv.analysis.emg_processing import EmgProcessing, process_emg
+    from physinv.io.emg import raw_channels, read_emg
+    from physinv.io.sto import PhysinvDataWarning
+
+    mvc = dict(options.get("emg_mvc") or {})
+    settings = EmgProcessing(bandpass_hz=tuple(options.get("emg_bandpass") or (20.0, 450.0)),
+                             envelope_hz=options.get("emg_lowpass") or 6.0,
+                             normalization="reference" if mvc else "max", reference=mvc or None)
+    raw = read_emg(path, check_envelope=False)
+    if not raw_channels(raw.data, raw.channel_names, raw.rate):
+        warnings.warn(f"{path}: emg_process (--emg-process true) was given but no channel looks raw (zero-mean, "
+                      "broadband); processing it anyway", PhysinvDataWarning, stacklevel=2)
+    return process_emg(raw, settings)
+
+
+def remap_emg(problem: Any, override: Mapping[str, Any], side: str | None) -> Any:
+    """A problem file's EMG map changed by ``override`` (channel -> muscles, [] ignores the channel)
+    and ``side`` ("left"/"right": keep that leg's muscles; "both": keep both legs, no warning)."""
+    if not override and side is None:
+        return problem
+    if problem.emg is None:
+        raise PhysinvInputError(f"{problem.name}: an EMG map or side was given but the problem has no EMG")
+    from physinv.io.emg import map_channels
+    from physinv.problem import EMG
+
+    e = problem.emg
+    unknown = [c for c in override if c not in e.channels]
+    if unknown:
+        raise PhysinvInputError(f"EMG map: channel(s) {unknown} are not in the problem's EMG {list(e.channels)}")
+    merged = {**{c: list(e.muscle_map.get(c, ())) for c in e.channels}, **{c: list(v) for c, v in override.items()}}
+    s = SIDES[side]
+    mapping = map_channels(e.channels, problem.muscle_names, merged, side="both" if s == "both" else None)
+    if s in ("r", "l"):
+        other = "_l" if s == "r" else "_r"
+        mapping = {c: [m for m in ms if not m.endswith(other)] for c, ms in mapping.items()}
+    return problem.replace(emg=EMG(e.channels, e.data, {c: tuple(ms) for c, ms in mapping.items() if ms}))
+
+
 def window(problem: Any, *, t0: float | None = None, t1: float | None = None,
            sample_rate: float | None = None) -> Any:
     """``problem`` on [t0, t1] (s, None = its own ends), resampled to ``sample_rate`` (Hz) if given."""
@@ -93,7 +146,7 @@ def load_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name:
     from physinv.problem import Problem
 
     if inputs.get("problem"):
-        p = Problem.load(inputs["problem"])
+        p = remap_emg(Problem.load(inputs["problem"]), options.get("emg_map") or {}, options.get("emg_side"))
         return window(p, t0=options.get("t0"), t1=options.get("t1"), sample_rate=options.get("sample_rate"))
     return import_problem(inputs, options, name=name, output=save_import_to, timeout_s=timeout_s,
                           c3d_files=c3d_files, progress=progress)

@@ -253,7 +253,8 @@ def read_result(out: str | Path) -> Result:
             objective=num("objective"), objective_terms={}, identified_model=None, max_reserve=num("max_reserve"),
             max_equilibrium_residual=num("max_equilibrium_residual_Nm"), max_dynamics_residual=num("max_dynamics_residual"),
             max_bound_violation=nan, muscles_at_upper_bound=list(row.get("muscles_at_upper_bound") or []),
-            contraction_r2_min=nan, infeasible=dict(row.get("infeasible") or {})))
+            contraction_r2_min=nan, infeasible=dict(row.get("infeasible") or {}),
+            emg_scales=dict(row.get("emg_scales") or {})))
     only = summary.get("actuator_only_dofs") or {}
     objective = summary.get("objective")
     return Result(
@@ -270,4 +271,5 @@ def read_result(out: str | Path) -> Result:
         versions=dict(summary.get("versions") or {}), emg=emg, extras=extras,
         provenance=dict(summary.get("provenance") or {}),
         mean_moment_arms=_read_moment_arms(out / MOMENT_ARMS_FILE, muscles, dofs),
+        emg_tracking=dict(summary.get("emg_tracking") or {}),
     )

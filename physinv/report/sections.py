@@ -153,10 +153,8 @@ def emg_section(ctx: ReportContext) -> str:
                          fmt(m.agreement_pct, ".0f")] for m in a.emg.muscles], numeric=(2, 3, 4, 5))
     unmapped = (f"<p class='muted'>Channels mapped to no muscle (not compared): "
                 f"{esc(', '.join(a.emg.unmapped_channels))}.</p>" if a.emg.unmapped_channels else "")
-    tracking = (r.settings.get("objective") or {}).get("emg_tracking", 0) or 0
-    note = (f"<p><b>EMG-informed run</b>: the objective tracked the EMG with weight {tracking:g} "
-            "(Σ (u − s·EMG)² on the EMG-mapped muscles), so agreement is partly imposed.</p>" if tracking else
-            "<p>The EMG was <b>not</b> used by the solver (no EMG tracking): the agreement below is a validation.</p>")
+    note = tracking_block(r.emg_tracking) if r.emg_tracking else \
+        "<p>The EMG was <b>not</b> used by the solver (no EMG tracking): the agreement below is a validation.</p>"
     fig = _figure(lambda f: plots.plot_excitation_vs_emg(r, timeline=a.timeline, agreement=a.emg, fig=f),
                   "computed excitations versus EMG envelopes", "Computed excitations (Phase II solid, Phase I dashed) "
                   "versus the EMG envelope (filled, scaled to the Phase II peak) for each EMG channel, as Fig. 3 of "
@@ -169,6 +167,38 @@ def emg_section(ctx: ReportContext) -> str:
             "signal's range above its minimum; Δ = computed − EMG (&gt; 0: the computed excitation switches later); "
             "events are paired within 200 ms.</p>"
             f"<details><summary>per-muscle agreement</summary>{per_muscle}</details>{unmapped}{fig}</section>")
+
+
+def tracking_block(et: dict[str, Any]) -> str:
+    """What EMG tracking did: per channel and muscle r and RMS of u against s·EMG, tracked vs compared
+    only, the scale factors, and what tracking cost (effort increase, reserves) against the effort-only
+    reference solve."""
+    mode = {"tracking": "least-squares tracking", "constrained": f"excitations kept within ±{fmt(et.get('band'), 'g')} "
+            "of s·EMG", "hybrid": "hybrid (tracked muscles follow their EMG without effort cost)"}.get(et["mode"], et["mode"])
+    rows = [[row["channel"].replace("_", " "), row["muscle"], "tracked" if row["tracked"] else "compared only",
+             fmt(row["scale"], ".3f") + ("" if row["tracked"] else " (l.sq.)") + (" (given)" if row["scale_source"] == "given" else ""),
+             fmt(1000 * row["delay_s"], ".0f"), fmt(row["r"], ".2f"), fmt(row.get("r_effort"), ".2f"),
+             fmt(row["rms"], ".3f"), fmt(row.get("rms_effort"), ".3f")] for row in et["muscles"]]
+    tab = table(["EMG channel", "muscle", "role", "scale s", "delay (ms)", "r (tracking run)", "r (effort only)",
+                 "RMS u − s·EMG", "RMS, effort only"], rows, numeric=(3, 4, 5, 6, 7, 8))
+    ref = et.get("reference") or {}
+    worst = lambda d: max(d.values()) if d else None  # noqa: E731
+    cost = ""
+    if ref:
+        cost = (f"<p>What tracking cost: effort (the effort-only objective) {fmt(ref.get('effort_tracking'), '.4g')} "
+                f"against {fmt(ref.get('effort_reference'), '.4g')} without EMG "
+                f"(<b>{fmt(ref.get('effort_increase_pct'), '+.1f')} %</b>); worst reserve "
+                f"{fmt(100 * (worst(et.get('reserve_max_rel')) or 0), '.2g')} % of its dof's peak moment "
+                f"(effort only: {fmt(100 * (worst(ref.get('reserve_max_rel')) or 0), '.2g')} %). Median r of the muscles "
+                f"compared only: {fmt(et.get('untracked_median_r'), '.2f')} (effort only "
+                f"{fmt(ref.get('untracked_median_r_effort'), '.2f')}).</p>")
+    return (f"<p><b>EMG-informed run</b>: {esc(mode)}, weight {fmt(et['weight'], 'g')}, on channels "
+            f"{esc(', '.join(et['tracked_channels']))}; scale factors s fitted in "
+            f"[{fmt(et['scale_bounds'][0], 'g')}, {fmt(et['scale_bounds'][1], 'g')}] unless given. Agreement of the "
+            f"tracked muscles is partly imposed (median r {fmt(et.get('tracked_median_r'), '.2f')}); the muscles compared "
+            "only are the validation.</p>"
+            f"{tab}{cost}<p class='muted'>RMS against s·EMG(t − delay); for muscles compared only, s is the "
+            "least-squares scale within the bounds (l.sq.).</p>")
 
 
 # ----------------------------------------------------------------------------- gait

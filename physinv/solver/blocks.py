@@ -9,6 +9,7 @@ each sample's actuator controls follow from the joint moment in closed form.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -51,13 +52,22 @@ def crossing_matrix(problem: Problem, tol: float = MOMENT_ARM_TOLERANCE_M) -> np
     return np.abs(problem.moment_arms).max(axis=0) > tol
 
 
-def decompose(problem: Problem, tol: float = MOMENT_ARM_TOLERANCE_M) -> tuple[list[Block], ActuatorOnlyDofs]:
-    """The independent muscle blocks and the closed-form actuator-only dofs of ``problem``."""
+def decompose(problem: Problem, tol: float = MOMENT_ARM_TOLERANCE_M, *,
+              together: Sequence[Sequence[int]] = ()) -> tuple[list[Block], ActuatorOnlyDofs]:
+    """The independent muscle blocks and the closed-form actuator-only dofs of ``problem``.
+
+    ``together``: groups of muscle indices that must share a block although no dof couples them
+    (e.g. muscles multiplied by one fitted EMG scale factor)."""
     N, J = problem.n_dofs, problem.n_muscles
     cross = crossing_matrix(problem, tol)
     n_idx, j_idx = np.nonzero(cross)
-    # Bipartite graph: nodes 0..N-1 dofs, N..N+J-1 muscles.
-    graph = coo_matrix((np.ones(n_idx.size), (n_idx, N + j_idx)), shape=(N + J, N + J))
+    # Bipartite graph: nodes 0..N-1 dofs, N..N+J-1 muscles; extra muscle–muscle edges for `together`.
+    rows, cols = list(n_idx), list(N + j_idx)
+    for group in together:
+        g = [N + int(j) for j in group]
+        rows += g[:-1]
+        cols += g[1:]
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(N + J, N + J))
     _, labels = connected_components(graph, directed=False)
     muscle_dofs = cross.any(axis=1)
     blocks: list[Block] = []

@@ -12,7 +12,7 @@ joint moments (``Phase1.solve(joint_moments=...)``) without recompiling.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal, Sequence
 
 import cvxpy as cp
@@ -98,6 +98,20 @@ class Phase1Solution:
     c: np.ndarray
     report: PhaseReport
     terms: dict[str, float]
+    s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [G] EMG scale factors
+
+
+def emg_pieces(emg: Any, u: Any) -> tuple[Any, Any, list[Any]]:
+    """(scale variable, residual u − s·e, constraints) of the EMG term in cvxpy: scale bounds and
+    the constrained mode's band. Linear in (u, s), so the program stays convex."""
+    if emg is None:
+        return None, None, []
+    s = cp.Variable(emg.n_scales, name="emg_scale")
+    res = u[emg.index] - emg.target_matrix() @ s
+    cons = [s >= emg.lower, s <= emg.upper]
+    if emg.band is not None:
+        cons += [res <= emg.band, res >= -emg.band]
+    return s, res, cons
 
 
 class Phase1:
@@ -151,7 +165,8 @@ class Phase1:
             cons.append(self.a == self.u)
         off, slope = tr.force_normalized_parts()
         w = tr.weights
-        emg_res = (self.u[w.emg_index] - w.emg_target) if w.emg_weight is not None else None
+        self.s, emg_res, emg_cons = emg_pieces(w.emg, self.u)
+        cons += emg_cons
         self.terms = objective_terms(
             w, force_normalized=off + cp.multiply(slope, self.a), activation=self.a, excitation=self.u,
             actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum,
@@ -206,10 +221,11 @@ class Phase1:
         u = np.asarray(self.u.value) if ok else np.full(K * J, np.nan)
         c = (np.asarray(self.c.value) if ok else np.full(K * A, np.nan)) if A else np.zeros(0)
         terms = {k: float(v.value) for k, v in self.terms.items()} if ok else {}
+        s = np.zeros(0) if self.s is None else (np.asarray(self.s.value) if ok else np.full(self.s.size, np.nan))
         if ok and self.slack is not None:
             slack = np.asarray(self.slack.value) / tr.row_scale
             report.details["elastic_max_slack_Nm"] = float(np.max(np.abs(slack)))
-        return Phase1Solution(np.clip(a, 0, 1) if ok else a, u, c, report, terms)
+        return Phase1Solution(np.clip(a, 0, 1) if ok else a, u, c, report, terms, s)
 
 
 def diagnose_infeasibility(tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *, initial: InitialCondition = "steady",

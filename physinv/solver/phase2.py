@@ -22,7 +22,7 @@ import os
 import re
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -110,7 +110,8 @@ class Phase2Solution:
     report: PhaseReport
     terms: dict[str, float]
     F: np.ndarray  # [K*J] musculotendon force, N
-    x: np.ndarray  # the whole solution vector (a, u, c, and F~T, dF~T/dt with exact contraction)
+    x: np.ndarray  # the whole solution vector (a, u, c, F~T and dF~T/dt with exact contraction, EMG scales)
+    s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [G] EMG scale factors
 
 
 FT_BOUNDS = (-0.2, 5.0)
@@ -161,10 +162,14 @@ class Phase2:
         self.compliant = np.flatnonzero(compliant) if contraction == "exact" else np.zeros(0, int)
         Jc = self.compliant.size
         self.contraction = contraction if Jc else "affine"
-        self.nx = 2 * K * J + K * A + 2 * K * Jc
+        emg = tr.weights.emg
+        G = emg.n_scales if emg is not None else 0
+        self.nx = 2 * K * J + K * A + 2 * K * Jc + G
         x = ca.MX.sym("x", self.nx)
         a, u, c = x[: K * J], x[K * J: 2 * K * J], x[2 * K * J: 2 * K * J + K * A]
-        ft, dft = x[2 * K * J + K * A: 2 * K * J + K * A + K * Jc], x[2 * K * J + K * A + K * Jc:]
+        o = 2 * K * J + K * A
+        ft, dft = x[o: o + K * Jc], x[o + K * Jc: o + 2 * K * Jc]
+        scales = x[self.nx - G:]  # EMG scale factors, last so the other offsets do not move
         # [K, J] views of the flat sample-major vectors: row k = sample k, so per-muscle
         # parameters broadcast along the last axis as in numpy.
         aK, uK = ca.reshape(a, J, K).T, ca.reshape(u, J, K).T
@@ -200,7 +205,14 @@ class Phase2:
         self.n_dyn = (K - 1) * J
         self.n_eq = K * tr.N
         w = tr.weights
-        emg_res = (u[w.emg_index.tolist()] - ca.DM(w.emg_target)) if w.emg_weight is not None else None
+        n_equal = sum(int(gi.shape[0]) for gi in g)
+        emg_res = None
+        band = np.zeros(0)
+        if emg is not None:
+            emg_res = u[emg.index.tolist()] - ca.mtimes(ca.DM(emg.target_matrix().tocsc()), scales)
+            if emg.band is not None:  # constrained mode: −band ≤ u − s·e ≤ band
+                g.append(emg_res)
+                band = np.full(emg.index.size, emg.band)
         terms = objective_terms(
             w, force_normalized=force_n, activation=a, excitation=u,
             actuator=c if A else None, emg_residual=emg_res, wsum=_ca_wsum,
@@ -208,6 +220,8 @@ class Phase2:
         f = sum(terms.values())
         gg = ca.vertcat(*g)
         self.ng = int(gg.shape[0])
+        self.lbg = np.concatenate([np.zeros(n_equal), -band])
+        self.ubg = np.concatenate([np.zeros(n_equal), band])
         opts = dict(DEFAULT_IPOPT_OPTIONS)
         if K * J > METIS_THRESHOLD:
             opts["mumps_pivot_order"] = 5
@@ -220,8 +234,10 @@ class Phase2:
         b = tr.bounds()
         ft_lo, ft_hi = np.full(K * Jc, FT_BOUNDS[0]), np.full(K * Jc, FT_BOUNDS[1])
         free = np.full(K * Jc, np.inf)
-        self.lbx = np.concatenate([b["a"][0], b["u"][0], b["c"][0], ft_lo, -free])
-        self.ubx = np.concatenate([b["a"][1], b["u"][1], b["c"][1], ft_hi, free])
+        s_lo, s_hi = (emg.lower, emg.upper) if emg is not None else (np.zeros(0), np.zeros(0))
+        self.n_scales = G
+        self.lbx = np.concatenate([b["a"][0], b["u"][0], b["c"][0], ft_lo, -free, s_lo])
+        self.ubx = np.concatenate([b["a"][1], b["u"][1], b["c"][1], ft_hi, free, s_hi])
         self.build_s = time.perf_counter() - t0
 
     def initial_tendon_force(self, a0: np.ndarray) -> np.ndarray:
@@ -251,14 +267,19 @@ class Phase2:
         return self._solvers[key]
 
     def solve(self, a0: np.ndarray, u0: np.ndarray, c0: np.ndarray | None = None, *, hot: bool = True,
-              time_limit_s: float | None = None, max_iter: int | None = None) -> Phase2Solution:
-        """Solve from the start (a0, u0, c0) (flat); ``hot`` uses the hot-start IPOPT options."""
+              time_limit_s: float | None = None, max_iter: int | None = None,
+              s0: np.ndarray | None = None) -> Phase2Solution:
+        """Solve from the start (a0, u0, c0) (flat) and EMG scales s0 (default mid-bounds, geometric);
+        ``hot`` uses the hot-start IPOPT options."""
         tr = self.tr
         K, J, A = tr.K, tr.J, tr.A
         c0 = np.zeros(K * A) if c0 is None else np.asarray(c0, float)
         parts = [np.ravel(a0), np.ravel(u0), np.ravel(c0)]
         if self.compliant.size:
             parts.append(self.initial_tendon_force(np.ravel(a0)))
+        if self.n_scales:
+            emg = tr.weights.emg
+            parts.append(emg.start_scales() if s0 is None or not np.all(np.isfinite(s0)) else np.ravel(s0))
         x0 = np.clip(np.concatenate(parts), self.lbx, self.ubx)
         extra: dict[str, Any] = dict(HOT_START_OPTIONS) if hot else {}
         if time_limit_s is not None:
@@ -271,7 +292,7 @@ class Phase2:
             solver = self._solver(extra)
             build = time.perf_counter() - t_build
             w0, c0t = time.perf_counter(), time.process_time()
-            sol = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=0.0, ubg=0.0)
+            sol = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0t
             stats = solver.stats()
             raw = str(stats.get("return_status", "unknown"))
@@ -294,7 +315,7 @@ class Phase2:
                      "activation_model": type(self.model).__name__, "contraction": self.contraction},
         )
         a, u, c = xs[: K * J], xs[K * J: 2 * K * J], xs[2 * K * J: 2 * K * J + K * A]
-        return Phase2Solution(a, u, c, report, {}, self.force(xs).ravel(), xs)
+        return Phase2Solution(a, u, c, report, {}, self.force(xs).ravel(), xs, xs[self.nx - self.n_scales:])
 
     def contraction_residual(self, x: np.ndarray) -> np.ndarray:
         """[K, Jc] fiber–tendon equilibrium residual (units of Fmax) and the trapezoidal
@@ -305,7 +326,7 @@ class Phase2:
         K, J, A, Jc = tr.K, tr.J, tr.A, cols.size
         a = x[: K * J].reshape(K, J)[:, cols]
         o = 2 * K * J + K * A
-        ft, dft = x[o: o + K * Jc].reshape(K, Jc), x[o + K * Jc:].reshape(K, Jc)
+        ft, dft = x[o: o + K * Jc].reshape(K, Jc), x[o + K * Jc: o + 2 * K * Jc].reshape(K, Jc)
         p = tr.problem
         eq = compliant_dynamics_residual(p.muscles.subset(cols), a, ft, dft, np.asarray(p.lmt)[:, cols],
                                          np.asarray(p.vmt)[:, cols])

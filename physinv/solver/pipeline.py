@@ -17,12 +17,14 @@ from typing import Any, Callable
 
 import numpy as np
 
+from physinv.emg_tracking import emg_active, scales_of
 from physinv.objective import numpy_wsum, objective_data, objective_terms
 from physinv.problem import Problem, moment_sum
 from physinv.result import BOUND_TOL, BlockResult, Result
 from physinv.settings import Settings
 from physinv.solver.blocks import Block
 from physinv.solver.classical import solve_classical
+from physinv.solver.emg_summary import effort_objective, tracking_summary
 from physinv.solver.phase1 import diagnose_infeasibility
 from physinv.solver.prepare import PreparedBlock, prepare
 from physinv.solver.transcription import Transcription
@@ -44,13 +46,14 @@ class BlockOutcome:
     solutions: dict[str, dict[str, np.ndarray]]
 
 
-def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: np.ndarray) -> dict[str, float]:
-    """The objective terms at a numeric point (flat arrays, F in N), with the solvers' formula."""
+def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: np.ndarray,
+             s: np.ndarray | None = None) -> dict[str, float]:
+    """The objective terms at a numeric point (flat arrays, F in N, EMG scales s), with the solvers' formula."""
     w = tr.weights
     C = np.tile(w.force_scale, tr.K)
     return objective_terms(
         w, force_normalized=np.ravel(F) / C, activation=a, excitation=u, actuator=c if tr.A else None,
-        emg_residual=(u[w.emg_index] - w.emg_target) if w.emg_weight is not None else None, wsum=numpy_wsum,
+        emg_residual=w.emg.residual(u, s) if w.emg is not None else None, wsum=numpy_wsum,
     )
 
 
@@ -61,7 +64,7 @@ def _phase1(blk: PreparedBlock, sols: dict, reports: dict) -> tuple[Any, list[di
     ph1 = blk.phase1().solve(time_limit_s=settings.time_limit_s)
     ph1.report.details["identification_s"] = ident_s
     reports["phase1"] = ph1.report
-    sols["phase1"] = {"a": ph1.a, "u": ph1.u, "c": ph1.c, "F": tr.force(ph1.a).ravel()}
+    sols["phase1"] = {"a": ph1.a, "u": ph1.u, "c": ph1.c, "F": tr.force(ph1.a).ravel(), "s": ph1.s}
     hot, infeasible = ph1, {}
     if ph1.report.status is Status.INFEASIBLE:
         infeasible = diagnose_infeasibility(tr, lin_models, initial=settings.initial)
@@ -74,7 +77,7 @@ def _phase1(blk: PreparedBlock, sols: dict, reports: dict) -> tuple[Any, list[di
 def _phase2(blk: PreparedBlock, hot: Any, sols: dict, reports: dict) -> Any:
     ph2_problem, tr, time_limit_s = blk.phase2(), blk.transcription, blk.settings.time_limit_s
     if hot.report.success:
-        ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=time_limit_s)
+        ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=time_limit_s, s0=hot.s)
         if hot.report.details.get("elastic_max_slack_Nm") is not None:
             ph2.report.details["start"] = "elastic Phase I (strict Phase I infeasible)"
     else:  # no hot start to be had: start mid-bounds and say so
@@ -85,7 +88,7 @@ def _phase2(blk: PreparedBlock, hot: Any, sols: dict, reports: dict) -> Any:
                                 hot=False, time_limit_s=time_limit_s)
         ph2.report.details["start"] = "mid-bounds (Phase I failed)"
     reports["phase2"] = ph2.report
-    sols["phase2"] = {"a": ph2.a, "u": ph2.u, "c": ph2.c, "F": ph2.F, "x": ph2.x}
+    sols["phase2"] = {"a": ph2.a, "u": ph2.u, "c": ph2.c, "F": ph2.F, "x": ph2.x, "s": ph2.s}
     return ph2_problem
 
 
@@ -111,10 +114,12 @@ def solve_block(blk: PreparedBlock) -> BlockOutcome:
     if "classical" in settings.phases:
         cl = solve_classical(tr, time_limit_s=settings.time_limit_s)
         reports["classical"] = cl.report
-        sols["classical"] = {"a": cl.a, "u": cl.u, "c": cl.c, "F": tr.force(cl.a).ravel()}
+        sols["classical"] = {"a": cl.a, "u": cl.u, "c": cl.c, "F": tr.force(cl.a).ravel(), "s": cl.s}
     for key, s in sols.items():
         if reports[key].success:
-            reports[key].details["terms"] = evaluate(tr, s["a"], s["u"], s["c"], s["F"])
+            reports[key].details["terms"] = evaluate(tr, s["a"], s["u"], s["c"], s["F"], s["s"])
+            if s["s"].size:
+                reports[key].details["emg_scales"] = scales_of(tr.weights.emg, s["s"])
     key = final_phase(sols)
     fin, ok = sols[key], reports[key].success
     nan = float("nan")
@@ -145,6 +150,7 @@ def solve_block(blk: PreparedBlock) -> BlockOutcome:
         max_reserve=max_reserve, max_equilibrium_residual=float(np.max(np.abs(eq))) if ok else nan,
         max_dynamics_residual=float(np.max(np.abs(dyn))) if ok else nan, max_bound_violation=viol,
         muscles_at_upper_bound=at_upper, contraction_r2_min=float(lin.model.r2.min()), infeasible=infeasible,
+        emg_scales=scales_of(tr.weights.emg, fin["s"]) if ok else {},
     )
     return BlockOutcome(result, sols)
 
@@ -211,6 +217,13 @@ def solve(problem: Problem, settings: Settings | None = None, *,
                 progress(f"block {o.result.label}: {o.result.status}")
     t_solve = time.perf_counter() - t_solve
     result = merge(prepared.problem, [b.block for b in blocks], outcomes, prepared.actuator_only, settings)
+    if emg_active(settings.objective):
+        reference = None
+        if settings.objective.emg.reference:
+            if progress:
+                progress("effort-only reference solve (EMG not used) for the tracking report")
+            reference = solve(prepared.problem, settings.replace(objective=effort_objective(settings.objective)))
+        result.emg_tracking = tracking_summary(prepared.problem, settings, result, reference)
     result.timings = {"decompose_s": t_dec, "blocks_s": t_solve, "total_s": time.perf_counter() - t_start,
                       "parallel": float(parallel and len(blocks) > 1)}
     result.versions = _versions()

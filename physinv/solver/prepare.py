@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from physinv.emg_tracking import coupled_muscles
 from physinv.errors import PhysinvInputError
 from physinv.objective import check_emg_tracking
 from physinv.problem import Problem
@@ -149,6 +150,7 @@ def prepare(problem: Problem, settings: Settings | None = None) -> Prepared:
     if "phase2" in settings.phases:
         check_ipopt_options(settings.ipopt_options)
     problem = with_reserves(problem, settings.reserves)
-    blocks, only = decompose(problem)
+    # muscles sharing a fitted EMG scale factor are solved together (physinv.emg_tracking)
+    blocks, only = decompose(problem, together=coupled_muscles(settings.objective, problem))
     return Prepared(problem, settings, [PreparedBlock(b, settings) for b in blocks], only,
                     time.perf_counter() - t0)

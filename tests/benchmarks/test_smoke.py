@@ -39,7 +39,7 @@ def finite(x) -> bool:
 def test_help_of_every_script():
     # the OpenSim runners parse their arguments before importing opensim: --help needs no OpenSim
     for script in ("peers.py", "random_starts.py", "scaling.py", "physiology_comparison.py",
-                   "opensim_runners/run_mocoinverse.py", "opensim_runners/run_so.py"):
+                   "opensim_runners/run_mocoinverse.py", "opensim_runners/run_so.py", "emg_tracking.py"):
         r = subprocess.run([sys.executable, str(BENCH / script), "--help"], capture_output=True, text=True,
                            timeout=120, cwd=str(REPO))
         assert r.returncode == 0 and "--out" in r.stdout, script
@@ -75,3 +75,17 @@ def test_scaling_smoke(tmp_path):
     d = load(tmp_path / "scaling.json")
     assert "K" in d["fits"] and finite(d["fits"]["K"]["phase2"]["exponent"])
     assert (tmp_path / "scaling.png").is_file()
+
+
+@pytest.mark.slow
+def test_emg_tracking_smoke(tmp_path):
+    shared_path("reference", "peers", "mocoinverse_3dwalking_emg_mesh0.02")
+    run("emg_tracking.py", tmp_path, "--shared", str(SHARED), timeout=900)
+    d = load(tmp_path / "emg_tracking.json")
+    assert d["quick"] is True and "stored reference run" in d["mocoinverse_source"]
+    for key in ("tracked_median_r", "untracked_median_r_effort", "untracked_median_r_tracking", "reserve_max_rel",
+                "physinv_s", "mocoinverse_emg_s", "speedup_vs_mocoinverse_emg"):
+        assert finite(d[key]), key
+    tracked = {m for m, v in d["muscles"].items() if v["tracked"]}
+    assert tracked == {"soleus_r", "gasmed_r", "gaslat_r", "tibant_r"}
+    assert all(0.01 <= d["muscles"][m]["scale"] <= 1.0 for m in tracked)

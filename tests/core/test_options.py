@@ -34,13 +34,26 @@ NON_DEFAULT = {
     "parallel": ("false", lambda s: s.parallel is False),
     "ipopt_options": ("tol=1e-6", lambda s: s.ipopt_options == {"tol": 1e-6}),
     "time_limit_s": ("12", lambda s: s.time_limit_s == 12.0),
+    "emg_mode": ("hybrid", lambda s: s.objective.emg.mode == "hybrid"),
+    "emg_track": ("soleus,tibialis_anterior", lambda s: s.objective.emg.track == ("soleus", "tibialis_anterior")),
+    "emg_scale_bounds": ("0.1 2", lambda s: s.objective.emg.scale_bounds == (0.1, 2.0)),
+    "emg_scale_groups": ("calf=soleus+gastrocnemius",
+                         lambda s: s.objective.emg.scale_groups == (("calf", ("soleus", "gastrocnemius")),)),
+    "emg_scales": (str(REPO / "tests" / "data" / "emg_calibration_example.json"),
+                   lambda s: dict(s.objective.emg.scales) == {"soleus": 0.6, "gastrocnemius": 0.25}
+                   and dict(s.objective.emg.delays) == {"soleus": 0.02}),
+    "emg_delays": ("soleus=0.03", lambda s: s.objective.emg.delays == (("soleus", 0.03),)),
+    "emg_band": ("0.2", lambda s: s.objective.emg.band == 0.2),
+    "emg_per_duration": ("true", lambda s: s.objective.emg.per_duration is True),
+    "emg_reference": ("false", lambda s: s.objective.emg.reference is False),
 }
 TRANSFORMS = {"t0": ("0.5", 0.5), "t1": ("1.0", 1.0), "sample_rate": ("60", 60.0)}
 IMPORTS = {"lowpass": ("6", 6.0), "model_processing": ("none", "none"),
            "emg_map": ("soleus=soleus_r+soleus_l", {"soleus": ["soleus_r", "soleus_l"]}),
-           "emg_side": ("l", "l"),
            "coordinate_actuators": ("lumbar_extension:100:-1:1", (("lumbar_extension", 100.0, -1.0, 1.0),)),
-           "assembly": ("opensim", "opensim"), "import_cache": ("off", False)}
+           "assembly": ("opensim", "opensim"), "import_cache": ("off", False),
+           "emg_side": ("left", "left"), "emg_process": ("true", True), "emg_bandpass": ("10 300", (10.0, 300.0)),
+           "emg_lowpass": ("8", 8.0), "emg_mvc": ("soleus=0.5", {"soleus": 0.5})}
 
 
 def test_every_option_is_covered_here():
