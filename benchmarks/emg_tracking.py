@@ -13,8 +13,11 @@ trapezoidal integral) and compare the other seven channels' muscles with their E
   Phase II of both legs, files written), timed from outside (``common.run_child``). The effort-only
   run (same command without EMG) gives ``r_effort``; it is not part of the timed tracking run.
 * MocoInverse: full runs start ``opensim_runners/run_mocoinverse.py --emg-weight W --emg-scales
-  fitted`` (mesh 0.02 s, one scale factor per tracked control in [0.01, 1]) in the same run, whole
-  process timed from outside. ``--quick`` reuses the stored reference run
+  S`` (mesh 0.02 s) in the same run, whole process timed from outside; ``--moco-scales example``
+  (default) uses exampleMocoInverse's fixed scales 0.77/0.87/0.37 as the stored reference run,
+  ``fitted`` lets Moco fit one scale factor per tracked control in [0.01, 1] (addScaleFactor; on
+  this machine that run ended with a segmentation fault after 12 CPU-minutes, before IPOPT's
+  first iteration). ``--quick`` reuses the stored reference run
   ``shared/reference/peers/mocoinverse_3dwalking_emg_mesh0.02`` instead — exampleMocoInverse's
   fixed scales (0.77/0.87/0.37), weight 50, a run on another occasion — and says so (``quick``,
   ``mocoinverse_source``): its time ratio is indicative only.
@@ -96,6 +99,8 @@ def main() -> None:
     ap.add_argument("--smoke", action="store_true", help="same as --quick (about a minute)")
     ap.add_argument("--weight", type=float, default=50.0, help="EMG tracking weight of both sides (default 50, "
                                                                   "exampleMocoInverse's)")
+    ap.add_argument("--moco-scales", choices=("example", "fitted"), default="example",
+                    help="full runs: MocoInverse's EMG scale factors, fixed as exampleMocoInverse (default) or fitted")
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--work", default=None, help="folder for the runs (default: a temporary folder, removed)")
     ap.add_argument("--out", default=str(HERE / "results"), help="folder for emg_tracking.json")
@@ -143,16 +148,17 @@ def main() -> None:
     else:
         moco_dir = work / "mocoinverse_emg"
         cmd = [PYTHON, HERE / "opensim_runners" / "run_mocoinverse.py", "--trial", "3dwalking", "--shared", shared,
-               "--out", moco_dir, "--emg-weight", f"{args.weight:g}", "--emg-scales", "fitted"]
+               "--out", moco_dir, "--emg-weight", f"{args.weight:g}", "--emg-scales", args.moco_scales]
         r = run_child(cmd, log=moco_dir.with_suffix(".log"), env=clean_environment(), timeout_s=4 * 3600)
         if r.returncode != 0:
             raise SystemExit(f"MocoInverse failed (exit {r.returncode}); see {r.log}")
         st = json.loads((moco_dir / "stats.json").read_text())
-        moco = {"source": "run now: opensim_runners/run_mocoinverse.py --emg-scales fitted (one scale factor per "
-                          "tracked control in [0.01, 1])",
+        moco = {"source": f"run now: opensim_runners/run_mocoinverse.py --emg-scales {args.moco_scales}",
                 "wall_s": r.wall_s, "wall_s_counts": "whole process, measured from outside", "cpu_s": r.cpu_s,
                 "iterations": st.get("iterations"), "status": st.get("status"),
-                "objective_terms": st.get("objective_terms"), "scales": st.get("emg_scales")}
+                "objective_terms": st.get("objective_terms"),
+                "scales": st.get("emg_scales") if args.moco_scales == "fitted" else
+                {"soleus": 0.77, "gastrocnemius": 0.87, "tibialis_anterior": 0.37}}
     moco_r = agreement(moco_dir, emg_t, emg_names, emg, {c: mmap[c] for c in TRACK}, "controls_excitations.csv",
                        prefix="/forceset/")
 
