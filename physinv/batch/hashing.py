@@ -45,7 +45,7 @@ def input_files(spec: TrialSpec) -> dict[str, Path]:
         from physinv.io.grf import read_external_loads
 
         try:
-            files["external_loads_data"], _ = read_external_loads(spec.external_loads)
+            files["external_loads_data"], _ = read_external_loads(spec.external_loads, warn=False)
         except PhysinvInputError:
             pass  # the importer reports a bad external loads file with its own message
     return files

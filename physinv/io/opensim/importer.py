@@ -37,6 +37,7 @@ from physinv.hints import hint
 from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
 from physinv.io.grf import read_external_loads, vertical_grf
 from physinv.atomic import atomic_write
+from physinv.io.opensim.external_loads import GROUND_FORCES, prepare_external_loads
 from physinv.io.sto import PhysinvDataWarning, detect_degrees_mislabelled, read_table, write_table
 from physinv.text import span
 from physinv.io.opensim import cache as model_cache
@@ -324,6 +325,7 @@ def import_trial(
     residuals: tuple[float, float, float] = (250.0, 50.0, 1.0),
     extra_coordinate_actuators: Sequence | None = None,
     kinematics_padding: float | None = 0.5,
+    ground_forces: str = "keep",
     output: str | os.PathLike | None = None,
     timeout_s: float = 1800.0,
     keep_workdir: str | os.PathLike | None = None,
@@ -339,8 +341,12 @@ def import_trial(
         ``inDegrees=yes``). Coupled (dependent) coordinates are recomputed from the independent ones
         (see ``assembly``), so wrong values there (shared moco3dwalking: knee_angle_*_beta in
         degrees) are harmless; they are reported.
-    external_loads : ExternalLoads ``.xml`` (its data file is resolved like OpenSim does); used by the
-        InverseDynamicsTool and for ``grf_vertical``. Without it ``tau_id`` has no ground reaction.
+    external_loads : ExternalLoads ``.xml`` (its data file is resolved like OpenSim does; one that does
+        not exist, e.g. another machine's absolute path, is taken from beside the XML, warned); used by
+        the InverseDynamicsTool and for ``grf_vertical``. Without it ``tau_id`` has no ground reaction.
+    ground_forces : what to do with ExternalForces applied to ``ground`` (they act on no body, so
+        their load is missing): ``"keep"`` (warn) or ``"nearest_foot"`` (assign each to the foot
+        nearest its centre of pressure, reported); see `physinv.io.opensim.external_loads`.
     emg : ``.sto``/``.mot``/``.c3d``/``.csv`` file or an `EmgData`; resampled linearly onto the grid.
     emg_map, emg_side : channel -> muscle(s) overrides and side filter, see `physinv.io.emg.map_channels`.
     function_based_paths : FunctionBasedPathSet ``.xml`` -> ``ModOpReplacePathsWithFunctionBasedPaths``.
@@ -388,9 +394,7 @@ def import_trial(
     loads_p = grf_data_p = None
     if external_loads is not None:
         loads_p = _file(external_loads, "external loads (.xml)")
-        grf_data_p, _ = read_external_loads(loads_p)
-        if not grf_data_p.is_file():
-            raise PhysinvInputError(f"external loads data file not found: {grf_data_p} (named by {loads_p})")
+        grf_data_p, _ = read_external_loads(loads_p, warn=False)  # warned once, by prepare_external_loads
         inputs["external_loads"] = loads_p
         inputs["external_loads_data"] = grf_data_p.resolve()
     fbp_p = None
@@ -403,6 +407,8 @@ def import_trial(
     elif emg is not None:
         inputs["emg"] = _file(emg, "EMG")
         emg_data = read_emg(inputs["emg"])
+    if ground_forces not in GROUND_FORCES:
+        raise PhysinvInputError(f"ground_forces must be one of {GROUND_FORCES}, got {ground_forces!r}")
     if lowpass_hz is not None and not (math.isfinite(float(lowpass_hz)) and float(lowpass_hz) > 0):
         raise PhysinvInputError(f"lowpass_hz must be None or > 0 Hz, got {lowpass_hz!r}")
     if len(tuple(residuals)) != 3:
@@ -433,33 +439,6 @@ def import_trial(
             f"(within the {window[0]:g}..{window[1]:g} s used); fill the gap or cut "
             + hint(python="time_range", cli="--t0/--t1"))
 
-    # ---- GRF and EMG on the grid (before the slow part: fail fast)
-    grf_v = np.zeros((g.size, 0))
-    grf_bodies: list[str] = []
-    if loads_p is not None:
-        gtab, grf_bodies, gv = vertical_grf(loads_p)
-        msgs += gtab.warnings
-        _check_cover(gtab.time, g, "external loads", grf_data_p)
-        grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
-    else:
-        _warn(msgs, "no external_loads: tau_id contains no ground reaction forces, so the pelvis residuals "
-                    "carry the whole body weight. Pass the trial's ExternalLoads .xml.")
-    if emg_data is not None:
-        msgs += emg_data.warnings
-        _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
-        emg_g = resample_emg(emg_data.time, emg_data.data, g, name=str(emg_data.path or "EMG"))
-        emg_names = list(emg_data.channel_names)
-        if emg_map:
-            unknown = [c for c in emg_map if c not in emg_names]
-            if unknown:
-                raise PhysinvInputError(
-                    f"emg_map: channel(s) {unknown} are not in the EMG data {emg_data.path or ''}; "
-                    f"its channels are {emg_names}")
-    else:
-        if emg_map:
-            raise PhysinvInputError("emg_map given but no emg data")
-        emg_g, emg_names = np.zeros((g.size, 0)), []
-
     # ---- the OpenSim worker
     if not opensim_available():
         raise OpenSimUnavailableError(
@@ -469,6 +448,40 @@ def import_trial(
     wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
     wd.mkdir(parents=True, exist_ok=True)
     try:
+        # ---- GRF and EMG on the grid (before the slow part: fail fast)
+        grf_v = np.zeros((g.size, 0))
+        grf_bodies: list[str] = []
+        prepared = None
+        if loads_p is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", PhysinvDataWarning)  # re-issued below, attributed to the caller
+                prepared = prepare_external_loads(loads_p, model_p, coords_p, ground_forces=ground_forces,
+                                                  workdir=wd, timeout_s=timeout_s)
+            for m in prepared.messages:
+                _warn(msgs, m)
+            gtab, grf_bodies, gv = vertical_grf(loads_p, bodies=prepared.bodies)
+            msgs += gtab.warnings
+            _check_cover(gtab.time, g, "external loads", grf_data_p)
+            grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
+        else:
+            _warn(msgs, "no external_loads: tau_id contains no ground reaction forces, so the pelvis residuals "
+                        "carry the whole body weight. Pass the trial's ExternalLoads .xml.")
+        if emg_data is not None:
+            msgs += emg_data.warnings
+            _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
+            emg_g = resample_emg(emg_data.time, emg_data.data, g, name=str(emg_data.path or "EMG"))
+            emg_names = list(emg_data.channel_names)
+            if emg_map:
+                unknown = [c for c in emg_map if c not in emg_names]
+                if unknown:
+                    raise PhysinvInputError(
+                        f"emg_map: channel(s) {unknown} are not in the EMG data {emg_data.path or ''}; "
+                        f"its channels are {emg_names}")
+        else:
+            if emg_map:
+                raise PhysinvInputError("emg_map given but no emg data")
+            emg_g, emg_names = np.zeros((g.size, 0)), []
+
         kin_for_worker = coords_p
         if kin.n_dropped:
             # OpenSim refuses repeated time stamps: give it the cleaned table (values written with
@@ -477,7 +490,7 @@ def import_trial(
                                          name=kin.name or "Coordinates", in_degrees=kin.in_degrees)
         req = dict(
             model=str(model_p), coordinates=str(kin_for_worker),
-            external_loads=str(loads_p) if loads_p else None,
+            external_loads=str(prepared.xml) if prepared else None,
             function_based_paths=str(fbp_p) if fbp_p else None,
             model_processing=model_processing, residuals=[float(x) for x in residuals],
             reserves_optimal_force=float(reserves_optimal_force),
@@ -553,8 +566,9 @@ def import_trial(
                       extra_coordinate_actuators=[s.as_request() for s in specs],
                       lowpass_hz=lowpass_hz, kinematics_window=list(window),
                       kinematics_cleaned_copy=bool(kin.n_dropped),
-                      kinematics_padding=kinematics_padding, emg_map=dict(emg_map or {}), emg_side=emg_side,
-                      welded_joints=info.get("welded_joints", []), assembly=assembly,
+                      kinematics_padding=kinematics_padding, ground_forces=ground_forces,
+                      external_loads=prepared.record() if prepared else None, emg_map=dict(emg_map or {}),
+                      emg_side=emg_side, welded_joints=info.get("welded_joints", []), assembly=assembly,
                       assembly_method=info.get("assembly"), model_cache=info.get("cache"),
                       muscle_paths=info.get("paths"),
                       inverse_dynamics="OpenSim InverseDynamicsTool, actuators excluded, no filter on the "

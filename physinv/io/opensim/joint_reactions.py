@@ -446,6 +446,7 @@ def joint_reactions(
     extra_coordinate_actuators: Sequence[Mapping[str, Any]] | None = None,
     lowpass_hz: float | None = None,
     kinematics_window: tuple[float, float] | None = None,
+    ground_forces: str | None = None,
     additional_actuators: Mapping[str, str] | None = None,
     shared: str | os.PathLike | None = None,
     problem: Any = None,
@@ -469,8 +470,8 @@ def joint_reactions(
         reactions (the geometric paths are: a function-based path transmits no force through the joints)
         but for the check that the forces reproduce the motion with the moment arms physinv used.
     model_processing, residuals, reserves_optimal_force, extra_coordinate_actuators, lowpass_hz,
-        kinematics_window : as `import_trial` (defaults: a run's provenance, else 'mocoinverse',
-        (250, 50, 1), 1.0, none, none, the forces' range ± 0.5 s).
+        kinematics_window, ground_forces : as `import_trial` (defaults: a run's provenance, else
+        'mocoinverse', (250, 50, 1), 1.0, none, none, the forces' range ± 0.5 s, 'keep').
     joints : joint names of the model, or ``("auto",)`` (default, `DEFAULT_JOINTS`): its hip, knee and
         ankle joints, found in the worker by the coordinates they carry.
     express_in : frame of the components: 'child' (default), 'parent', 'ground' or a frame/body name;
@@ -527,9 +528,7 @@ def joint_reactions(
         from physinv.io.grf import read_external_loads
 
         inputs["external_loads"] = _file(external_loads, "external loads (.xml)")
-        data_p, _ = read_external_loads(inputs["external_loads"])
-        if not data_p.is_file():
-            raise PhysinvInputError(f"external loads data file not found: {data_p} (named by {inputs['external_loads']})")
+        data_p, _ = read_external_loads(inputs["external_loads"], warn=False)  # warned by prepare_external_loads
         inputs["external_loads_data"] = data_p.resolve()
     else:
         _warn(msgs, "no external_loads: the joint reactions contain no ground reaction forces and the pelvis "
@@ -553,6 +552,7 @@ def joint_reactions(
             raise PhysinvInputError(f"extra_coordinate_actuators: {e!r}: need a dict with coordinate, optimal_force, "
                                     "min_control, max_control, name (CoordinateActuatorSpec.as_request())")
     lp = lowpass_hz if lowpass_hz is not None else settings.get("lowpass_hz")
+    gf = ground_forces or settings.get("ground_forces") or "keep"
 
     # ---- force sets
     checked: dict[str, tuple[np.ndarray, list[str], np.ndarray]] = {}
@@ -609,13 +609,23 @@ def joint_reactions(
     wd = Path(tempfile.mkdtemp(prefix="physinv_jr_")) if own_wd else Path(keep_workdir)
     wd.mkdir(parents=True, exist_ok=True)
     try:
+        loads = None
+        if "external_loads" in inputs:
+            from physinv.io.opensim.external_loads import prepare_external_loads
+
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                loads = prepare_external_loads(inputs["external_loads"], model_p, coords_p, ground_forces=gf,
+                                               workdir=wd, timeout_s=timeout_s).xml
+            for w in caught:
+                _warn(msgs, str(w.message))
         methods = []
         for k, (name, (t, cols, X)) in enumerate(checked.items()):
             p = write_table(wd / f"forces_in_{k}.sto", t, cols, X, name=f"physinv forces {name}")
             methods.append(dict(name=name, forces_file=str(p)))
         req = dict(
             kind="joint_reactions", model=str(model_p), coordinates=str(coords_p),
-            external_loads=str(inputs["external_loads"]) if "external_loads" in inputs else None,
+            external_loads=str(loads) if loads else None,
             function_based_paths=str(inputs["function_based_paths"]) if "function_based_paths" in inputs else None,
             model_processing=mp, residuals=list(res_), reserves_optimal_force=rof,
             extra_coordinate_actuators=extra, lowpass_hz=float(lp) if lp else None, kinematics_window=window,
@@ -674,7 +684,7 @@ def joint_reactions(
         inputs={k: dict(path=str(v), sha256=_sha256(v)) for k, v in inputs.items()},
         settings=dict(model_processing=mp, residuals=list(res_), reserves_optimal_force=rof,
                       extra_coordinate_actuators=extra, lowpass_hz=lp, kinematics_window=window,
-                      additional_actuators=dict(additional_actuators or {}), express_in=ex, apply_on=on,
+                      ground_forces=gf, additional_actuators=dict(additional_actuators or {}), express_in=ex, apply_on=on,
                       muscle_paths=info.get("muscle_paths"), kinematics_assembly=info.get("kinematics_assembly"),
                       model_total_mass_kg=info.get("body_mass")),
         opensim_labels={m: info["labels"][k][::9] for k, m in enumerate(names)},

@@ -876,6 +876,41 @@ def run_joint_reactions(req: dict) -> dict:
     arrays["worker_info"] = np.array(json.dumps(info, default=str))
     return arrays
 
+# ============================================================================= body origins
+def run_body_origins(req: dict) -> dict:
+    """Request kind "body_origins": the origin of every body in ground (m) at each kinematics row.
+
+    The model as given (no processing), the coordinates file converted to radians, each row's
+    values set (missing coordinates at their defaults) and the position stage realized; no assembly
+    (centimetre accuracy is all the plate-to-foot assignment needs). Also each body's parent body.
+    """
+    import opensim as osim
+
+    osim.Logger.setLevelString(req.get("log_level", "error"))
+    model = osim.Model(req["model"])
+    state = model.initSystem()
+    kin = osim.TableProcessor(req["coordinates"]).processAndConvertToRadians(model)
+    t, labels, X = _table_to_numpy(kin)
+    cset = model.getCoordinateSet()
+    cols = [(cset.get(_coord_of_label(lab)), j) for j, lab in enumerate(labels) if cset.contains(_coord_of_label(lab))]
+    bset = model.getBodySet()
+    bodies = [bset.get(i) for i in range(bset.getSize())]
+    P = np.zeros((t.size, len(bodies), 3))
+    for k in range(t.size):
+        for c, j in cols:
+            c.setValue(state, float(X[k, j]), False)
+        model.realizePosition(state)
+        for b, body in enumerate(bodies):
+            P[k, b] = body.getPositionInGround(state).to_numpy()
+    parents = {}
+    jset = model.getJointSet()
+    for i in range(jset.getSize()):
+        jnt = jset.get(i)
+        parents[jnt.getChildFrame().findBaseFrame().getName()] = jnt.getParentFrame().findBaseFrame().getName()
+    info = dict(bodies=[b.getName() for b in bodies], parents=parents, ground=model.getGround().getName(),
+                opensim_version=osim.__version__)
+    return dict(time=t, origins=P, worker_info=np.array(json.dumps(info)))
+
 
 def main(argv: list[str]) -> int:
     if len(argv) != 1:
@@ -899,9 +934,11 @@ def main(argv: list[str]) -> int:
                 arrays = run_inverse_kinematics(osim, req)
             except ValueError as e:
                 raise WorkerInputError(str(e)) from None
+        elif kind == "body_origins":
+            arrays = run_body_origins(req)
         else:
-            raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import', 'joint_reactions' or "
-                                   "'inverse_kinematics')")
+            raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import', 'joint_reactions', "
+                                   "'inverse_kinematics' or 'body_origins')")
         _atomic_savez(req["output"], arrays)
         _atomic_json(status, {"ok": True, "output": req["output"]})
         return 0
