@@ -429,6 +429,26 @@ def cmd_random_starts(args: argparse.Namespace) -> int:
     return run.exit_code
 
 
+def cmd_validate_knee_loads(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from physinv.report.knee_loads import metrics_rows, write_knee_loads
+    from physinv.validation.knee_loads import validate_knee_loads
+
+    say = _progress_printer(args.quiet)
+    split = lambda x: [v.strip() for v in x.split(",") if v.strip()] if x else None  # noqa: E731
+    record = validate_knee_loads(args.data, model=args.model, trials=split(args.trials), methods=split(args.methods),
+                                 lowpass_hz=args.lowpass, body_weight_n=args.body_weight, progress=say)
+    files = write_knee_loads(record, args.out, stem=args.name)
+    head, rows = metrics_rows(record)
+    print("  ".join(head))
+    for r in rows:
+        print("  ".join(r))
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="physinv",
@@ -518,6 +538,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print joint_reactions.json")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     p.set_defaults(func=cmd_joint_loads)
+    p = sub.add_parser("validate", help="validate physinv's estimates against measurements",
+                       description="Validation harnesses; `physinv validate knee-loads` scores the methods against "
+                                   "the in-vivo knee contact force of an instrumented implant (Grand Challenge data).")
+    vsub = p.add_subparsers(dest="validation", required=True, metavar="WHAT")
+    v = vsub.add_parser("knee-loads", help="left knee contact force vs the instrumented implant (needs OpenSim)",
+                        description="For each trial folder of DATA (NAME_kinematics.mot, NAME_External_Forces.xml, "
+                                    "NAME_eTibia_in_vivo.csv, reference_SO_JR/): import, solve with each method, "
+                                    "compute the walker_knee_l reaction on tibia_l, and compare its total magnitude "
+                                    "over the gait cycle (101 samples, body weights) with the measurement: RMSE, r, R², "
+                                    "peak errors. Writes OUT/NAME.json, .png, _curves.csv, .html.")
+    v.add_argument("--data", required=True, metavar="DIR", help="folder holding the model .osim and the trial folders "
+                                                                "(e.g. ../shared/data/gc5)")
+    v.add_argument("--model", default=None, help="model .osim (default: the one in DATA)")
+    v.add_argument("--trials", default=None, metavar="T1,T2", help="trials (folder name's last part, e.g. ss1); default all")
+    v.add_argument("--methods", default=None, metavar="M1,M2",
+                   help="physinv_default, classical, mocoinverse, stress3, activation2 (default all)")
+    v.add_argument("--lowpass", type=float, default=6.0, metavar="HZ", help="kinematics low-pass (default 6, as the source)")
+    v.add_argument("--body-weight", type=float, default=735.75, metavar="N",
+                   help="body weight for BW (default 735.75 N = 75 kg × 9.81, as the GC5 source)")
+    v.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    v.add_argument("--name", default="knee_loads", help="file stem of the outputs (default knee_loads)")
+    v.add_argument("--quiet", action="store_true", help="no progress messages")
+    v.set_defaults(func=cmd_validate_knee_loads)
     p = sub.add_parser("batch", help="solve every trial of a manifest (CSV/YAML), resumable, locally or on Dask",
                        description="Runs every trial of MANIFEST (one trial per row: id, problem file or OpenSim "
                                    "inputs, settings; see docs/batch.md) into DIR/trials/, with DIR/summary.csv and "

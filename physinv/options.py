@@ -456,6 +456,13 @@ _OPTIONS: tuple[Option, ...] = (
     Option("model_processing", "import", Choice(MODEL_PROCESSING), "mocoinverse",
            "mocoinverse: rigid tendons, DeGrooteFregly muscles, residuals and 1 N·m reserves as OpenSim's "
            "exampleMocoInverse; none: the model as it is", commands=("run", "import")),
+    Option("active_force_width_scale", "import", Interval(0, 10, closed="right"), 1.5,
+           "width factor of the active force-length curve with model_processing mocoinverse: 1.5 as MocoInverse; 1 = "
+           "the published curve (better in-vivo knee loads on GC5: physinv validate knee-loads)",
+           flag="--active-force-width", commands=("run", "import")),
+    Option("ground_forces", "import", Choice(("keep", "nearest_foot")), "keep",
+           "external forces applied to ground act on no body: keep (warned) or assign each to the foot nearest "
+           "its centre of pressure (reported)", commands=("run", "import")),
     Option("emg_map", "import", KeyValues(_muscle_list, "CHANNEL=MUSCLE[,MUSCLE]", metavar="CHANNEL=MUSCLE[,MUSCLE]"),
            {}, "map an EMG channel to muscles (CHANNEL= ignores it); default: by name (CHANNEL, CHANNEL_r, CHANNEL_l); "
            "on a problem file it changes the file's map", commands=EMG_MAP, repeatable=True),

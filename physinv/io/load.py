@@ -40,6 +40,8 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
         time_range=(t0, t1) if t0 is not None and t1 is not None else None,
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
         model_processing=options.get("model_processing") or "mocoinverse",
+        active_force_width_scale=options.get("active_force_width_scale") or 1.5,
+        ground_forces=options.get("ground_forces") or "keep",
         extra_coordinate_actuators=list(options.get("coordinate_actuators") or ()) or None, timeout_s=timeout_s,
         assembly=options.get("assembly") or "auto", cache=options.get("import_cache", True) is not False)
     if inputs.get("c3d"):

@@ -321,6 +321,8 @@ def import_trial(
     sample_rate: float | None = None,
     lowpass_hz: float | None = None,
     model_processing: str = "mocoinverse",
+    active_force_width_scale: float = 1.5,
+    passive_fiber_forces: bool = False,
     reserves_optimal_force: float = 1.0,
     residuals: tuple[float, float, float] = (250.0, 50.0, 1.0),
     extra_coordinate_actuators: Sequence | None = None,
@@ -363,6 +365,9 @@ def import_trial(
         residuals, rigid tendon, DeGrooteFregly2016, no passive fiber force, active force width x1.5,
         function-based paths if given, reserves) or ``"none"`` (the model as is, plus the optional
         paths/actuators).
+    active_force_width_scale, passive_fiber_forces : with ``"mocoinverse"`` processing: the width factor
+        of the active force-length curve (MocoInverse 1.5; 1.0 = the curve as published) and whether
+        passive fiber forces stay in (MocoInverse: ignored).
     reserves_optimal_force, residuals : ``ModOpAddReserves(F)`` and ``ModOpAddResiduals(rot, trans, bound)``.
     extra_coordinate_actuators : CoordinateActuators added before the reserves, as
         `CoordinateActuatorSpec` or tuples ``(coordinate, optimal_force, min, max[, name])``.
@@ -407,6 +412,8 @@ def import_trial(
     elif emg is not None:
         inputs["emg"] = _file(emg, "EMG")
         emg_data = read_emg(inputs["emg"])
+    if not (math.isfinite(float(active_force_width_scale)) and float(active_force_width_scale) > 0):
+        raise PhysinvInputError(f"active_force_width_scale must be > 0, got {active_force_width_scale!r}")
     if ground_forces not in GROUND_FORCES:
         raise PhysinvInputError(f"ground_forces must be one of {GROUND_FORCES}, got {ground_forces!r}")
     if lowpass_hz is not None and not (math.isfinite(float(lowpass_hz)) and float(lowpass_hz) > 0):
@@ -493,6 +500,8 @@ def import_trial(
             external_loads=str(prepared.xml) if prepared else None,
             function_based_paths=str(fbp_p) if fbp_p else None,
             model_processing=model_processing, residuals=[float(x) for x in residuals],
+            active_force_width_scale=float(active_force_width_scale),
+            ignore_passive_fiber_force=not passive_fiber_forces,
             reserves_optimal_force=float(reserves_optimal_force),
             extra_coordinate_actuators=[s.as_request() for s in specs],
             lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
@@ -562,6 +571,8 @@ def import_trial(
         grid=dict(n=int(g.size), start=float(g[0]), end=float(g[-1]), explicit=grid is not None,
                   uniform=uniform, sample_rate=sr_out, dt=None if sr_out is None else 1.0 / sr_out),
         settings=dict(model_processing=model_processing, residuals=list(map(float, residuals)),
+                      active_force_width_scale=float(active_force_width_scale),
+                      passive_fiber_forces=bool(passive_fiber_forces),
                       reserves_optimal_force=float(reserves_optimal_force),
                       extra_coordinate_actuators=[s.as_request() for s in specs],
                       lowpass_hz=lowpass_hz, kinematics_window=list(window),

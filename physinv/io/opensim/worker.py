@@ -95,7 +95,8 @@ def _build_model(osim, req, info):
         mp.append(osim.ModOpAddResiduals(float(r[0]), float(r[1]), float(r[2])))
         mp.append(osim.ModOpIgnoreTendonCompliance())
         mp.append(osim.ModOpReplaceMusclesWithDeGrooteFregly2016())
-        mp.append(osim.ModOpIgnorePassiveFiberForcesDGF())
+        if req.get("ignore_passive_fiber_force", True):
+            mp.append(osim.ModOpIgnorePassiveFiberForcesDGF())
         mp.append(osim.ModOpScaleActiveFiberForceCurveWidthDGF(float(req.get("active_force_width_scale", 1.5))))
     elif processing != "none":
         raise WorkerInputError(f"model_processing must be 'mocoinverse' or 'none', got {processing!r}")

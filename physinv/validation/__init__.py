@@ -1,0 +1,1 @@
+"""Validation of physinv's estimates against measurements (in-vivo knee loads: `knee_loads`)."""

@@ -1,0 +1,311 @@
+"""Muscle forces validated against in-vivo knee loads (Grand Challenge layout, e.g. ``shared/data/gc5``).
+
+For each trial: import the IK ``.mot`` + external loads (datafile resolved beside the XML; forces
+applied to ``ground`` assigned to the nearest foot, see `physinv.io.opensim.external_loads`), solve
+with each method, compute the **left** knee contact force as the implant measures it: OpenSim's
+JointReaction of ``walker_knee_l`` on ``tibia_l`` expressed in ``tibia_l`` (the source's definition),
+its total magnitude, interpolated to 101 samples over the trial's time range (one gait cycle, as the
+eTibia data) and divided by the body weight; then compare with the measured total force
+(`physinv.validation.metrics`). The source's own Static Optimization + JointReaction
+(``reference_SO_JR/``) is scored the same way, and its SO forces are also run through physinv's
+JointReaction as a check of the chain (same forces -> the source's reaction).
+
+No medial/lateral split: splitting a resultant force and varus-valgus moment into two condylar
+contacts needs the implant's contact-point spacing, which these files do not give (a guessed
+spacing would make the split an assumption, not a validation).
+
+Trial folder layout (one per trial, under the data folder holding the model ``*.osim``)::
+
+    NAME/NAME_kinematics.mot  NAME/NAME_External_Forces.xml  NAME/NAME_eTibia_in_vivo.csv
+    NAME/reference_SO_JR/NAME_JointReaction_ReactionLoads.sto, NAME_StaticOptimization_force.sto
+"""
+from __future__ import annotations
+
+import time as _time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from physinv.errors import PhysinvInputError
+from physinv.io.sto import PhysinvDataWarning, read_table
+from physinv.objective import Objective
+from physinv.validation.metrics import N_CYCLE, curve_metrics, to_gait_cycle
+
+__all__ = ["Processing", "Method", "METHODS", "RECOMMENDED", "KneeTrial", "find_trials", "validate_knee_loads",
+           "BODY_WEIGHT_N", "KNEE_JOINT", "TIBIA"]
+
+BODY_WEIGHT_N = 735.75  #: the source's body weight for normalizing: 75 kg × 9.81 m/s²
+KNEE_JOINT, TIBIA = "walker_knee_l", "tibia_l"
+REFERENCE = "reference_so_jr"
+REFERENCE_CHECK = "reference_so_physinv_jr"
+METRIC_KEYS = ("rmse_bw", "r", "r2", "peak1_err_bw", "peak2_err_bw")
+
+
+@dataclass(frozen=True)
+class Processing:
+    """How the OpenSim model is processed at import (``model_processing="mocoinverse"``)."""
+
+    active_force_width_scale: float = 1.5  #: MocoInverse's widened active force-length curve
+    passive_fiber_forces: bool = False  #: MocoInverse ignores them
+    ground_forces: str = "nearest_foot"  #: forces applied to ground -> the foot on the plate
+
+    def describe(self) -> str:
+        return (f"rigid tendons, DeGrooteFregly2016, active force-length width x{self.active_force_width_scale:g}, "
+                f"passive fiber forces {'on' if self.passive_fiber_forces else 'off'}, ground-applied GRF "
+                f"{'assigned to the nearest foot' if self.ground_forces == 'nearest_foot' else 'kept (on no body)'}")
+
+
+@dataclass(frozen=True)
+class Method:
+    """One column of the comparison: objective, phase and model processing."""
+
+    name: str
+    label: str
+    objective: Objective
+    phase: str = "phase2"  #: "phase2" (physiological inverse) or "classical" (static optimization)
+    processing: Processing = field(default_factory=Processing)
+
+    def describe(self) -> dict[str, Any]:
+        return dict(label=self.label, phase=self.phase, objective=self.objective.to_dict(),
+                    processing=self.processing.describe())
+
+
+_DEFAULT = Processing()
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("physinv_default", "physinv Phase II, default objective Σ(F/Fmax)²", Objective()),
+    Method("classical", "classical inverse, Σ(F/Fmax)²", Objective(), phase="classical"),
+    Method("mocoinverse", "Phase II, MocoInverse ∫Σu²", Objective.mocoinverse()),
+    Method("stress3", "Phase II, Σ(F/Fmax)³", Objective(force_power=3)),
+    Method("activation2", "Phase II, Σa²", Objective(force=0.0, activation=1.0)),
+)}
+#: the configuration recommended by this harness (see the report / module docs for why)
+RECOMMENDED = "activation2"
+
+
+@dataclass(frozen=True)
+class KneeTrial:
+    """The files of one trial."""
+
+    name: str
+    folder: Path
+    kinematics: Path
+    external_loads: Path
+    in_vivo: Path
+    reference_jr: Path | None
+    reference_so_forces: Path | None
+
+    def in_vivo_bw(self, body_weight_n: float = BODY_WEIGHT_N) -> np.ndarray:
+        """Measured total tibial contact force [101] in BW (0..100 % of the gait cycle)."""
+        try:
+            data = np.genfromtxt(self.in_vivo, delimiter=",", names=True)
+            total = np.asarray(data["F_total_magnitude_N"], float)
+        except (OSError, ValueError) as e:
+            raise PhysinvInputError(f"{self.in_vivo}: cannot read column F_total_magnitude_N ({e})") from None
+        if total.size != N_CYCLE or not np.all(np.isfinite(total)):
+            raise PhysinvInputError(f"{self.in_vivo}: expected {N_CYCLE} finite samples of F_total_magnitude_N, "
+                                    f"got {total.size}")
+        return total / body_weight_n
+
+    def time_range(self) -> tuple[float, float]:
+        """(start, end) s of the kinematics: the gait cycle the eTibia samples span."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PhysinvDataWarning)
+            t = read_table(self.kinematics).time
+        return float(t[0]), float(t[-1])
+
+
+def _one(folder: Path, pattern: str, required: bool = True) -> Path | None:
+    hits = sorted(folder.glob(pattern))
+    if len(hits) == 1:
+        return hits[0]
+    if not hits and not required:
+        return None
+    raise PhysinvInputError(f"{folder}: expected one file {pattern!r}, found {[h.name for h in hits] or 'none'}")
+
+
+def find_trials(data_dir: str | Path, names: Sequence[str] | None = None) -> list[KneeTrial]:
+    """The trials under ``data_dir`` (folders holding ``*_kinematics.mot``), named by the folder name's
+    last ``_`` part (``PS_ngait_og_ss1`` -> ``ss1``); ``names`` selects some."""
+    root = Path(data_dir)
+    if not root.is_dir():
+        raise PhysinvInputError(f"knee-loads data folder not found: {root}")
+    trials = []
+    for f in sorted(p for p in root.iterdir() if p.is_dir() and any(p.glob("*_kinematics.mot"))):
+        ref = f / "reference_SO_JR"
+        trials.append(KneeTrial(
+            name=f.name.split("_")[-1], folder=f, kinematics=_one(f, "*_kinematics.mot"),
+            external_loads=_one(f, "*_External_Forces.xml"), in_vivo=_one(f, "*_eTibia_in_vivo.csv"),
+            reference_jr=_one(ref, "*_JointReaction_ReactionLoads.sto", False) if ref.is_dir() else None,
+            reference_so_forces=_one(ref, "*_StaticOptimization_force.sto", False) if ref.is_dir() else None))
+    if not trials:
+        raise PhysinvInputError(f"{root}: no trial folders (with *_kinematics.mot)")
+    if names:
+        known = {t.name: t for t in trials}
+        bad = [n for n in names if n not in known]
+        if bad:
+            raise PhysinvInputError(f"trial(s) {bad} not in {root}; trials: {sorted(known)}")
+        trials = [known[n] for n in names]
+    return trials
+
+
+def _reference_knee(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(time [T], force [T, 3] N) of the walker_knee_l reaction on tibia_l in tibia_l from a ReactionLoads.sto."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysinvDataWarning)
+        tab = read_table(path)
+    cols = [f"{KNEE_JOINT}_on_{TIBIA}_in_{TIBIA}_f{c}" for c in "xyz"]
+    missing = [c for c in cols if c not in tab.columns]
+    if missing:
+        raise PhysinvInputError(f"{path}: no column(s) {missing}")
+    return tab.time, np.stack([tab.data[:, tab.columns.index(c)] for c in cols], axis=1)
+
+
+def _reference_forces(path: Path, model_names: set[str]) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """The source's SO force set: its muscle and actuator columns that the model has."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysinvDataWarning)
+        tab = read_table(path)
+    keep = [j for j, c in enumerate(tab.columns) if c in model_names]
+    return tab.time, [tab.columns[j] for j in keep], tab.data[:, keep]
+
+
+def _mean(per_trial: dict[str, dict[str, dict[str, float]]], method: str) -> dict[str, float] | None:
+    rows = [per_trial[t][method] for t in per_trial if method in per_trial[t]]
+    if len(rows) != len(per_trial):
+        return None
+    return {k: float(np.mean([r[k] for r in rows])) for k in METRIC_KEYS}
+
+
+def _force_sets(problem: Any, methods: Sequence[Method], progress: Callable[[str], None] | None,
+                trial: str) -> tuple[dict[str, tuple], dict[str, dict[str, Any]]]:
+    """Solve once per objective; {method: (time, names, forces)} and {method: {status, wall_s, ...}}."""
+    from physinv.settings import Settings
+    from physinv.solver.pipeline import solve
+
+    sets, info = {}, {}
+    by_objective: dict[Objective, list[Method]] = {}
+    for m in methods:
+        by_objective.setdefault(m.objective, []).append(m)
+    acts = list(problem.actuators.names)
+    fopt = np.asarray(problem.actuators.optimal_force, float)
+    for obj, ms in by_objective.items():
+        phases = (("phase1", "phase2") if any(m.phase == "phase2" for m in ms) else ()) + \
+                 (("classical",) if any(m.phase == "classical" for m in ms) else ())
+        tic = _time.perf_counter()
+        res = solve(problem, Settings(objective=obj, phases=phases))
+        wall = _time.perf_counter() - tic
+        cols = list(res.muscle_names) + list(res.actuator_names)
+        idx = [acts.index(a) for a in res.actuator_names]
+        for m in ms:
+            if m.phase == "classical":
+                F = np.hstack([res.classical["force"], res.classical["actuator_control"] * fopt[idx][None, :]])
+                status = "optimal" if all(b.phases["classical"].success for b in res.blocks) else "failed"
+            else:
+                F = np.hstack([res.force, res.actuator_force])
+                status = res.status
+            sets[m.name] = (res.time, cols, F)
+            info[m.name] = dict(status=status, solve_wall_s=wall, objective_value=float(res.objective))
+            if progress:
+                progress(f"{trial}: {m.name}: {status} ({wall:.1f} s for the solve of its objective)")
+    return sets, info
+
+
+def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowpass_hz: float, sample_rate: float,
+               body_weight_n: float, progress: Callable[[str], None] | None) -> dict[str, Any]:
+    from physinv.io.opensim.importer import import_trial
+    from physinv.io.opensim.joint_reactions import joint_reactions
+    from physinv.problem import Problem
+
+    t0, t1 = trial.time_range()
+    meas = trial.in_vivo_bw(body_weight_n)
+    curves: dict[str, list[float]] = {"in_vivo": meas.tolist()}
+    metrics: dict[str, dict[str, float]] = {}
+    info: dict[str, Any] = {"time_range_s": [t0, t1], "methods": {}, "warnings": []}
+    if trial.reference_jr is not None:
+        tr, Fr = _reference_knee(trial.reference_jr)
+        sim = to_gait_cycle(tr, np.linalg.norm(Fr, axis=1), t0, t1) / body_weight_n
+        curves[REFERENCE], metrics[REFERENCE] = sim.tolist(), curve_metrics(sim, meas)
+    by_proc: dict[Processing, list[Method]] = {}
+    for m in methods:
+        by_proc.setdefault(m.processing, []).append(m)
+    for k, (proc, ms) in enumerate(by_proc.items()):
+        tic = _time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PhysinvDataWarning)
+            bundle = import_trial(model, trial.kinematics, external_loads=trial.external_loads, lowpass_hz=lowpass_hz,
+                                  sample_rate=sample_rate, ground_forces=proc.ground_forces,
+                                  active_force_width_scale=proc.active_force_width_scale,
+                                  passive_fiber_forces=proc.passive_fiber_forces)
+        info["warnings"] += [str(w.message) for w in caught if str(w.message) not in info["warnings"]]
+        problem = Problem.from_bundle(bundle, name=trial.name, source=str(trial.kinematics))
+        if progress:
+            progress(f"{trial.name}: imported ({proc.describe()}) in {_time.perf_counter() - tic:.1f} s")
+        sets, minfo = _force_sets(problem, ms, progress, trial.name)
+        info["methods"].update(minfo)
+        if k == 0 and trial.reference_so_forces is not None:
+            names = set(problem.muscle_names) | set(problem.actuators.names)
+            sets[REFERENCE_CHECK] = _reference_forces(trial.reference_so_forces, names)
+        tic = _time.perf_counter()
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", PhysinvDataWarning)
+            jr = joint_reactions(model, trial.kinematics, sets, external_loads=trial.external_loads,
+                                 joints=[KNEE_JOINT], express_in=TIBIA, apply_on="child",
+                                 body_mass_kg=body_weight_n / 9.80665, lowpass_hz=lowpass_hz,
+                                 ground_forces=proc.ground_forces)
+        info["warnings"] += [str(w.message) for w in caught if str(w.message) not in info["warnings"]]
+        if progress:
+            progress(f"{trial.name}: joint reactions of {len(sets)} force sets in {_time.perf_counter() - tic:.1f} s")
+        if jr.on_body[0] != TIBIA:
+            raise PhysinvInputError(f"{KNEE_JOINT}: its child body is {jr.on_body[0]!r}, not {TIBIA!r}")
+        for name in jr.methods:
+            total = np.linalg.norm(jr.force_N[name][:, 0, :], axis=1)
+            sim = to_gait_cycle(jr.time[name], total, t0, t1) / body_weight_n
+            curves[name], metrics[name] = sim.tolist(), curve_metrics(sim, meas)
+    return dict(metrics=metrics, curves=curves, info=info)
+
+
+def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None,
+                        trials: Sequence[str] | None = None, methods: Sequence[str] | None = None,
+                        lowpass_hz: float = 6.0, sample_rate: float = 100.0, body_weight_n: float = BODY_WEIGHT_N,
+                        progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Score each method against the in-vivo knee contact force of each trial (see the module docstring).
+
+    ``model``: default the one ``*.osim`` in ``data_dir``. ``methods``: names in `METHODS` (default all).
+    ``lowpass_hz``: the kinematics filter (the source's SO used 6 Hz). Returns the JSON-ready record:
+    ``{"trials": {trial: {method: metrics}}, "mean": {method: metrics}, "recommended", "reference_so_jr",
+    "curves", "methods", "settings", "info"}``.
+    """
+    root = Path(data_dir)
+    model_p = Path(model) if model is not None else _one(root, "*.osim")
+    chosen = list(methods) if methods else list(METHODS)
+    bad = [m for m in chosen if m not in METHODS]
+    if bad:
+        raise PhysinvInputError(f"unknown method(s) {bad}; choose from {sorted(METHODS)}")
+    meths = [METHODS[m] for m in chosen]
+    tic = _time.perf_counter()
+    per_trial, curves, infos = {}, {}, {}
+    for t in find_trials(root, trials):
+        r = _run_trial(t, model_p, meths, lowpass_hz=lowpass_hz, sample_rate=sample_rate,
+                       body_weight_n=body_weight_n, progress=progress)
+        per_trial[t.name], curves[t.name], infos[t.name] = r["metrics"], r["curves"], r["info"]
+    names = list(dict.fromkeys(m for t in per_trial.values() for m in t))
+    mean = {m: v for m in names if (v := _mean(per_trial, m)) is not None}
+    return dict(
+        trials=per_trial, mean=mean, recommended=RECOMMENDED if RECOMMENDED in chosen else None,
+        reference_so_jr=dict(trials={t: v[REFERENCE] for t, v in per_trial.items() if REFERENCE in v},
+                             mean=mean.get(REFERENCE)),
+        curves=curves,
+        methods={**{m.name: m.describe() for m in meths},
+                 REFERENCE: dict(label="source: OpenSim 3.3 SO (Σa², Millard muscles, physiology on) + JointReaction",
+                                 phase="reference files"),
+                 REFERENCE_CHECK: dict(label="source's SO forces through physinv's JointReaction (chain check)",
+                                       phase="reference forces")},
+        settings=dict(data_dir=str(root), model=str(model_p), lowpass_hz=lowpass_hz, sample_rate_hz=sample_rate,
+                      body_weight_n=body_weight_n, joint=KNEE_JOINT, on_body=TIBIA, expressed_in=TIBIA,
+                      quantity="total magnitude of the knee joint reaction on the tibia (N / body weight)",
+                      samples=N_CYCLE, cycle="the kinematics' time range (one left gait cycle)",
+                      medial_lateral="not split: the files give no implant contact-point spacing"),
+        info=dict(trials=infos, wall_s=_time.perf_counter() - tic))

@@ -1,0 +1,45 @@
+"""`physinv validate knee-loads` end to end on GC5 trial ss1 (OpenSim import, solves, joint reactions)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import requires_opensim, shared_path
+
+pytestmark = [pytest.mark.slow, requires_opensim]
+
+
+def test_harness_on_one_trial(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from physinv.cli import main
+
+    data = shared_path("data", "gc5")
+    rc = main(["validate", "knee-loads", "--data", str(data), "--trials", "ss1", "--methods",
+               "physinv_default,activation2", "--out", str(tmp_path), "--name", "kl", "--quiet"])
+    assert rc == 0
+    rec = json.loads((tmp_path / "kl.json").read_text())
+    for f in ("kl.png", "kl_curves.csv", "kl.html"):
+        assert (tmp_path / f).stat().st_size > 1000
+    ss1 = rec["trials"]["ss1"]
+    assert set(ss1) >= {"physinv_default", "activation2", "reference_so_jr", "reference_so_physinv_jr"}
+    for m, v in ss1.items():
+        assert set(v) == {"rmse_bw", "r", "r2", "peak1_err_bw", "peak2_err_bw"}
+        assert all(np.isfinite(x) for x in v.values()), m
+    # the source's SO + JR as the README recomputes it
+    assert ss1["reference_so_jr"]["rmse_bw"] == pytest.approx(0.308, abs=5e-4)
+    assert ss1["reference_so_jr"]["r2"] == pytest.approx(0.840, abs=5e-4)
+    # the chain check: the source's SO forces through physinv's JointReaction give the source's reaction
+    ref, chk = (np.asarray(rec["curves"]["ss1"][k]) for k in ("reference_so_jr", "reference_so_physinv_jr"))
+    assert np.sqrt(np.mean((ref - chk) ** 2)) < 0.1
+    # physinv's solves are real: optimal, and contact forces in the physiological range (1.5-4 BW peak)
+    info = rec["info"]["trials"]["ss1"]["methods"]
+    assert info["physinv_default"]["status"] == "optimal" and info["activation2"]["status"] == "optimal"
+    for m in ("physinv_default", "activation2"):
+        assert 1.5 < max(rec["curves"]["ss1"][m]) < 4.0
+    assert rec["recommended"] == "activation2"
+    assert rec["mean"]["activation2"] == ss1["activation2"]
+    assert any("GRF2 acts on no body of the model" in w for w in rec["info"]["trials"]["ss1"]["warnings"])
