@@ -34,7 +34,7 @@ from physinv.io.sto import PhysinvDataWarning, read_table
 from physinv.objective import Objective
 from physinv.validation.metrics import N_CYCLE, curve_metrics, to_gait_cycle
 
-__all__ = ["Processing", "Method", "METHODS", "RECOMMENDED", "KneeTrial", "find_trials", "validate_knee_loads",
+__all__ = ["Processing", "Method", "METHODS", "DEFAULT_METHODS", "RECOMMENDED", "KneeTrial", "find_trials", "validate_knee_loads",
            "BODY_WEIGHT_N", "KNEE_JOINT", "TIBIA"]
 
 BODY_WEIGHT_N = 735.75  #: the source's body weight for normalizing: 75 kg × 9.81 m/s²
@@ -74,15 +74,27 @@ class Method:
 
 
 _DEFAULT = Processing()
+#: the active force-length curve as published (DeGroote-Fregly 2016), not widened
+PUBLISHED_FL = Processing(active_force_width_scale=1.0)
+_STRESS2, _ACT2 = Objective(), Objective(force=0.0, activation=1.0)
 METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("physinv_default", "physinv Phase II, default objective Σ(F/Fmax)²", Objective()),
-    Method("classical", "classical inverse, Σ(F/Fmax)²", Objective(), phase="classical"),
-    Method("mocoinverse", "Phase II, MocoInverse ∫Σu²", Objective.mocoinverse()),
-    Method("stress3", "Phase II, Σ(F/Fmax)³", Objective(force_power=3)),
-    Method("activation2", "Phase II, Σa²", Objective(force=0.0, activation=1.0)),
+    Method("physinv_default", "physinv Phase II, default objective Σ(F/Fmax)², default processing", _STRESS2),
+    Method("classical", "classical inverse, Σ(F/Fmax)², default processing", _STRESS2, phase="classical"),
+    Method("mocoinverse", "Phase II, MocoInverse ∫Σu², default processing", Objective.mocoinverse()),
+    Method("stress3", "Phase II, Σ(F/Fmax)³, default processing", Objective(force_power=3)),
+    Method("activation2", "Phase II, Σa², default processing", _ACT2),
+    Method("default_published_fl", "Phase II, Σ(F/Fmax)², force-length curve not widened", _STRESS2,
+           processing=PUBLISHED_FL),
+    Method("activation2_published_fl", "Phase II, Σa², force-length curve not widened", _ACT2,
+           processing=PUBLISHED_FL),
+    Method("default_grf_as_given", "physinv default, right-leg GRF left on ground as in the source file", _STRESS2,
+           processing=Processing(ground_forces="keep")),
 )}
+#: what `validate_knee_loads` runs by default (default_grf_as_given only shows that the right-leg GRF
+#: does not change the left knee: ask for it by name)
+DEFAULT_METHODS = tuple(m for m in METHODS if m != "default_grf_as_given")
 #: the configuration recommended by this harness (see the report / module docs for why)
-RECOMMENDED = "activation2"
+RECOMMENDED = "activation2_published_fl"
 
 
 @dataclass(frozen=True)
@@ -251,7 +263,9 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
         tic = _time.perf_counter()
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PhysinvDataWarning)
-            jr = joint_reactions(model, trial.kinematics, sets, external_loads=trial.external_loads,
+            # joint_reactions' method names hold letters, digits and '-'
+            jr = joint_reactions(model, trial.kinematics, {n.replace("_", "-"): v for n, v in sets.items()},
+                                 external_loads=trial.external_loads,
                                  joints=[KNEE_JOINT], express_in=TIBIA, apply_on="child",
                                  body_mass_kg=body_weight_n / 9.80665, lowpass_hz=lowpass_hz,
                                  ground_forces=proc.ground_forces)
@@ -260,9 +274,10 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
             progress(f"{trial.name}: joint reactions of {len(sets)} force sets in {_time.perf_counter() - tic:.1f} s")
         if jr.on_body[0] != TIBIA:
             raise PhysinvInputError(f"{KNEE_JOINT}: its child body is {jr.on_body[0]!r}, not {TIBIA!r}")
-        for name in jr.methods:
-            total = np.linalg.norm(jr.force_N[name][:, 0, :], axis=1)
-            sim = to_gait_cycle(jr.time[name], total, t0, t1) / body_weight_n
+        for name in sets:
+            key = name.replace("_", "-")
+            total = np.linalg.norm(jr.force_N[key][:, 0, :], axis=1)
+            sim = to_gait_cycle(jr.time[key], total, t0, t1) / body_weight_n
             curves[name], metrics[name] = sim.tolist(), curve_metrics(sim, meas)
     return dict(metrics=metrics, curves=curves, info=info)
 
@@ -273,14 +288,15 @@ def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None
                         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Score each method against the in-vivo knee contact force of each trial (see the module docstring).
 
-    ``model``: default the one ``*.osim`` in ``data_dir``. ``methods``: names in `METHODS` (default all).
+    ``model``: default the one ``*.osim`` in ``data_dir``. ``methods``: names in `METHODS` (default
+    `DEFAULT_METHODS`).
     ``lowpass_hz``: the kinematics filter (the source's SO used 6 Hz). Returns the JSON-ready record:
     ``{"trials": {trial: {method: metrics}}, "mean": {method: metrics}, "recommended", "reference_so_jr",
     "curves", "methods", "settings", "info"}``.
     """
     root = Path(data_dir)
     model_p = Path(model) if model is not None else _one(root, "*.osim")
-    chosen = list(methods) if methods else list(METHODS)
+    chosen = list(methods) if methods else list(DEFAULT_METHODS)
     bad = [m for m in chosen if m not in METHODS]
     if bad:
         raise PhysinvInputError(f"unknown method(s) {bad}; choose from {sorted(METHODS)}")

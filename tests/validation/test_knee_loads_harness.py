@@ -19,13 +19,13 @@ def test_harness_on_one_trial(tmp_path):
 
     data = shared_path("data", "gc5")
     rc = main(["validate", "knee-loads", "--data", str(data), "--trials", "ss1", "--methods",
-               "physinv_default,activation2", "--out", str(tmp_path), "--name", "kl", "--quiet"])
+               "default_published_fl,activation2_published_fl", "--out", str(tmp_path), "--name", "kl", "--quiet"])
     assert rc == 0
     rec = json.loads((tmp_path / "kl.json").read_text())
     for f in ("kl.png", "kl_curves.csv", "kl.html"):
         assert (tmp_path / f).stat().st_size > 1000
     ss1 = rec["trials"]["ss1"]
-    assert set(ss1) >= {"physinv_default", "activation2", "reference_so_jr", "reference_so_physinv_jr"}
+    assert set(ss1) >= {"default_published_fl", "activation2_published_fl", "reference_so_jr", "reference_so_physinv_jr"}
     for m, v in ss1.items():
         assert set(v) == {"rmse_bw", "r", "r2", "peak1_err_bw", "peak2_err_bw"}
         assert all(np.isfinite(x) for x in v.values()), m
@@ -37,9 +37,10 @@ def test_harness_on_one_trial(tmp_path):
     assert np.sqrt(np.mean((ref - chk) ** 2)) < 0.1
     # physinv's solves are real: optimal, and contact forces in the physiological range (1.5-4 BW peak)
     info = rec["info"]["trials"]["ss1"]["methods"]
-    assert info["physinv_default"]["status"] == "optimal" and info["activation2"]["status"] == "optimal"
-    for m in ("physinv_default", "activation2"):
+    assert info["default_published_fl"]["status"] == "optimal"
+    assert info["activation2_published_fl"]["status"] == "optimal"
+    for m in ("default_published_fl", "activation2_published_fl"):
         assert 1.5 < max(rec["curves"]["ss1"][m]) < 4.0
-    assert rec["recommended"] == "activation2"
-    assert rec["mean"]["activation2"] == ss1["activation2"]
+    assert rec["recommended"] == "activation2_published_fl"
+    assert rec["mean"]["activation2_published_fl"] == ss1["activation2_published_fl"]
     assert any("GRF2 acts on no body of the model" in w for w in rec["info"]["trials"]["ss1"]["warnings"])

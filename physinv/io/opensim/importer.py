@@ -323,6 +323,7 @@ def import_trial(
     model_processing: str = "mocoinverse",
     active_force_width_scale: float = 1.5,
     passive_fiber_forces: bool = False,
+    tendon_compliance: bool = False,
     reserves_optimal_force: float = 1.0,
     residuals: tuple[float, float, float] = (250.0, 50.0, 1.0),
     extra_coordinate_actuators: Sequence | None = None,
@@ -365,9 +366,11 @@ def import_trial(
         residuals, rigid tendon, DeGrooteFregly2016, no passive fiber force, active force width x1.5,
         function-based paths if given, reserves) or ``"none"`` (the model as is, plus the optional
         paths/actuators).
-    active_force_width_scale, passive_fiber_forces : with ``"mocoinverse"`` processing: the width factor
-        of the active force-length curve (MocoInverse 1.5; 1.0 = the curve as published) and whether
-        passive fiber forces stay in (MocoInverse: ignored).
+    active_force_width_scale, passive_fiber_forces, tendon_compliance : with ``"mocoinverse"``
+        processing: the width factor of the active force-length curve (MocoInverse 1.5; 1.0 = the
+        curve as published), whether passive fiber forces stay in and whether tendons keep the
+        model's compliance (MocoInverse: both off; compliant tendons need the solve's
+        ``contraction="exact"``).
     reserves_optimal_force, residuals : ``ModOpAddReserves(F)`` and ``ModOpAddResiduals(rot, trans, bound)``.
     extra_coordinate_actuators : CoordinateActuators added before the reserves, as
         `CoordinateActuatorSpec` or tuples ``(coordinate, optimal_force, min, max[, name])``.
@@ -502,6 +505,7 @@ def import_trial(
             model_processing=model_processing, residuals=[float(x) for x in residuals],
             active_force_width_scale=float(active_force_width_scale),
             ignore_passive_fiber_force=not passive_fiber_forces,
+            ignore_tendon_compliance=not tendon_compliance,
             reserves_optimal_force=float(reserves_optimal_force),
             extra_coordinate_actuators=[s.as_request() for s in specs],
             lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
@@ -572,7 +576,7 @@ def import_trial(
                   uniform=uniform, sample_rate=sr_out, dt=None if sr_out is None else 1.0 / sr_out),
         settings=dict(model_processing=model_processing, residuals=list(map(float, residuals)),
                       active_force_width_scale=float(active_force_width_scale),
-                      passive_fiber_forces=bool(passive_fiber_forces),
+                      passive_fiber_forces=bool(passive_fiber_forces), tendon_compliance=bool(tendon_compliance),
                       reserves_optimal_force=float(reserves_optimal_force),
                       extra_coordinate_actuators=[s.as_request() for s in specs],
                       lowpass_hz=lowpass_hz, kinematics_window=list(window),

@@ -93,7 +93,8 @@ def _build_model(osim, req, info):
         info["welded_joints"] = weld
         r = req["residuals"]
         mp.append(osim.ModOpAddResiduals(float(r[0]), float(r[1]), float(r[2])))
-        mp.append(osim.ModOpIgnoreTendonCompliance())
+        if req.get("ignore_tendon_compliance", True):
+            mp.append(osim.ModOpIgnoreTendonCompliance())
         mp.append(osim.ModOpReplaceMusclesWithDeGrooteFregly2016())
         if req.get("ignore_passive_fiber_force", True):
             mp.append(osim.ModOpIgnorePassiveFiberForcesDGF())
