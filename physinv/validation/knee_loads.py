@@ -121,11 +121,15 @@ class KneeTrial:
                                     f"got {total.size}")
         return total / body_weight_n
 
-    def time_range(self) -> tuple[float, float]:
-        """(start, end) s of the kinematics: the gait cycle the eTibia samples span."""
+    def frames(self) -> np.ndarray:
+        """Time stamps (s) of the kinematics frames; first to last = the gait cycle the eTibia samples span."""
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PhysinvDataWarning)
-            t = read_table(self.kinematics).time
+            return read_table(self.kinematics).time
+
+    def time_range(self) -> tuple[float, float]:
+        """(start, end) s of the kinematics: the gait cycle the eTibia samples span."""
+        t = self.frames()
         return float(t[0]), float(t[-1])
 
 
@@ -225,7 +229,7 @@ def _force_sets(problem: Any, methods: Sequence[Method], progress: Callable[[str
     return sets, info
 
 
-def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowpass_hz: float, sample_rate: float,
+def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowpass_hz: float,
                body_weight_n: float, progress: Callable[[str], None] | None) -> dict[str, Any]:
     from physinv.io.opensim.importer import import_trial
     from physinv.io.opensim.joint_reactions import joint_reactions
@@ -248,7 +252,7 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PhysinvDataWarning)
             bundle = import_trial(model, trial.kinematics, external_loads=trial.external_loads, lowpass_hz=lowpass_hz,
-                                  sample_rate=sample_rate, ground_forces=proc.ground_forces,
+                                  grid=trial.frames(), ground_forces=proc.ground_forces,
                                   active_force_width_scale=proc.active_force_width_scale,
                                   passive_fiber_forces=proc.passive_fiber_forces)
         info["warnings"] += [str(w.message) for w in caught if str(w.message) not in info["warnings"]]
@@ -284,13 +288,14 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
 
 def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None,
                         trials: Sequence[str] | None = None, methods: Sequence[str] | None = None,
-                        lowpass_hz: float = 6.0, sample_rate: float = 100.0, body_weight_n: float = BODY_WEIGHT_N,
+                        lowpass_hz: float = 6.0, body_weight_n: float = BODY_WEIGHT_N,
                         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Score each method against the in-vivo knee contact force of each trial (see the module docstring).
 
     ``model``: default the one ``*.osim`` in ``data_dir``. ``methods``: names in `METHODS` (default
     `DEFAULT_METHODS`).
-    ``lowpass_hz``: the kinematics filter (the source's SO used 6 Hz). Returns the JSON-ready record:
+    ``lowpass_hz``: the kinematics filter (the source's SO used 6 Hz). The problems are solved at the
+    kinematics frames (120 Hz on GC5, as the source's SO), so the gait cycle is covered end to end. Returns the JSON-ready record:
     ``{"trials": {trial: {method: metrics}}, "mean": {method: metrics}, "recommended", "reference_so_jr",
     "curves", "methods", "settings", "info"}``.
     """
@@ -304,8 +309,7 @@ def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None
     tic = _time.perf_counter()
     per_trial, curves, infos = {}, {}, {}
     for t in find_trials(root, trials):
-        r = _run_trial(t, model_p, meths, lowpass_hz=lowpass_hz, sample_rate=sample_rate,
-                       body_weight_n=body_weight_n, progress=progress)
+        r = _run_trial(t, model_p, meths, lowpass_hz=lowpass_hz, body_weight_n=body_weight_n, progress=progress)
         per_trial[t.name], curves[t.name], infos[t.name] = r["metrics"], r["curves"], r["info"]
     names = list(dict.fromkeys(m for t in per_trial.values() for m in t))
     mean = {m: v for m in names if (v := _mean(per_trial, m)) is not None}
@@ -319,7 +323,7 @@ def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None
                                  phase="reference files"),
                  REFERENCE_CHECK: dict(label="source's SO forces through physinv's JointReaction (chain check)",
                                        phase="reference forces")},
-        settings=dict(data_dir=str(root), model=str(model_p), lowpass_hz=lowpass_hz, sample_rate_hz=sample_rate,
+        settings=dict(data_dir=str(root), model=str(model_p), lowpass_hz=lowpass_hz, grid="the kinematics frames",
                       body_weight_n=body_weight_n, joint=KNEE_JOINT, on_body=TIBIA, expressed_in=TIBIA,
                       quantity="total magnitude of the knee joint reaction on the tibia (N / body weight)",
                       samples=N_CYCLE, cycle="the kinematics' time range (one left gait cycle)",
