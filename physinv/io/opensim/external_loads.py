@@ -23,7 +23,7 @@ import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 
@@ -84,11 +84,13 @@ def _warn(msgs: list[str], msg: str) -> None:
 
 def prepare_external_loads(xml: str | Path, model: str | Path, coordinates: str | Path, *,
                            ground_forces: GroundForces = "keep", workdir: str | Path,
-                           timeout_s: float = 600.0) -> PreparedLoads:
+                           run_worker: Callable[..., Any] | None = None, timeout_s: float = 600.0) -> PreparedLoads:
     """The ExternalLoads file OpenSim should load for ``model`` (see the module docstring).
 
     ``coordinates``: the trial's kinematics (.mot/.sto), used only by ``ground_forces="nearest_foot"``
     to place the feet. ``workdir``: where a corrected copy is written (``external_loads.xml``).
+    ``run_worker``: `physinv.io.opensim.importer.run_worker` (passed in, so that this module does not
+    import the importer that imports it), needed only by ``"nearest_foot"``.
     Messages are issued as `PhysinvDataWarning` s and kept in ``messages``.
     """
     if ground_forces not in GROUND_FORCES:
@@ -120,7 +122,10 @@ def prepare_external_loads(xml: str | Path, model: str | Path, coordinates: str 
                         "<applied_to_body>.")
     elif on_ground:
         table = read_table(datafile)
-        tb, names, parents, P = _body_origins(model_p, Path(coordinates), Path(workdir), timeout_s)
+        if run_worker is None:
+            raise PhysinvInputError("prepare_external_loads(ground_forces='nearest_foot') needs run_worker "
+                                    "(physinv.io.opensim.importer.run_worker)")
+        tb, names, parents, P = _body_origins(run_worker, model_p, Path(coordinates), Path(workdir), timeout_s)
         feet = foot_points(names, parents, P)
         if not feet:
             raise PhysinvInputError(f"model {model_p.name} has no foot bodies (named calcn*/…foot…) to assign "
@@ -140,10 +145,8 @@ def prepare_external_loads(xml: str | Path, model: str | Path, coordinates: str 
                          messages=msgs)
 
 
-def _body_origins(model: Path, coordinates: Path, workdir: Path, timeout_s: float):
+def _body_origins(run_worker: Callable[..., Any], model: Path, coordinates: Path, workdir: Path, timeout_s: float):
     """(time [N], body names [B], {child: parent}, origins [N, B, 3]) from the OpenSim worker."""
-    from physinv.io.opensim.importer import run_worker
-
     wd = workdir / "body_origins"
     wd.mkdir(parents=True, exist_ok=True)
     req = dict(kind="body_origins", model=str(model), coordinates=str(coordinates),

@@ -466,7 +466,7 @@ def import_trial(
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", PhysinvDataWarning)  # re-issued below, attributed to the caller
                 prepared = prepare_external_loads(loads_p, model_p, coords_p, ground_forces=ground_forces,
-                                                  workdir=wd, timeout_s=timeout_s)
+                                                  workdir=wd, run_worker=run_worker, timeout_s=timeout_s)
             for m in prepared.messages:
                 _warn(msgs, m)
             gtab, grf_bodies, gv = vertical_grf(loads_p, bodies=prepared.bodies)

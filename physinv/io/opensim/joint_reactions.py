@@ -616,7 +616,7 @@ def joint_reactions(
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 loads = prepare_external_loads(inputs["external_loads"], model_p, coords_p, ground_forces=gf,
-                                               workdir=wd, timeout_s=timeout_s).xml
+                                               workdir=wd, run_worker=run_worker, timeout_s=timeout_s).xml
             for w in caught:
                 _warn(msgs, str(w.message))
         methods = []
