@@ -22,12 +22,13 @@ def main(argv=None) -> int:
     ap.add_argument("--shared", default=str(HERE.parent.parent / "shared"), help="the shared data folder")
     ap.add_argument("--trials", default=None, help="comma-separated trials (default all)")
     ap.add_argument("--methods", default=None, help="comma-separated methods (default all)")
+    ap.add_argument("--jobs", type=int, default=3, help="trials at once, in separate processes (default 3)")
     ap.add_argument("--out", default=str(HERE / "results"))
     a = ap.parse_args(argv)
     from physinv.cli import main as physinv_main
 
     args = ["validate", "knee-loads", "--data", str(Path(a.shared) / "data" / "gc5"), "--out", a.out,
-            "--name", "knee_loads_gc5"]
+            "--name", "knee_loads_gc5", "--jobs", str(a.jobs)]
     args += ["--trials", a.trials] if a.trials else []
     args += ["--methods", a.methods] if a.methods else []
     return physinv_main(args)

@@ -439,7 +439,7 @@ def cmd_validate_knee_loads(args: argparse.Namespace) -> int:
     say = _progress_printer(args.quiet)
     split = lambda x: [v.strip() for v in x.split(",") if v.strip()] if x else None  # noqa: E731
     record = validate_knee_loads(args.data, model=args.model, trials=split(args.trials), methods=split(args.methods),
-                                 lowpass_hz=args.lowpass, body_weight_n=args.body_weight, progress=say)
+                                 lowpass_hz=args.lowpass, body_weight_n=args.body_weight, jobs=args.jobs, progress=say)
     files = write_knee_loads(record, args.out, stem=args.name)
     head, rows = metrics_rows(record)
     print("  ".join(head))
@@ -558,6 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--lowpass", type=float, default=6.0, metavar="HZ", help="kinematics low-pass (default 6, as the source)")
     v.add_argument("--body-weight", type=float, default=735.75, metavar="N",
                    help="body weight for BW (default 735.75 N = 75 kg × 9.81, as the GC5 source)")
+    v.add_argument("--jobs", type=int, default=1, metavar="N", help="trials solved at once, in separate processes")
     v.add_argument("--out", required=True, metavar="DIR", help="output folder")
     v.add_argument("--name", default="knee_loads", help="file stem of the outputs (default knee_loads)")
     v.add_argument("--quiet", action="store_true", help="no progress messages")

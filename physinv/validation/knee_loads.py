@@ -188,6 +188,13 @@ def _reference_forces(path: Path, model_names: set[str]) -> tuple[np.ndarray, li
     return tab.time, [tab.columns[j] for j in keep], tab.data[:, keep]
 
 
+def _stderr_progress(msg: str) -> None:
+    """Progress lines of trials running in other processes."""
+    import sys
+
+    print(f"physinv: {msg}", file=sys.stderr, flush=True)
+
+
 def _mean(per_trial: dict[str, dict[str, dict[str, float]]], method: str) -> dict[str, float] | None:
     rows = [per_trial[t][method] for t in per_trial if method in per_trial[t]]
     if len(rows) != len(per_trial):
@@ -288,14 +295,15 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
 
 def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None,
                         trials: Sequence[str] | None = None, methods: Sequence[str] | None = None,
-                        lowpass_hz: float = 6.0, body_weight_n: float = BODY_WEIGHT_N,
+                        lowpass_hz: float = 6.0, body_weight_n: float = BODY_WEIGHT_N, jobs: int = 1,
                         progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Score each method against the in-vivo knee contact force of each trial (see the module docstring).
 
     ``model``: default the one ``*.osim`` in ``data_dir``. ``methods``: names in `METHODS` (default
     `DEFAULT_METHODS`).
     ``lowpass_hz``: the kinematics filter (the source's SO used 6 Hz). The problems are solved at the
-    kinematics frames (120 Hz on GC5, as the source's SO), so the gait cycle is covered end to end. Returns the JSON-ready record:
+    kinematics frames (120 Hz on GC5, as the source's SO), so the gait cycle is covered end to end.
+    ``jobs``: trials solved at once in separate processes. Returns the JSON-ready record:
     ``{"trials": {trial: {method: metrics}}, "mean": {method: metrics}, "recommended", "reference_so_jr",
     "curves", "methods", "settings", "info"}``.
     """
@@ -308,8 +316,20 @@ def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None
     meths = [METHODS[m] for m in chosen]
     tic = _time.perf_counter()
     per_trial, curves, infos = {}, {}, {}
-    for t in find_trials(root, trials):
-        r = _run_trial(t, model_p, meths, lowpass_hz=lowpass_hz, body_weight_n=body_weight_n, progress=progress)
+    found = find_trials(root, trials)
+    kw = dict(lowpass_hz=lowpass_hz, body_weight_n=body_weight_n)
+    if jobs > 1 and len(found) > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        # trials in their own processes (each runs OpenSim workers and solves; nothing shared)
+        with ProcessPoolExecutor(max_workers=min(jobs, len(found)), mp_context=multiprocessing.get_context("spawn")) as ex:
+            futs = [ex.submit(_run_trial, t, model_p, meths, progress=_stderr_progress if progress else None, **kw)
+                    for t in found]
+            results = [f.result() for f in futs]
+    else:
+        results = [_run_trial(t, model_p, meths, progress=progress, **kw) for t in found]
+    for t, r in zip(found, results):
         per_trial[t.name], curves[t.name], infos[t.name] = r["metrics"], r["curves"], r["info"]
     names = list(dict.fromkeys(m for t in per_trial.values() for m in t))
     mean = {m: v for m in names if (v := _mean(per_trial, m)) is not None}

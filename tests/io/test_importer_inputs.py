@@ -55,7 +55,7 @@ def test_missing_files_are_named(trial):
     with pytest.raises(PhysinvInputError, match=r"function-based paths .* file not found"):
         import_trial(trial["model"], trial["kin"], function_based_paths=trial["dir"] / "f.xml", output=trial["out"])
     (trial["dir"] / "grf.mot").unlink()
-    with pytest.raises(PhysinvInputError, match=r"external loads data file not found: .*grf.mot"):
+    with pytest.raises(PhysinvInputError, match=r"<datafile> 'grf.mot' was not found"):
         import_trial(trial["model"], trial["kin"], external_loads=trial["xml"], output=trial["out"])
     _no_output(trial)
 

@@ -449,7 +449,10 @@ def import_trial(
             f"(within the {window[0]:g}..{window[1]:g} s used); fill the gap or cut "
             + hint(python="time_range", cli="--t0/--t1"))
 
-    # ---- the OpenSim worker
+    if loads_p is None:
+        _warn(msgs, "no external_loads: tau_id contains no ground reaction forces, so the pelvis residuals "
+                    "carry the whole body weight. Pass the trial's ExternalLoads .xml.")
+    # ---- the OpenSim worker (external loads and EMG are checked inside: the loads may need it)
     if not opensim_available():
         raise OpenSimUnavailableError(
             "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
@@ -473,9 +476,6 @@ def import_trial(
             msgs += gtab.warnings
             _check_cover(gtab.time, g, "external loads", grf_data_p)
             grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
-        else:
-            _warn(msgs, "no external_loads: tau_id contains no ground reaction forces, so the pelvis residuals "
-                        "carry the whole body weight. Pass the trial's ExternalLoads .xml.")
         if emg_data is not None:
             msgs += emg_data.warnings
             _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
