@@ -89,10 +89,16 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            processing=PUBLISHED_FL),
     Method("default_grf_as_given", "physinv default, right-leg GRF left on ground as in the source file", _STRESS2,
            processing=Processing(ground_forces="keep")),
+    Method("default_passive", "physinv default with passive fiber forces (rigid tendons)", _STRESS2,
+           processing=Processing(passive_fiber_forces=True)),
+    Method("activation2_published_fl_passive", "Σa², force-length curve not widened, passive fiber forces (rigid "
+           "tendons)", _ACT2, processing=Processing(active_force_width_scale=1.0, passive_fiber_forces=True)),
 )}
-#: what `validate_knee_loads` runs by default (default_grf_as_given only shows that the right-leg GRF
-#: does not change the left knee: ask for it by name)
-DEFAULT_METHODS = tuple(m for m in METHODS if m != "default_grf_as_given")
+#: what `validate_knee_loads` runs by default; the others are diagnostics to ask for by name
+#: (default_grf_as_given: the right-leg GRF does not change the left knee; *_passive: passive fiber
+#: forces with rigid tendons overload the knee in swing)
+DEFAULT_METHODS = ("physinv_default", "classical", "mocoinverse", "stress3", "activation2", "default_published_fl",
+                   "activation2_published_fl")
 #: the configuration recommended by this harness (see the report / module docs for why)
 RECOMMENDED = "activation2_published_fl"
 
