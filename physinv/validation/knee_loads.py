@@ -269,7 +269,7 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
                                   active_force_width_scale=proc.active_force_width_scale,
                                   passive_fiber_forces=proc.passive_fiber_forces)
         info["warnings"] += [str(w.message) for w in caught if str(w.message) not in info["warnings"]]
-        problem = Problem.from_bundle(bundle, name=trial.name, source=str(trial.kinematics))
+        problem = Problem.from_arrays(bundle, name=trial.name, source=str(trial.kinematics))
         if progress:
             progress(f"{trial.name}: imported ({proc.describe()}) in {_time.perf_counter() - tic:.1f} s")
         sets, minfo = _force_sets(problem, ms, progress, trial.name)

@@ -28,6 +28,7 @@ from typing import Any, Callable, Literal
 import numpy as np
 
 from physinv.errors import PhysinvInputError
+from physinv.hints import hint
 from physinv.io.grf import (FootAssignment, assign_to_nearest_foot, forces_on_no_body, read_external_loads,
                             write_external_loads)
 from physinv.io.sto import PhysinvDataWarning, read_table
@@ -117,9 +118,9 @@ def prepare_external_loads(xml: str | Path, model: str | Path, coordinates: str 
         for f in on_ground:
             _warn(msgs, f"{xml_p.name}: {f.name} acts on no body of the model (applied_to_body "
                         f"{f.applied_to_body or 'empty'!r}): OpenSim applies it to nothing, so inverse dynamics "
-                        "misses its load and the pelvis residuals absorb it. Assign it to the foot on the plate "
-                        "(CLI --ground-forces nearest-foot; API ground_forces='nearest_foot') or fix "
-                        "<applied_to_body>.")
+                        "misses its load and the pelvis residuals absorb it. Assign it to the foot on the plate ("
+                        + hint(python="ground_forces='nearest_foot'", cli="--ground-forces nearest_foot")
+                        + ") or fix <applied_to_body>.")
     elif on_ground:
         table = read_table(datafile)
         if run_worker is None:
