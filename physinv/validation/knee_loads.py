@@ -73,7 +73,6 @@ class Method:
                     processing=self.processing.describe())
 
 
-_DEFAULT = Processing()
 #: the active force-length curve as published (DeGroote-Fregly 2016), not widened
 PUBLISHED_FL = Processing(active_force_width_scale=1.0)
 _STRESS2, _ACT2 = Objective(), Objective(force=0.0, activation=1.0)

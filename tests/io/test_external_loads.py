@@ -123,7 +123,7 @@ def test_gc5_prepare_keep_warns_and_nearest_foot_assigns_right_foot(tmp_path):
                                        run_worker=run_worker)
     assert moved.bodies == {"GRF1": "calcn_l", "GRF2": "calcn_r", "GRF3": "calcn_r"}
     for a in moved.assignments:
-        assert a.distance_m["calcn_r"] < 0.1 < 0.25 < a.distance_m["calcn_l"]
+        assert a.distance_m["calcn_r"] < 0.1 and a.distance_m["calcn_l"] > 0.25
     _, forces = read_external_loads(moved.xml)
     assert {f.name: f.applied_to_body for f in forces} == moved.bodies
 
