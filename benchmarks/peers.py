@@ -241,6 +241,16 @@ def stored_peer(kind: str, d: Path) -> dict[str, Any]:
             "failures": st.get("num_optimizer_failures"), "stored": str(d)}
 
 
+def mocoinverse_threads(env: dict) -> int:
+    """Threads MocoInverse's CasADi solver evaluates with: ``OPENSIM_MOCO_PARALLEL`` when set (0/1 = off/all),
+    else all hardware threads (MocoCasADiSolver's default ``parallel`` = 1)."""
+    v = env.get("OPENSIM_MOCO_PARALLEL")
+    n = os.cpu_count() or 1
+    if v is None or v.strip() == "1":
+        return n
+    return 1 if v.strip() == "0" else int(v)
+
+
 # ----------------------------------------------------------------------------- objective-gap study
 def hermite_simpson_block(tr, model, x0: np.ndarray, tol: float = 1e-8) -> dict[str, Any]:
     """MocoInverse's transcription of the activation dynamics on physinv's arrays of one block.
@@ -612,8 +622,12 @@ def main() -> None:
             row["import_s"] = ist["import_s"]
             row["import_plus_pipeline_s"] = ist["import_s"] + ist["pipeline_wall_s"]
             row["import_process_s"] = rec["physinv_import"]["outside"]["wall_s"]
+            row["import_process_cpu_s"] = rec["physinv_import"]["outside"]["cpu_s"]
             if row["moco_process_s"]:
                 row["speedup_vs_mocoinverse_from_files"] = row["moco_process_s"] / row["import_process_s"]
+                row["cpu_speedup_vs_mocoinverse_from_files"] = row["moco_cpu_s"] / row["import_process_cpu_s"]
+        if row["moco_process_s"]:
+            row["mocoinverse_cpu_per_wall"] = row["moco_cpu_s"] / row["moco_process_s"]
         per_rep.append(row)
     keys = sorted({k for r in per_rep for k in r})
     timing = {k: median_range([r.get(k) for r in per_rep]) for k in keys}
@@ -719,7 +733,8 @@ def main() -> None:
     print(f"speedup physinv pipeline vs MocoInverse: {fmt_mr(sp)} ({side}); vs SO: {fmt_mr(ss)}; "
           f"classical vs SO: {fmt_mr(timing['classical_speedup_vs_static_optimization'])}")
     if "speedup_vs_mocoinverse_from_files" in timing:
-        print(f"from OpenSim files (import + solve vs MocoInverse process): {fmt_mr(timing['speedup_vs_mocoinverse_from_files'])}")
+        print(f"from OpenSim files (import + solve vs MocoInverse process): {fmt_mr(timing['speedup_vs_mocoinverse_from_files'])}"
+              f" wall, {fmt_mr(timing['cpu_speedup_vs_mocoinverse_from_files'])} CPU")
     print(f"objective: physinv {objective['physinv_phase2']:.5f} vs MocoInverse {objective['mocoinverse']:.5f} "
           f"(same trapezoidal definition) → {100 * objective_rel_diff:+.2f} %; vs MocoInverse's own Simpson value "
           f"{moco_obj_own:.5f} → {100 * objective_rel_diff_own:+.2f} %")
@@ -727,6 +742,9 @@ def main() -> None:
         print("objective gap:")
         for ln in gap["explanation"]:
             print("  - " + ln)
+
+    def med(key: str) -> float | None:
+        return timing[key]["median"] if key in timing else None
 
     # ---- targets
     med_act = corr["activation_physinv_vs_moco"]["median_corr"]
@@ -751,11 +769,24 @@ def main() -> None:
         "physinv_scheme": pst.get("scheme"),
         "settings": {"physinv": f"Settings(objective=Objective.mocoinverse()) — DeGrooteFregly activation, "
                                 f"{pst.get('scheme')} discretization (physinv's default at run time), a(t0)=u(t0), "
-                                "IPOPT tol 1e-8",
+                                "default tolerances (IPOPT tol 1e-6 + constr_viol_tol 1e-9, Clarabel 1e-6; --precise: 1e-8)",
                      "mocoinverse": "mesh 0.02 s, Hermite–Simpson, tolerances 1e-3, exampleMocoInverse model processing",
                      "static_optimization": "AnalyzeTool, activation exponent 2, muscle physiology on, every 10th frame"},
         "speedup_vs_mocoinverse": sp["median"], "speedup_vs_mocoinverse_range": [sp["min"], sp["max"]],
         "speedup_vs_static_optimization": ss["median"], "speedup_vs_static_optimization_range": [ss["min"], ss["max"]],
+        # The headline: whole processes from the raw OpenSim files (physinv: import + solve; MocoInverse:
+        # model processing + solve), wall and CPU, with the threads each side may use.
+        "speedup_end_to_end_vs_mocoinverse": med("speedup_vs_mocoinverse_from_files"),
+        "cpu_speedup_vs_mocoinverse": med("cpu_speedup_vs_mocoinverse_from_files"),
+        "cpu_speedup_vs_mocoinverse_solve_only": med("cpu_speedup_vs_mocoinverse"),
+        "speedup_vs_mocoinverse_solve_only": sp["median"],
+        "mocoinverse_threads": mocoinverse_threads(env),
+        "mocoinverse_cpu_per_wall": med("mocoinverse_cpu_per_wall"),
+        "physinv_threads": 1,
+        "headline_note": ("end-to-end = MocoInverse process wall / physinv import+solve process wall from the same raw "
+                          "files, side by side; CPU = the same with user+system seconds; solve-only = MocoInverse "
+                          "solve() vs physinv solve() on pre-evaluated arrays (MocoInverse cannot take them: it "
+                          "evaluates the model inside its NLP)"),
         "timing_side_by_side": not args.quick,
         "objective_rel_diff": objective_rel_diff, "objective_rel_diff_vs_moco_own_value": objective_rel_diff_own,
         "median_activation_corr": med_act, "min_activation_corr": corr["activation_physinv_vs_moco"]["min_corr"],

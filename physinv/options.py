@@ -427,6 +427,10 @@ _OPTIONS: tuple[Option, ...] = (
     Option("contraction", "settings", Choice(CONTRACTIONS), "affine",
            "Phase II contraction model: affine F = v + w·a (exact for rigid tendons, as [P08]) or exact (compliant "
            "tendons get the implicit normalized-tendon-force dynamics of De Groote et al. 2016)", commands=SOLVE),
+    Option("precise", "settings", Flag(), False,
+           "Phase I at Clarabel's tolerances 1e-8 (the historical setting) instead of the measured default 1e-4 "
+           "(Phase I only hot-starts Phase II, whose optimum stays within 1e-5 relative; IPOPT keeps tol 1e-8 "
+           "either way, see benchmarks/results/tolerances.json)", commands=SOLVE),
     Option("seed", "settings", Interval(0, 2**32 - 1, integer=True), 0,
            "seed of the identification experiment's signals", commands=SOLVE + ("identify",)),
     Option("parallel", "settings", Parallel(), "auto",
@@ -547,6 +551,8 @@ def add_arguments(parser: argparse.ArgumentParser | Any, command: str, *,
             kw["metavar"] = o.unit.upper().replace("·", "_") or o.name.upper()
         if o.constraint.nargs:
             kw["nargs"] = o.constraint.nargs
+        if isinstance(o.constraint, Flag):  # a bare flag switches it on (--precise); "--precise false" works too
+            kw["nargs"], kw["const"] = "?", "true"
         action = parser.add_argument(*names, **kw)
         action._append = o.repeatable  # type: ignore[attr-defined]
 

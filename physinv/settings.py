@@ -33,6 +33,7 @@ class Settings:
     ipopt_options: dict[str, Any] = _default("ipopt_options")
     seed: int = _default("seed")
     contraction: str = _default("contraction")
+    precise: bool = _default("precise")
 
     def __post_init__(self) -> None:
         # Each field is checked (and text normalized) by its row of the options table.

@@ -29,22 +29,16 @@ column.
 """
 from __future__ import annotations
 
+import functools
+import sys
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
-try:  # casadi is a hard dependency of physinv, but keep numpy-only use importable.
-    import casadi as _ca
-
-    _CASADI_TYPES: tuple[type, ...] = (_ca.SX, _ca.MX, _ca.DM)
-except ImportError:  # pragma: no cover - exercised only without casadi
-    _ca = None
-    _CASADI_TYPES = ()
-
 from physinv.errors import PhysinvInputError
 
-__all__ = ["ops", "is_casadi", "is_symbolic", "broadcast_like", "match_params", "NUMPY", "CASADI"]
+__all__ = ["ops", "is_casadi", "is_symbolic", "broadcast_like", "match_params", "NUMPY", "casadi_namespace"]
 
 
 NUMPY = SimpleNamespace(
@@ -65,31 +59,25 @@ NUMPY = SimpleNamespace(
     if_else=np.where,
 )
 
-if _ca is not None:
-    CASADI = SimpleNamespace(
-        name="casadi",
-        exp=_ca.exp,
-        log=_ca.log,
-        tanh=_ca.tanh,
-        sinh=_ca.sinh,
-        sqrt=_ca.sqrt,
-        cos=_ca.cos,
-        sin=_ca.sin,
-        arcsin=_ca.asin,
-        arctan2=_ca.atan2,
-        fmax=_ca.fmax,
-        fmin=_ca.fmin,
-        abs=_ca.fabs,
-        where=_ca.if_else,
-        if_else=_ca.if_else,
+@functools.lru_cache(maxsize=1)
+def casadi_namespace() -> SimpleNamespace:
+    """The CasADi namespace (imports CasADi)."""
+    import casadi as ca
+
+    return SimpleNamespace(
+        name="casadi", exp=ca.exp, log=ca.log, tanh=ca.tanh, sinh=ca.sinh, sqrt=ca.sqrt, cos=ca.cos, sin=ca.sin,
+        arcsin=ca.asin, arctan2=ca.atan2, fmax=ca.fmax, fmin=ca.fmin, abs=ca.fabs, where=ca.if_else,
+        if_else=ca.if_else,
     )
-else:  # pragma: no cover
-    CASADI = None
 
 
 def is_casadi(x: Any) -> bool:
-    """True for a CasADi SX, MX or DM (numeric DM counts: it follows CasADi's shape rules)."""
-    return bool(_CASADI_TYPES) and isinstance(x, _CASADI_TYPES)
+    """True for a CasADi SX, MX or DM (numeric DM counts: it follows CasADi's shape rules).
+
+    CasADi is not imported for the check: without it loaded no argument can be a CasADi object,
+    so numeric work never pays for the import."""
+    ca = sys.modules.get("casadi")
+    return ca is not None and isinstance(x, (ca.SX, ca.MX, ca.DM))
 
 
 def is_symbolic(*xs: Any) -> bool:
@@ -99,7 +87,7 @@ def is_symbolic(*xs: Any) -> bool:
 
 def ops(*xs: Any) -> SimpleNamespace:
     """The math namespace for these operands: CasADi's if any is SX/MX/DM, else numpy's."""
-    return CASADI if is_symbolic(*xs) else NUMPY
+    return casadi_namespace() if is_symbolic(*xs) else NUMPY
 
 
 def _shape_of(like: Any) -> tuple[int, ...]:

@@ -387,6 +387,14 @@ def compliant_dynamics_residual(
     return _equilibrium_residual(P, a, norm_tendon_force, d_norm_tendon_force, lmt, vmt)
 
 
+def tendon_force_integration_residual(norm_tendon_force: Any, d_norm_tendon_force: Any, ts: float) -> Any:
+    """Trapezoidal rule linking F~T to dF~T/dt over a uniform grid of step ``ts`` (s):
+    ``F~T[k+1] − F~T[k] − ts/2 (dF~T/dt[k+1] + dF~T/dt[k])``, rows k = 0..K−2 of [K, J] inputs.
+    Numpy or CasADi (row slicing is the same in both)."""
+    f, df = norm_tendon_force, d_norm_tendon_force
+    return f[1:, :] - f[:-1, :] - 0.5 * ts * (df[1:, :] + df[:-1, :])
+
+
 def _solve_static(params: MuscleParameters, a: np.ndarray, lmt: np.ndarray, vmt: np.ndarray, extra_dims: int):
     """Normalized tendon force at static equilibrium (dF~T/dt = 0), vectorized."""
     P = _view(params, (a, lmt, vmt), extra_dims)

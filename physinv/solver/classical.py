@@ -5,6 +5,8 @@ one batched sparse program: the Phase I program of the block with the dynamics r
 u = a (the program separates over samples, so its optimum is that of K separate solves).
 Forces use the same contraction model as the physiological inverse (force–length–velocity with
 a = activation, like OpenSim's Static Optimization), so the two differ only in physiology.
+It is a final answer, not a hot start, so it always runs at Clarabel's precise tolerances (with
+looser ones near-degenerate frames move by ~3e-4 in activation at the same objective).
 """
 from __future__ import annotations
 
@@ -14,6 +16,6 @@ from physinv.solver.transcription import Transcription
 
 def solve_classical(tr: Transcription, *, time_limit_s: float | None = None) -> Phase1Solution:
     """Static optimization of a block; the report's phase is ``classical``."""
-    sol = Phase1(tr, None, dynamics=False).solve(time_limit_s=time_limit_s)
+    sol = Phase1(tr, None, dynamics=False, precise=True).solve(time_limit_s=time_limit_s)
     sol.report.phase = "classical"
     return sol

@@ -167,8 +167,9 @@ def _identify(fs: float, excitations: np.ndarray | None, model: ActivationModel 
     idx = rng.permutation(signals.shape[0])
     half = max(1, signals.shape[0] // 2)
     u_fit, u_val = signals[idx[:half]], signals[idx[half:]]
-    a_fit = discretization.simulate(model, u_fit.T, ts, scheme=scheme).T
-    a_val = discretization.simulate(model, u_val.T, ts, scheme=scheme).T
+    # Every signal in one simulation: the time recursion runs once over all of them.
+    a_all = discretization.simulate(model, np.concatenate([u_fit, u_val]).T, ts, scheme=scheme).T
+    a_fit, a_val = a_all[: len(u_fit)], a_all[len(u_fit):]
     with warnings.catch_warnings():
         # An unstable higher-order optimum is reported per candidate ("stable": false) and never
         # preferred; the estimator's RuntimeWarning would only repeat that.
@@ -186,12 +187,24 @@ def _identify(fs: float, excitations: np.ndarray | None, model: ActivationModel 
                                     u_val, a_val, source)
 
 
+IDENTIFICATION_CACHE_VERSION = 1
+"""Bump when the identification experiment changes without a physinv version change."""
+
+
 @functools.lru_cache(maxsize=64)
 def _identify_cached(kind: str, tau_act: float, tau_deact: float, smoothing: float, fs: float, scheme: str,
                      seed: int) -> ActivationIdentification:
+    """Identification for one model, rate, scheme and seed: in memory for the process and on disk
+    (``physinv.cache``) across runs, keyed by everything the result depends on."""
+    import physinv
+    from physinv.cache import cached
     from physinv.settings import activation_model
 
-    return identify_activation(fs, model=activation_model(kind, tau_act, tau_deact, smoothing), scheme=scheme, seed=seed)
+    key = {"activation": kind, "tau_act_s": tau_act, "tau_deact_s": tau_deact, "smoothing": smoothing, "fs_hz": fs,
+           "scheme": scheme, "seed": seed, "signals": DEFAULT_SIGNALS, "duration_s": DEFAULT_DURATION_S,
+           "bursts": GAIT_BURSTS, "physinv": physinv.__version__, "version": IDENTIFICATION_CACHE_VERSION}
+    return cached("identification", key, lambda: identify_activation(
+        fs, model=activation_model(kind, tau_act, tau_deact, smoothing), scheme=scheme, seed=seed))
 
 
 def identify_for_muscles(kind: str, tau_act: np.ndarray, tau_deact: np.ndarray, smoothing: float, fs: float,

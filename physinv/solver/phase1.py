@@ -2,12 +2,24 @@
 
 The nonlinear activation dynamics are replaced by the identified discrete-time linear model
 C(q) a = D(q) u (``identification.LinearModel``), contraction by the affine model F = v + w·a.
-With a quadratic objective the result is a sparse QP (cubic force costs give a conic program),
-whose global optimum hot-starts Phase II.
+With a quadratic objective the result is a sparse QP (cvxpy hands Clarabel the quadratic as its
+P matrix; cubic force costs give a conic program), whose global optimum hot-starts Phase II.
 
 Built from constant sparse matrices over all samples and muscles (no per-scalar loops). The
 equilibrium right-hand side is a cvxpy Parameter, so one compiled program can be re-solved for new
 joint moments (``Phase1.solve(joint_moments=...)``) without recompiling.
+
+The constraints are built once (``_Program``) for the three programs that share them: the strict
+Phase I, the elastic one (equilibrium slack with a heavy quadratic penalty, the hot start when the
+strict one is infeasible) and the infeasibility diagnosis (minimum Σ|slack|).
+
+Cost in trial length (measured, ``benchmarks/long_trials.py``, SUMMARY.md): Clarabel orders its
+KKT matrix with AMD, which eliminates each muscle's time chain (a, u and the dynamics rows) before
+the per-sample equilibrium rows, so the equilibrium rows of many samples end up coupled; its
+factorization grows ~K^1.5 (AMD fill on the 40-muscle walking block: 1.5e7 flops at 114 samples,
+4.6e8 at 1140; the same with the quadratic passed without auxiliary variables or a state-space
+form of the dynamics). Clarabel has no other ordering without MKL/Panua, so long blocks are solved
+in overlapping windows (``physinv.solver.windows``); Phase II then solves the whole trial.
 """
 from __future__ import annotations
 
@@ -22,12 +34,29 @@ import scipy.sparse as sp
 from identification import LinearModel
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
-from physinv.solver.transcription import Transcription
+from physinv.solver.transcription import INITIAL_CONDITIONS, InitialCondition, Transcription
 from physinv.status import PhaseReport, from_cvxpy
 from physinv.problem import moment_sum
 
-InitialCondition = Literal["free", "steady", "periodic"]
-INITIAL_CONDITIONS = ("free", "steady", "periodic")
+__all__ = ["Phase1", "Phase1Solution", "diagnose_infeasibility", "linear_dynamics_matrices", "clarabel_options",
+           "INITIAL_CONDITIONS", "InitialCondition"]
+
+CLARABEL_TOLERANCES = {"default": 1e-4, "precise": 1e-8}
+"""Clarabel's tol_gap_abs/tol_gap_rel/tol_feas for Phase I. 1e-8 (Clarabel's own default) is the
+precise setting; Phase I only hot-starts Phase II, which reaches the same optimum from the 1e-4
+point (benchmarks/results/tolerances.json: 2–11 fewer Clarabel iterations on the four models, the
+Phase II iterations and objective unchanged). The classical inverse and the infeasibility diagnosis
+are answers, not hot starts: they always use the precise tolerances."""
+
+CLARABEL_BASE_OPTIONS: dict[str, Any] = {"direct_solve_method": "qdldl"}
+"""QDLDL rather than Clarabel 0.11's default faer supernodal LDLᵀ: alike at 114 samples (0.2–0.3 s),
+3.5× faster at 453 (walking right leg, 15 iterations: faer 8.9 s, QDLDL 2.5 s)."""
+
+
+def clarabel_options(precise: bool = False) -> dict[str, Any]:
+    """Clarabel settings of a Phase I solve (``precise``: its default tolerances 1e-8)."""
+    tol = CLARABEL_TOLERANCES["precise" if precise else "default"]
+    return {**CLARABEL_BASE_OPTIONS, "tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol}
 
 
 def shift(rows: int, cols: int, offset: int) -> sp.csr_matrix:
@@ -89,6 +118,60 @@ def _cvx_wsum(w: np.ndarray, x: Any, p: int) -> Any:
     return cp.sum(cp.multiply(w, cp.power(cp.abs(x), p)))
 
 
+Start = tuple[np.ndarray, np.ndarray]
+"""(a, u) of a block's first n samples (flat [n*J], n = the model order), fixed: a window continuing
+an earlier one."""
+
+
+class _Program:
+    """Variables and constraints shared by the Phase I programs of one block.
+
+    ``slack``: equilibrium gets a free slack (scaled units, fraction of each dof's peak moment).
+    ``start``: the first sample's (a, u) are fixed instead of the initial condition.
+    """
+
+    def __init__(self, tr: Transcription, model: Any, *, initial: InitialCondition, dynamics: bool,
+                 slack: bool, start: Start | None = None) -> None:
+        if initial not in INITIAL_CONDITIONS:
+            raise PhysinvInputError(f"initial condition must be one of {INITIAL_CONDITIONS}, got {initial!r}")
+        if dynamics and model is None:
+            raise PhysinvInputError("Phase I with dynamics needs an identified linear activation model")
+        K, J, A = tr.K, tr.J, tr.A
+        b = tr.bounds()
+        self.a = cp.Variable(K * J, name="a")
+        self.u = cp.Variable(K * J, name="u")
+        self.c = cp.Variable(K * A, name="c") if A else None
+        self.rhs = cp.Parameter(K * tr.N, name="tau", value=tr.eq_rhs)
+        self.slack = cp.Variable(K * tr.N, name="slack") if slack else None
+        eq_lhs = tr.eq_a @ self.a + (tr.eq_c @ self.c if A else 0) + (self.slack if slack else 0)
+        cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1]]
+        if dynamics and _bounds_implied(model):
+            # a(i+1) is a convex combination of a(i), u(i+1), u(i): u's bounds bound a after a(0).
+            cons += [self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
+        else:
+            cons += [self.a >= b["a"][0], self.a <= b["a"][1]]
+        if A:
+            for bound, sign in ((b["c"][0], 1.0), (b["c"][1], -1.0)):
+                f = np.isfinite(bound)
+                if f.any():
+                    cons.append(sign * self.c[np.flatnonzero(f)] >= sign * bound[f])
+        if dynamics:
+            Da, Du = linear_dynamics_matrices(model, K, J)
+            cons.append(Da @ self.a == Du @ self.u)
+            if _delay(model):  # u(K-1) acts on no activation: hold it (it is unique then)
+                cons.append(self.u[(K - 1) * J:] == self.u[(K - 2) * J:(K - 1) * J])
+            if start is not None:
+                n0 = np.size(start[0])
+                cons += [self.a[:n0] == start[0], self.u[:n0] == start[1]]
+            elif initial == "steady":
+                cons.append(self.a[:J] == self.u[:J])
+            elif initial == "periodic":
+                cons.append(self.a[:J] == self.a[(K - 1) * J:])
+        else:
+            cons.append(self.a == self.u)
+        self.constraints = cons
+
+
 @dataclass
 class Phase1Solution:
     """Phase I optimum (flat arrays) and how the solve went."""
@@ -115,54 +198,21 @@ def emg_pieces(emg: Any, u: Any) -> tuple[Any, Any, list[Any]]:
 
 
 class Phase1:
-    """The compiled convex program of one block."""
+    """The compiled convex program of one block.
 
-    def __init__(self, tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *, initial: InitialCondition = "steady",
-                 dynamics: bool = True, elastic: float | None = None) -> None:
-        if initial not in INITIAL_CONDITIONS:
-            raise PhysinvInputError(f"initial condition must be one of {INITIAL_CONDITIONS}, got {initial!r}")
+    ``elastic``: weight of the squared equilibrium slack (the hot start when the strict program is
+    infeasible; the identified linear model's activation rises more slowly than the exact dynamics).
+    ``start``: fix the first samples' (a, u) (a window continuing an earlier one).
+    ``precise``: Clarabel's own tolerances (1e-8) instead of the measured defaults.
+    """
+
+    def __init__(self, tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *,
+                 initial: InitialCondition = "steady", dynamics: bool = True, elastic: float | None = None,
+                 start: Start | None = None, precise: bool = False) -> None:
         t0 = time.perf_counter()
-        self.tr, self.model, self.initial, self.dynamics = tr, model, initial, dynamics
-        K, J, A = tr.K, tr.J, tr.A
-        b = tr.bounds()
-        self.a = cp.Variable(K * J, name="a")
-        self.u = cp.Variable(K * J, name="u")
-        self.c = cp.Variable(K * A, name="c") if A else None
-        self.rhs = cp.Parameter(K * tr.N, name="tau", value=tr.eq_rhs)
-        eq_lhs = tr.eq_a @ self.a + (tr.eq_c @ self.c if A else 0)
-        # Elastic mode: equilibrium slack (scaled units, fraction of each dof's peak moment) with a
-        # heavy quadratic penalty, so a hot start exists even where the identified linear model
-        # cannot meet the moments (its activation rises more slowly than the He dynamics).
-        self.slack = cp.Variable(K * tr.N, name="slack") if elastic else None
-        if self.slack is not None:
-            eq_lhs = eq_lhs + self.slack
-        cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1]]
-        if dynamics and _bounds_implied(model):
-            # a(i+1) is a convex combination of a(i), u(i+1), u(i): u's bounds bound a after a(0).
-            cons += [self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
-        else:
-            cons += [self.a >= b["a"][0], self.a <= b["a"][1]]
-        if A:
-            lo, hi = b["c"]
-            if np.isfinite(lo).any():
-                f = np.isfinite(lo)
-                cons.append(self.c[np.flatnonzero(f)] >= lo[f])
-            if np.isfinite(hi).any():
-                f = np.isfinite(hi)
-                cons.append(self.c[np.flatnonzero(f)] <= hi[f])
-        if dynamics:
-            if model is None:
-                raise PhysinvInputError("Phase I with dynamics needs an identified linear activation model")
-            Da, Du = linear_dynamics_matrices(model, K, J)
-            cons.append(Da @ self.a == Du @ self.u)
-            if _delay(model):  # u(K-1) acts on no activation: hold it (it is unique then)
-                cons.append(self.u[(K - 1) * J:] == self.u[(K - 2) * J:(K - 1) * J])
-            if initial == "steady":
-                cons.append(self.a[:J] == self.u[:J])
-            elif initial == "periodic":
-                cons.append(self.a[:J] == self.a[(K - 1) * J:])
-        else:
-            cons.append(self.a == self.u)
+        self.tr, self.model, self.initial, self.dynamics, self.precise = tr, model, initial, dynamics, precise
+        prog = _Program(tr, model, initial=initial, dynamics=dynamics, slack=bool(elastic), start=start)
+        self.a, self.u, self.c, self.rhs, self.slack = prog.a, prog.u, prog.c, prog.rhs, prog.slack
         off, slope = tr.force_normalized_parts()
         w = tr.weights
         self.s, emg_res, emg_cons = emg_pieces(w.emg, self.u)
@@ -174,9 +224,8 @@ class Phase1:
         cost = sum(self.terms.values())
         if self.slack is not None:
             cost = cost + float(elastic) * cp.sum_squares(self.slack)
-        self.problem = cp.Problem(cp.Minimize(cost), cons)
+        self.problem = cp.Problem(cp.Minimize(cost), prog.constraints)
         self.build_s = time.perf_counter() - t0
-        self._compiled = False
 
     def solve(self, *, joint_moments: np.ndarray | None = None, time_limit_s: float | None = None,
               verbose: bool = False) -> Phase1Solution:
@@ -188,7 +237,7 @@ class Phase1:
                 raise PhysinvInputError(f"joint_moments must have shape {(tr.K, tr.N)}, got {jm.shape}")
             passive = moment_sum(tr.problem.moment_arms, tr.contraction.offset)
             self.rhs.value = ((jm - passive).ravel() * tr.row_scale)
-        opts: dict[str, Any] = {}
+        opts = clarabel_options(self.precise)
         if time_limit_s is not None:
             opts["time_limit"] = float(time_limit_s)
         w0, c0 = time.perf_counter(), time.process_time()
@@ -213,7 +262,7 @@ class Phase1:
             details={"compile_s": float(getattr(self.problem, "compilation_time", 0.0) or 0.0),
                      "solver_s": float(getattr(stats, "solve_time", 0.0) or 0.0) if stats else 0.0,
                      "model": _model_dict(self.model),
-                     "initial": self.initial, "dynamics": self.dynamics},
+                     "initial": self.initial, "dynamics": self.dynamics, "precise": self.precise},
         )
         K, J, A = tr.K, tr.J, tr.A
         ok = status.success and self.a.value is not None
@@ -228,45 +277,23 @@ class Phase1:
         return Phase1Solution(np.clip(a, 0, 1) if ok else a, u, c, report, terms, s)
 
 
-def diagnose_infeasibility(tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *, initial: InitialCondition = "steady",
-                           tol_nm: float = 1e-4) -> dict[str, list[float]]:
-    """Which dofs and times cannot meet their joint moments: minimize Σ|slack| on equilibrium.
+def diagnose_infeasibility(tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *,
+                           initial: InitialCondition = "steady", tol_nm: float = 1e-4) -> dict[str, list[float]]:
+    """Which dofs and times cannot meet their joint moments: minimize Σ|slack| on equilibrium
+    (the Phase I constraints, with the dynamics when ``model`` is given).
 
     Returns dof name -> times (s) where the L1-optimal slack exceeds ``tol_nm`` (N·m or N).
     """
-    K, J, A, N = tr.K, tr.J, tr.A, tr.N
-    b = tr.bounds()
-    a = cp.Variable(K * J)
-    u = cp.Variable(K * J)
-    s = cp.Variable(K * N)
-    cons = [a >= 0, a <= 1, u >= b["u"][0], u <= b["u"][1]]
-    lhs = tr.eq_a @ a + s
-    if A:
-        c = cp.Variable(K * A)
-        lhs = lhs + tr.eq_c @ c
-        lo, hi = b["c"]
-        f = np.isfinite(lo)
-        if f.any():
-            cons.append(c[np.flatnonzero(f)] >= lo[f])
-        f = np.isfinite(hi)
-        if f.any():
-            cons.append(c[np.flatnonzero(f)] <= hi[f])
-    cons.append(lhs == tr.eq_rhs)
-    if model is not None:
-        Da, Du = linear_dynamics_matrices(model, K, J)
-        cons.append(Da @ a == Du @ u)
-        if initial == "steady":
-            cons.append(a[:J] == u[:J])
-        elif initial == "periodic":
-            cons.append(a[:J] == a[(K - 1) * J:])
-    prob = cp.Problem(cp.Minimize(cp.norm1(s)), cons)
+    prog = _Program(tr, model, initial=initial, dynamics=model is not None, slack=True)
+    prob = cp.Problem(cp.Minimize(cp.norm1(prog.slack)), prog.constraints)
     try:
-        prob.solve(solver=cp.CLARABEL)
+        prob.solve(solver=cp.CLARABEL, **clarabel_options(precise=True))
     except cp.error.SolverError:
         return {}
-    if s.value is None:
+    if prog.slack.value is None:
         return {}
-    slack = (np.asarray(s.value) / tr.row_scale).reshape(K, N)
+    K, N = tr.K, tr.N
+    slack = (np.asarray(prog.slack.value) / tr.row_scale).reshape(K, N)
     out: dict[str, list[float]] = {}
     for n in range(N):
         bad = np.flatnonzero(np.abs(slack[:, n]) > tol_nm)

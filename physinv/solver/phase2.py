@@ -31,18 +31,24 @@ import numpy as np
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
 from physinv.physiology import discretization
-from physinv.physiology.contraction import compliant_dynamics_residual
-from physinv.solver.phase1 import INITIAL_CONDITIONS, InitialCondition
-from physinv.solver.transcription import Transcription
+from physinv.physiology.contraction import compliant_dynamics_residual, tendon_force_integration_residual
+from physinv.solver.transcription import INITIAL_CONDITIONS, InitialCondition, Transcription
 from physinv.status import PhaseReport, Status, from_ipopt
 from physinv.problem import moment_sum
 
 METIS_THRESHOLD = 20000
 """Use METIS ordering in MUMPS when the block has more than this many muscle-samples (J·K)."""
 
+IPOPT_TOLERANCES: dict[str, dict[str, float]] = {
+    "default": {"tol": 1e-8, "constr_viol_tol": 1e-9},
+    "precise": {"tol": 1e-8, "constr_viol_tol": 1e-9},
+}
+"""IPOPT's convergence tolerances, default and ``precise``: the same, by measurement
+(benchmarks/results/tolerances.json). Looser ones save 2–6 of 33–105 iterations but move the
+objective of the MocoInverse cost on the 3-D walking grid by 2.6e-5 (tol 1e-7), 8.5e-5 (3e-7)
+and 2.9e-4 (1e-6) relative, outside the 1e-5 bound; the stress costs stayed within 4e-6."""
 DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
-    "tol": 1e-8,
-    "constr_viol_tol": 1e-9,
+    **IPOPT_TOLERANCES["precise"],
     "acceptable_tol": 1e-5,
     "max_iter": 3000,
     "linear_solver": "mumps",
@@ -147,7 +153,7 @@ class Phase2:
 
     def __init__(self, tr: Transcription, activation_model: Any, *, scheme: str = discretization.DEFAULT_SCHEME,
                  initial: InitialCondition = "steady", ipopt_options: dict[str, Any] | None = None,
-                 contraction: str = "affine") -> None:
+                 contraction: str = "affine", precise: bool = False) -> None:
         if initial not in INITIAL_CONDITIONS:
             raise PhysinvInputError(f"initial condition must be one of {INITIAL_CONDITIONS}, got {initial!r}")
         if contraction not in ("affine", "exact"):
@@ -189,9 +195,8 @@ class Phase2:
             p = tr.problem
             res = compliant_dynamics_residual(p.muscles.subset(cols), aK[:, cols.tolist()], ftK, dftK,
                                               np.asarray(p.lmt)[:, cols], np.asarray(p.vmt)[:, cols])
-            h = p.sample_period
             g.append(ca.vec(res.T))
-            g.append(ca.vec((ftK[1:, :] - ftK[:-1, :] - 0.5 * h * (dftK[1:, :] + dftK[:-1, :])).T))
+            g.append(ca.vec(tendon_force_integration_residual(ftK, dftK, p.sample_period).T))
         eq = ca.mtimes(ca.DM(eq_a.tocsc()), a) - ca.DM(rhs)
         if Jc:
             eq = eq + ca.mtimes(ca.DM(eq_f.tocsc()), ft)
@@ -222,7 +227,7 @@ class Phase2:
         self.ng = int(gg.shape[0])
         self.lbg = np.concatenate([np.zeros(n_equal), -band])
         self.ubg = np.concatenate([np.zeros(n_equal), band])
-        opts = dict(DEFAULT_IPOPT_OPTIONS)
+        opts = {**DEFAULT_IPOPT_OPTIONS, **IPOPT_TOLERANCES["precise" if precise else "default"]}
         if K * J > METIS_THRESHOLD:
             opts["mumps_pivot_order"] = 5
         check_ipopt_options(ipopt_options or {})
@@ -311,7 +316,7 @@ class Phase2:
             phase="phase2", status=status, solver_status=raw, message=message, iterations=iters,
             wall_s=wall, cpu_s=cpu, build_s=self.build_s + build, n_variables=self.nx, n_constraints=self.ng,
             objective=fval if status.success else float("nan"),
-            details={"scheme": self.scheme, "initial": self.initial, "hot_start": hot,
+            details={"scheme": self.scheme, "initial": self.initial, "hot_start": hot, "tol": self.ipopt_options["tol"],
                      "activation_model": type(self.model).__name__, "contraction": self.contraction},
         )
         a, u, c = xs[: K * J], xs[K * J: 2 * K * J], xs[2 * K * J: 2 * K * J + K * A]
@@ -330,8 +335,7 @@ class Phase2:
         p = tr.problem
         eq = compliant_dynamics_residual(p.muscles.subset(cols), a, ft, dft, np.asarray(p.lmt)[:, cols],
                                          np.asarray(p.vmt)[:, cols])
-        integ = ft[1:] - ft[:-1] - 0.5 * p.sample_period * (dft[1:] + dft[:-1])
-        return np.vstack([np.asarray(eq), integ])
+        return np.vstack([np.asarray(eq), tendon_force_integration_residual(ft, dft, p.sample_period)])
 
     def dynamics_residual(self, a: np.ndarray, u: np.ndarray) -> np.ndarray:
         """[K−1, J] residual of the exact discretized activation dynamics at a numeric point."""

@@ -18,7 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from physinv.emg_tracking import emg_active, scales_of
-from physinv.objective import numpy_wsum, objective_data, objective_terms
+from physinv.objective import objective_data
 from physinv.problem import Problem, moment_sum
 from physinv.result import BOUND_TOL, BlockResult, Result
 from physinv.settings import Settings
@@ -27,7 +27,7 @@ from physinv.solver.classical import solve_classical
 from physinv.solver.emg_summary import effort_objective, tracking_summary
 from physinv.solver.phase1 import diagnose_infeasibility
 from physinv.solver.prepare import PreparedBlock, prepare
-from physinv.solver.transcription import Transcription
+from physinv.solver.transcription import Transcription, evaluate
 from physinv.status import PhaseReport, Status
 
 ELASTIC_PENALTY = 1e4
@@ -35,7 +35,19 @@ ELASTIC_PENALTY = 1e4
 strict Phase I is infeasible (slack in units of each dof's peak moment)."""
 
 PARALLEL_MIN_MUSCLE_SAMPLES = 6000
-"""'auto' parallelism: blocks run in processes when two or more have at least this many J·K."""
+"""'auto' parallelism: blocks run in processes when two or more have at least this many J·K and at
+least two cores are free (``free_cores``)."""
+
+
+def free_cores() -> int:
+    """Cores not taken by other work: CPU count minus the 1-minute load average, counting this
+    process as free (it is the one that would fork), at least 1."""
+    cpus = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (OSError, AttributeError):  # no load average on this platform: assume the cores are free
+        return cpus
+    return max(1, min(cpus, int(cpus - load + 1 + 0.5)))
 
 
 @dataclass
@@ -44,17 +56,6 @@ class BlockOutcome:
 
     result: BlockResult
     solutions: dict[str, dict[str, np.ndarray]]
-
-
-def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: np.ndarray,
-             s: np.ndarray | None = None) -> dict[str, float]:
-    """The objective terms at a numeric point (flat arrays, F in N, EMG scales s), with the solvers' formula."""
-    w = tr.weights
-    C = np.tile(w.force_scale, tr.K)
-    return objective_terms(
-        w, force_normalized=np.ravel(F) / C, activation=a, excitation=u, actuator=c if tr.A else None,
-        emg_residual=w.emg.residual(u, s) if w.emg is not None else None, wsum=numpy_wsum,
-    )
 
 
 def _phase1(blk: PreparedBlock, sols: dict, reports: dict) -> tuple[Any, list[dict[str, Any]], dict[str, list[float]]]:
@@ -176,16 +177,16 @@ def _bound_violation(tr: Transcription, sol: dict[str, np.ndarray]) -> float:
 
 
 def _versions() -> dict[str, str]:
-    import casadi
-    import clarabel
-    import cvxpy
+    """Versions of the solver packages (read from their metadata: nothing is imported for it)."""
+    from importlib.metadata import version
+
     import scipy
 
     import physinv
 
     return {"physinv": physinv.__version__, "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "cvxpy": cvxpy.__version__, "clarabel": getattr(clarabel, "__version__", "?"),
-            "casadi": casadi.__version__, "platform": platform.platform()}
+            "scipy": scipy.__version__, "cvxpy": version("cvxpy"), "clarabel": version("clarabel"),
+            "casadi": version("casadi"), "platform": platform.platform()}
 
 
 def solve(problem: Problem, settings: Settings | None = None, *,
@@ -197,7 +198,7 @@ def solve(problem: Problem, settings: Settings | None = None, *,
     blocks = prepared.blocks
     t_dec = time.perf_counter() - t_start
     big = sum(b.problem.n_muscles * b.problem.n_samples >= PARALLEL_MIN_MUSCLE_SAMPLES for b in blocks)
-    cpus = os.cpu_count() or 1
+    cpus = (os.cpu_count() or 1) if settings.parallel is True else free_cores()
     parallel = settings.parallel is True or (settings.parallel == "auto" and big >= 2 and cpus > 1)
     t_solve = time.perf_counter()
     outcomes: list[BlockOutcome] = []

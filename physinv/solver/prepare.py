@@ -93,11 +93,13 @@ class PreparedBlock:
         return self._built("identified", build)
 
     def phase1(self, *, elastic: float | None = None) -> Any:
-        """The Phase I program (``elastic``: weight of the equilibrium slack, None = strict)."""
-        from physinv.solver.phase1 import Phase1
+        """The Phase I program (``elastic``: weight of the equilibrium slack, None = strict); long
+        blocks get overlapping windows (``physinv.solver.windows``)."""
+        from physinv.solver.windows import phase1_program
 
-        return self._built(f"phase1-{elastic}", lambda: Phase1(self.transcription, self.identified()[0],
-                                                               initial=self.settings.initial, elastic=elastic))
+        s = self.settings
+        return self._built(f"phase1-{elastic}", lambda: phase1_program(
+            self.transcription, self.identified()[0], initial=s.initial, elastic=elastic, precise=s.precise))
 
     def phase2(self) -> Any:
         """The Phase II program (IPOPT options, scheme, initial condition and contraction of the settings)."""
@@ -106,7 +108,7 @@ class PreparedBlock:
         s = self.settings
         return self._built("phase2", lambda: Phase2(self.transcription, self.activation, scheme=s.scheme,
                                                     initial=s.initial, ipopt_options=s.ipopt_options,
-                                                    contraction=s.contraction))
+                                                    contraction=s.contraction, precise=s.precise))
 
 
 @dataclass
@@ -142,12 +144,12 @@ def with_reserves(problem: Problem, optimal_force: float | None) -> Problem:
 
 def prepare(problem: Problem, settings: Settings | None = None) -> Prepared:
     """Check ``settings`` against ``problem`` and split it into prepared blocks (see module docstring)."""
-    from physinv.solver.phase2 import check_ipopt_options
-
     settings = settings or Settings()
     t0 = time.perf_counter()
     check_emg_tracking(settings.objective, problem)
-    if "phase2" in settings.phases:
+    if "phase2" in settings.phases:  # CasADi is loaded only when Phase II will run
+        from physinv.solver.phase2 import check_ipopt_options
+
         check_ipopt_options(settings.ipopt_options)
     problem = with_reserves(problem, settings.reserves)
     # muscles sharing a fitted EMG scale factor are solved together (physinv.emg_tracking)

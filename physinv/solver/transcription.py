@@ -12,13 +12,19 @@ the same for a 140 N·m ankle and a 5 N·m arm; residuals are always reported un
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
 
-from physinv.objective import Objective, ObjectiveData, objective_data
+from physinv.objective import Objective, ObjectiveData, numpy_wsum, objective_data, objective_terms
 from physinv.problem import Problem, moment_sum
+
+InitialCondition = Literal["free", "steady", "periodic"]
+INITIAL_CONDITIONS = ("free", "steady", "periodic")
+"""How a(t0) is tied down in every program: free, steady (a(t0) = u(t0)) or periodic (a(t0) = a(tK))."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,17 @@ class Transcription:
         return (r / self.row_scale).reshape(self.K, self.N)
 
 
+def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: np.ndarray,
+             s: np.ndarray | None = None) -> dict[str, float]:
+    """The objective terms at a numeric point (flat arrays, F in N, EMG scales s), with the solvers' formula."""
+    w = tr.weights
+    C = np.tile(w.force_scale, tr.K)
+    return objective_terms(
+        w, force_normalized=np.ravel(F) / C, activation=a, excitation=u, actuator=c if tr.A else None,
+        emg_residual=w.emg.residual(u, s) if w.emg is not None else None, wsum=numpy_wsum,
+    )
+
+
 def transcribe(problem: Problem, contraction: AffineContraction, objective: Objective) -> Transcription:
     """Build the shared matrices of ``problem`` for the given contraction model and objective."""
     K, N, J = problem.n_samples, problem.n_dofs, problem.n_muscles
@@ -98,3 +115,25 @@ def transcribe(problem: Problem, contraction: AffineContraction, objective: Obje
     passive = moment_sum(R, contraction.offset)
     rhs = ((problem.joint_moments - passive) * scale_n[None, :]).ravel()
     return Transcription(problem, contraction, objective, objective_data(objective, problem), eq_a, eq_c, rhs, row_scale)
+
+
+def window(tr: Transcription, k0: int, k1: int) -> Transcription:
+    """The transcription of samples k0..k1-1 of ``tr``: the same rows, columns, weights and scales
+    (quadrature weights and row scales of the whole block, so window objectives add up). Not for
+    blocks with an EMG term (its scale factors are shared by every sample)."""
+    K, N, J, A = tr.K, tr.N, tr.J, tr.A
+    if not 0 <= k0 < k1 <= K:
+        raise ValueError(f"window [{k0}, {k1}) outside the block's {K} samples")
+    rows = np.arange(k0, k1)
+    kj, kn, ka = slice(k0 * J, k1 * J), slice(k0 * N, k1 * N), slice(k0 * A, k1 * A)
+    w = tr.weights
+    if w.emg is not None:
+        raise ValueError("a block with an EMG term has no windows: its scale factors span the whole trial")
+    take = lambda x, s: None if x is None else x[s]  # noqa: E731
+    weights = dataclasses.replace(
+        w, force_weight=take(w.force_weight, kj), excitation_weight=take(w.excitation_weight, kj),
+        activation_weight=take(w.activation_weight, kj), actuator_weight=take(w.actuator_weight, ka))
+    c = tr.contraction
+    return Transcription(
+        tr.problem.time_slice(float(tr.problem.time[k0]), float(tr.problem.time[k1 - 1])), AffineContraction(c.offset[rows], c.slope[rows], c.r2[rows]), tr.objective,
+        weights, tr.eq_a[kn, kj], tr.eq_c[kn, ka], tr.eq_rhs[kn], tr.row_scale[kn])

@@ -31,6 +31,7 @@ NON_DEFAULT = {
     "reserves": ("5", lambda s: s.reserves == 5.0),
     "contraction": ("exact", lambda s: s.contraction == "exact"),
     "seed": ("7", lambda s: s.seed == 7),
+    "precise": ("true", lambda s: s.precise is True),
     "parallel": ("false", lambda s: s.parallel is False),
     "ipopt_options": ("tol=1e-6", lambda s: s.ipopt_options == {"tol": 1e-6}),
     "time_limit_s": ("12", lambda s: s.time_limit_s == 12.0),

@@ -20,7 +20,7 @@ def test_ops_dispatch():
     assert ops(x, ca.SX.sym("s", 3, 2)).name == "casadi"
     assert ops(ca.MX.sym("m")).name == "casadi"
     assert ops(ca.DM(x)).name == "casadi"
-    for ns in (backend.NUMPY, backend.CASADI):
+    for ns in (backend.NUMPY, backend.casadi_namespace()):
         for n in NAMES:
             assert callable(getattr(ns, n)), n
 
@@ -66,3 +66,13 @@ def test_match_params_shapes():
         match_params((s, ca.SX.sym("t", 2, 3)), 1.0)
     with pytest.raises(PhysinvInputError, match="does not match"):
         match_params((s,), ca.SX.sym("p", 2, 2))
+
+
+def test_tendon_force_integration_residual_numpy_equals_casadi():
+    from physinv.physiology.contraction import tendon_force_integration_residual
+
+    rng = np.random.default_rng(0)
+    f, df = rng.normal(size=(7, 3)), rng.normal(size=(7, 3))
+    fs, dfs = ca.SX.sym("f", 7, 3), ca.SX.sym("df", 7, 3)
+    sym = ca.Function("r", [fs, dfs], [tendon_force_integration_residual(fs, dfs, 0.01)])
+    np.testing.assert_allclose(np.asarray(sym(f, df)), tendon_force_integration_residual(f, df, 0.01), atol=1e-12)
