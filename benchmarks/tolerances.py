@@ -61,7 +61,7 @@ def main() -> None:
                            ("gait10dof, stress2", "gait10dof_dt0.01", Objective())):
         f = export / rel / "bundle.npz"
         if f.is_file():
-            cases.append((name, Problem.from_bundle(f, name=rel), Settings(objective=obj)))
+            cases.append((name, Problem.load(f, name=rel), Settings(objective=obj)))
     for f in filter(None, args.problems.split(",")):
         cases.append((f"{Path(f).stem}, stress2", Problem.load(f), Settings()))
     default_ipopt, default_clarabel = dict(phase2.IPOPT_TOLERANCES["default"]), dict(phase1.CLARABEL_TOLERANCES)

@@ -114,7 +114,7 @@ def test_peers_objective_within_1e5_of_precise():
     from physinv.objective import Objective
 
     bundle = shared_path("reference", "export", "3dwalking_mocogrid", "bundle.npz")
-    fast, precise = _objective_vs_precise(Problem.from_bundle(bundle), Settings(objective=Objective.mocoinverse()))
+    fast, precise = _objective_vs_precise(Problem.load(bundle), Settings(objective=Objective.mocoinverse()))
     assert abs(fast - precise) <= 1e-5 * abs(precise)
 
 
