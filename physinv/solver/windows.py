@@ -7,12 +7,13 @@ How: windows of ``WINDOW_SAMPLES`` samples, solved in time order. Each window ke
 last ``WINDOW_OVERLAP`` samples (they only give the kept part a look-ahead, since the optimal
 activation anticipates later demand); the next window starts at the last kept samples with their
 (a, u) fixed, so the identified dynamics hold across every seam and the stitched trajectory is a
-feasible Phase I point of the whole block. Its cost is a little above the whole-block optimum
-(measured in benchmarks/results/long_trials.json); it is only Phase II's hot start, and Phase II
-solves the whole block.
+feasible Phase I point of the whole block. Its cost is within ±5e-5 of the whole-block optimum
+(benchmarks/results/long_trials.json); it is only Phase II's hot start, and Phase II solves the
+whole block (from either start to the same objective, to 1e-15, in the same iterations).
 
-Windows are used above ``WINDOWED_ABOVE`` samples (break-even measured on the walking block) and
-not for periodic initial conditions (they tie the last sample to the first) or with an EMG term (its scale factors are shared by the whole trial).
+Windows are used above ``WINDOWED_ABOVE`` samples (a block that fits in two windows is solved at
+once: 0.4–0.7 s CPU at 228 samples), not for periodic initial conditions (they tie the last sample
+to the first) and not with an EMG term (its scale factors are shared by the whole trial).
 """
 from __future__ import annotations
 
