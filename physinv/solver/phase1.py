@@ -216,7 +216,7 @@ class Phase1:
         off, slope = tr.force_normalized_parts()
         w = tr.weights
         self.s, emg_res, emg_cons = emg_pieces(w.emg, self.u)
-        cons += emg_cons
+        prog.constraints += emg_cons
         self.terms = objective_terms(
             w, force_normalized=off + cp.multiply(slope, self.a), activation=self.a, excitation=self.u,
             actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum,
