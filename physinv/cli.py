@@ -136,13 +136,37 @@ def _print_emg_map(problem, settings, quiet: bool) -> None:
     print("EMG channels:\n" + mapping_table(e.channels, e.muscle_map, tracked), file=sys.stderr)
 
 
+def _check_out(args: argparse.Namespace) -> None:
+    """--out refused before anything is loaded or solved when no run can be published there."""
+    if getattr(args, "out", None):
+        from physinv.io.run_folder import check_output_folder
+
+        check_output_folder(args.out)
+
+
 def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None) -> int:
-    from physinv.io.results import default_output_dir, write_result
+    from physinv.batch.lock import run_folder_lock
+    from physinv.io.results import default_output_dir
+
+    settings = _settings(args)
+    out = Path(args.out) if args.out else default_output_dir(problem.name)
+    try:
+        with run_folder_lock(out):  # one writer per folder, from before the solve until the run is published
+            return _solve_and_write(problem, settings, out, args, extra)
+    except BaseException:
+        if not args.out:
+            try:
+                out.rmdir()  # the empty folder default_output_dir reserved; a published run is never empty
+            except OSError:
+                pass
+        raise
+
+
+def _solve_and_write(problem, settings, out: Path, args: argparse.Namespace, extra: dict[str, Any] | None) -> int:
+    from physinv.io.results import write_result
     from physinv.solver.pipeline import solve
 
     say = _progress_printer(args.quiet)
-    settings = _settings(args)
-    out = Path(args.out) if args.out else default_output_dir(problem.name)
     if say:
         say(f"{problem.name}: {problem.n_muscles} muscles, {problem.n_dofs} dofs, {problem.n_samples} samples at "
             f"{problem.sample_rate:.4g} Hz; phases {', '.join(settings.phases)}")
@@ -246,6 +270,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from physinv.datasets import default_trial_path
 
     args.problem = str(default_trial_path())
+    _check_out(args)
     return _run(_load_problem(args), args,
                 {"trial": "embedded default: 3-D walking, 80 muscles (see physinv/datasets/ATTRIBUTION.md)"})
 
@@ -254,10 +279,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     if not args.problem and not (args.model and (args.coordinates or args.c3d)):
         raise PhysinvError("physinv run needs a problem file, or --model and --coordinates (OpenSim inputs), or "
                            "--model and --c3d (a C3D trial)")
+    _check_out(args)
     return _run(_load_problem(args), args)
 
 
 def cmd_import(args: argparse.Namespace) -> int:
+    from physinv.io.run_folder import check_output_file
+
+    check_output_file(args.output, ".npz")  # before the (minutes-long) import
     p = _load_problem(args, output=args.output)
     print(p.describe())
     _print_emg_map(p, None, False)
@@ -363,10 +392,14 @@ def cmd_identify(args: argparse.Namespace) -> int:
     env, env_fs = None, None
     if args.emg:
         from physinv.io.emg import read_emg
+        from physinv.plausibility import check_sample_rate
 
         e = read_emg(args.emg)
+        if e.time.size < 2 or not e.data.size:
+            raise PhysinvError(f"{args.emg}: {e.time.size} EMG sample(s) in {len(e.channel_names)} channel(s); "
+                               "identification needs envelopes of at least 2 samples (seconds of them)")
         env = np.asarray(e.data, float).T
-        env_fs = 1.0 / float(np.median(np.diff(e.time)))
+        env_fs = check_sample_rate(1.0 / float(np.median(np.diff(e.time))), f"--emg {args.emg}")
     ident = identify_activation(fs, env, model, scheme=o["scheme"], excitations_fs=env_fs, seed=o["seed"])
     d = ident.to_dict()
     if args.json:
@@ -392,10 +425,12 @@ def _add_batch_options(p: argparse.ArgumentParser) -> None:
 
 def cmd_batch(args: argparse.Namespace) -> int:
     from physinv.batch.runner import run_batch
+    from physinv.options import with_defaults
 
-    run = run_batch(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers,
-                    time_limit_s=_options(args).get("time_limit_s"), retry_failed=args.retry_failed, force=args.force,
-                    memory_per_trial_gb=args.memory_per_trial, progress=True, report=args.report)
+    limit = with_defaults(_options(args), "batch")["time_limit_s"]
+    run = run_batch(args.manifest, args.out, scheduler=args.scheduler, workers=args.workers, time_limit_s=limit,
+                    retry_failed=args.retry_failed, force=args.force, memory_per_trial_gb=args.memory_per_trial,
+                    progress=True, report=args.report)
     if args.report:
         print((Path(args.out) / "report.md").read_text(), end="")
     ok = sum(bool(r.get("success")) for r in run.rows)
@@ -407,15 +442,19 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 def cmd_random_starts(args: argparse.Namespace) -> int:
     from physinv.batch.chunks import run_chunked_random_starts
+    from physinv.options import with_defaults
 
     if not args.out:
         raise PhysinvError("physinv random-starts needs --out DIR (the study's folder, reused by reruns)")
     block: str | int = int(args.block) if args.block.isdigit() else args.block
     opts = _options(args)
+    if "time_limit_s" in opts and opts["time_limit_s"] is None:
+        raise PhysinvError("physinv random-starts needs a --time-limit per Phase II solve (default 60 s), not 'none'")
     transforms = {k: opts[k] for k in ("t0", "t1", "sample_rate") if opts.get(k) is not None}
     run = run_chunked_random_starts(args.problem, args.out, starts=args.starts, chunk=args.chunk,
                                     settings=_settings(args), block=block, seed=args.start_seed,
-                                    time_limit_s=opts.get("time_limit_s") or 60.0, transforms=transforms,
+                                    time_limit_s=with_defaults(opts, "random-starts")["time_limit_s"],
+                                    transforms=transforms,
                                     scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     doc = run.summary
     if args.json:

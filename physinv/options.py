@@ -26,10 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from physinv.errors import PhysinvInputError
-
-SAMPLE_RATE_RANGE_HZ = (10.0, 2000.0)
-"""Sample rates physinv accepts (Hz): below 10 Hz the activation dynamics (time constants of
-10–70 ms) are not resolved; above 2 kHz a gait trial has tens of thousands of samples per block."""
+from physinv.plausibility import DEFAULT_TIME_LIMIT_S, SAMPLE_RATE_RANGE_HZ
 
 OBJECTIVE_PRESETS = ("stress2", "stress3", "excitation", "activation", "mocoinverse")
 ACTIVATIONS = ("degroote_fregly", "he", "linear")
@@ -121,6 +118,21 @@ def _items(value: Any) -> list[Any]:
     if isinstance(value, (list, tuple)):
         return [x.strip() if isinstance(x, str) else x for x in value if not (isinstance(x, str) and not x.strip())]
     return [s for s in re.split(r"[,;+\s]+", str(value).strip()) if s]
+
+
+@dataclass(frozen=True)
+class OrNone(Constraint):
+    """``item``'s values, or the words none/off for "no value" (e.g. no time limit)."""
+
+    item: Constraint
+
+    def parse(self, value: Any, where: str) -> Any:
+        if isinstance(value, str) and value.strip().lower() in ("none", "off"):
+            return None
+        return self.item.parse(value, where)
+
+    def describe(self) -> str:
+        return f"{self.item.describe()}, or `none`"
 
 
 @dataclass(frozen=True)
@@ -435,10 +447,12 @@ _OPTIONS: tuple[Option, ...] = (
     Option("ipopt_options", "settings", KeyValues(_ipopt_value), {},
            "extra IPOPT options for Phase II, e.g. tol=1e-6 (checked when Phase II is built)",
            flag="--ipopt-option", commands=SOLVE, repeatable=True),
-    Option("time_limit_s", "limit", Interval(0, math.inf, closed="neither"), None,
+    Option("time_limit_s", "limit", OrNone(Interval(0, 7 * 24 * 3600.0, closed="right")), None,
            "wall-time limit per solver phase and block (batch: each phase gets S, the whole trial is stopped at "
-           "1.1·S + 15 s)", unit="s", flag="--time-limit", manifest_aliases=("time_limit",),
-           commands=SOLVE + ("batch",), nullable=True),
+           "1.1·S + 15 s; random-starts: per Phase II solve, default 60 s); none = no limit", unit="s",
+           flag="--time-limit", manifest_aliases=("time_limit",), commands=SOLVE + ("batch",), nullable=True,
+           command_defaults={"demo": DEFAULT_TIME_LIMIT_S, "run": DEFAULT_TIME_LIMIT_S,
+                             "batch": DEFAULT_TIME_LIMIT_S, "random-starts": 60.0}),
     # --- transforms
     Option("t0", "transform", Interval(), None, "start of the time window", unit="s",
            commands=SOLVE + ("import",), nullable=True),

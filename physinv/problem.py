@@ -469,6 +469,9 @@ class Problem:
         for k, v in self.extras.items():
             if v.shape[:1] != (K,):
                 raise PhysinvInputError(f"extra series {k!r} must have K={K} rows, got shape {v.shape}")
+        from physinv.plausibility import check_problem
+
+        check_problem(self)  # every physical input in its documented range, before any solve
 
     def _check_units(self) -> None:
         """Refuse magnitudes no human produces: they mean wrong units (the limits are module constants)."""
@@ -672,6 +675,9 @@ class Problem:
 
 def _numeric(name: str, x: Any) -> np.ndarray:
     """A frozen float64 copy of ``x``; PhysinvInputError naming ``name`` when it is not numeric."""
+    if np.iscomplexobj(x):
+        raise PhysinvInputError(f"{name} has complex values; physinv needs real numbers (float) — take the real "
+                                "part only if the imaginary part is known to be rounding noise")
     try:
         return _frozen(x)
     except (TypeError, ValueError) as exc:

@@ -150,6 +150,9 @@ def run_chunked_random_starts(problem: str | Path, out: str | Path, *, starts: i
     plan = plan_chunks(starts, chunk)
     out = Path(out)
     problem = Path(problem)
+    from physinv.solver.prepare import prepare
+
+    prepare(load_study_problem(str(problem), transforms), settings).block(block)  # a bad file or block: an error now
     sha = file_sha256(problem, "problem")
     key = canonical_hash({"v": 1, "problem_sha256": sha, "transforms": transforms,
                           "settings": settings_record(settings), "block": block, "seed": seed,

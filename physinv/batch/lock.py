@@ -1,11 +1,19 @@
-"""One run per output folder: an exclusive lock on ``DIR/.physinv-batch.lock``.
+"""One writer per output folder: exclusive ``fcntl.flock`` locks.
 
-The lock is an ``fcntl.flock`` held by the running process, so it is released by the system
-however the process ends (SIGKILL included): a stale lock never blocks a rerun.
+A lock is held by the running process, so it is released by the system however the process ends
+(SIGKILL included): a stale lock never blocks a rerun. Locks are re-entrant within a process (the
+CLI holds a run folder's lock from before the solve until its files are published, and the
+publishing code takes it again); batch-folder locks are not.
+
+* :func:`folder_lock` -- ``DIR/.physinv-batch.lock`` inside a batch or random-starts folder (that
+  folder itself is never replaced).
+* :func:`run_folder_lock` -- ``PARENT/.NAME.physinv-lock`` beside a run folder (the run folder is
+  replaced as a whole when a run is published, so its lock cannot live inside it).
 """
 from __future__ import annotations
 
 import os
+import threading
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
@@ -13,29 +21,99 @@ from typing import Iterator
 from physinv.errors import PhysinvInputError
 
 LOCK_NAME = ".physinv-batch.lock"
+RUN_LOCK_SUFFIX = ".physinv-lock"
+
+_held: dict[str, list[int]] = {}  # lock file -> [fd, depth] held by this process
+_guard = threading.Lock()
+
+
+@contextmanager
+def exclusive_lock(path: Path, what: str, *, reentrant: bool = False, remove: bool = False) -> Iterator[None]:
+    """Hold the exclusive lock on file ``path`` for the block.
+
+    ``reentrant``: a block of this process that holds it already enters again (otherwise it is
+    refused like any other writer: flock locks of two open() calls conflict in one process too).
+    ``remove``: delete the lock file on release (safe: a locker checks that the file it locked is
+    still the one at ``path``, and retries otherwise).
+
+    Raises:
+        PhysinvInputError: another process holds it (naming its pid and ``what`` it protects), or
+            the lock file cannot be created.
+    """
+    key = os.path.abspath(path)
+    with _guard:
+        if reentrant and key in _held:
+            _held[key][1] += 1
+            fd = None
+        else:
+            fd = _acquire(Path(path), what)
+            while remove and not _same_file(fd, path):  # the previous holder deleted it: lock the new one
+                os.close(fd)
+                fd = _acquire(Path(path), what)
+            _held[key] = [fd, 1]
+    try:
+        yield
+    finally:
+        with _guard:
+            _held[key][1] -= 1
+            if _held[key][1] == 0:
+                fd = _held.pop(key)[0]
+                if remove:
+                    try:
+                        os.unlink(path)
+                    except OSError:
+                        pass
+                os.close(fd)
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    try:
+        a, b = os.fstat(fd), os.stat(path)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def _acquire(path: Path, what: str) -> int:
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise PhysinvInputError(f"output folder {what} is not writable: {exc.strerror or exc}; choose another "
+                                "--out") from None
+    try:
+        import fcntl
+
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except ImportError:  # pragma: no cover - not POSIX: no lock
+        pass
+    except OSError:
+        other = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise PhysinvInputError(f"another physinv run (pid {other}) is using {what}; wait for it to finish "
+                                "or choose another --out") from None
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, str(os.getpid()).encode(), 0)
+    except OSError:
+        pass  # the pid is only for the message of a second writer
+    return fd
 
 
 @contextmanager
 def folder_lock(folder: Path) -> Iterator[None]:
-    """Hold the folder's lock for the block; PhysinvInputError when another run holds it."""
-    path = Path(folder) / LOCK_NAME
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-    except OSError as exc:
-        raise PhysinvInputError(f"output folder {folder} is not writable: {exc}; choose another --out") from None
-    try:
-        try:
-            import fcntl
-
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except ImportError:  # pragma: no cover - not POSIX: no lock
-            pass
-        except OSError:
-            other = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
-            raise PhysinvInputError(f"another physinv run (pid {other}) is using {folder}; wait for it to finish "
-                                    "or choose another --out") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, str(os.getpid()).encode(), 0)
+    """Hold the lock of batch folder ``folder`` (``folder/.physinv-batch.lock``)."""
+    with exclusive_lock(Path(folder) / LOCK_NAME, str(folder)):
         yield
-    finally:
-        os.close(fd)
+
+
+def run_lock_path(folder: Path) -> Path:
+    """The lock file of run folder ``folder``: ``PARENT/.NAME.physinv-lock``."""
+    folder = Path(folder)
+    return folder.parent / f".{folder.name}{RUN_LOCK_SUFFIX}"
+
+
+@contextmanager
+def run_folder_lock(folder: Path) -> Iterator[None]:
+    """Hold the lock of run folder ``folder`` (its parent must exist)."""
+    with exclusive_lock(run_lock_path(folder), str(folder), reentrant=True, remove=True):
+        yield

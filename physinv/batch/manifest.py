@@ -175,6 +175,9 @@ def _path(base: Path, value: Any, where: str) -> Path | None:
 
 def _spec(p: Path, where: str, raw: Mapping[str, Any]) -> TrialSpec:
     tid = raw.get("id")
+    if isinstance(tid, bool) or not isinstance(tid, (str, int, type(None))):
+        raise PhysinvInputError(f"{where}: id {tid!r} is not a name (YAML reads yes/no/on/off/true/false as booleans "
+                                "and [..]/{..} as lists/mappings): quote it, e.g. id: 'yes'")
     tid = "" if tid is None else str(tid).strip()
     if not _ID.match(tid) or tid in (".", ".."):
         raise PhysinvInputError(f"{where}: id {tid!r} must be 1-100 letters, digits, '_', '-' or '.' "

@@ -1,13 +1,18 @@
 """``run_batch``: every trial of a manifest, resumable, on local processes or a Dask cluster.
 
-For each trial the parent process computes its content key (:mod:`physinv.batch.hashing`) and its
-output folder (``DIR/trials/<id>-<key[:12]>``, or the manifest's ``output`` relative to DIR):
+Before anything runs, every manifest ``output`` is checked to resolve inside DIR, one folder per
+trial (:mod:`physinv.batch.confine`). For each trial the parent process computes its content key
+(:mod:`physinv.batch.hashing`) and its output folder (``DIR/trials/<id>-<key[:12]>``, or the
+manifest's ``output`` relative to DIR):
 
 * complete outputs of the same key exist (``summary.json`` written last by ``write_result``) ->
   reused, row ``skipped: true`` (unless ``force``; failed ones are redone with ``retry_failed``);
 * an explicit ``output`` folder that holds another key's files -> the trial is refused with an
   error (results of different inputs or settings are never mixed);
-* otherwise the trial runs in a worker (:func:`physinv.batch.trial.run_trial`).
+* otherwise the trial runs in a worker (:func:`physinv.batch.trial.run_trial`), which publishes its
+  folder as one transaction and records this run's token in it: a trial a scheduler runs again after
+  it finished returns its recorded row instead of recomputing. Start markers and attempt logs are in
+  ``DIR/.physinv-running/``.
 
 The trial's wall-clock limit is ``time_limit · 1.1 + 15 s`` (the solver phases get
 ``Settings(time_limit_s=time_limit)`` each); a trial over it is abandoned (its worker killed) and
@@ -18,10 +23,12 @@ from __future__ import annotations
 
 import json
 import time
+import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from physinv.batch.confine import check_outputs
 from physinv.batch.hashing import trial_key
 from physinv.batch.lock import folder_lock
 from physinv.batch.manifest import TrialSpec, read_manifest
@@ -30,13 +37,19 @@ from physinv.batch.progress import BatchProgress
 from physinv.batch.resources import estimate_trial_bytes, plan_workers
 from physinv.batch.summary import FIELDS, report_markdown, write_summary
 from physinv.batch.supervise import Task, TaskOutcome, supervise
-from physinv.batch.trial import STARTED_MARKER, TrialJob, run_trial, utc_now
+from physinv.batch.trial import (
+    KEY_FILE,
+    RUNNING_FOLDER,
+    TrialJob,
+    attempts_started,
+    run_trial,
+    utc_now,
+)
 from physinv.errors import PhysinvInputError
 from physinv.io.results import COMPLETE_MARKER, is_complete
 from physinv.status import Status
 
 TRIALS_FOLDER = "trials"
-KEY_FILE = ".physinv-key"
 WALL_GRACE_FRACTION = 0.1
 WALL_GRACE_S = 15.0
 PRELOAD = ("physinv.solver.pipeline", "physinv.io.results")
@@ -92,20 +105,24 @@ def run_batch(manifest: str | Path, out: str | Path, *, scheduler: str | None = 
         raise PhysinvInputError(f"--memory-per-trial must be positive GB, got {memory_per_trial_gb}")
     specs = read_manifest(manifest)
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise PhysinvInputError(f"output folder {out} cannot be created: {exc}; choose another --out") from None
+    from physinv.io.run_folder import check_folder_place
+
+    check_folder_place(out, create=True)  # refuses --out under /proc, a file, an unwritable place
+    outputs = check_outputs(specs, out)  # every trial folder inside --out, no two the same: before anything runs
     t_start = time.perf_counter()
     meta: dict[str, Any] = {"manifest": str(Path(manifest).resolve()), "out": str(out.resolve()),
                             "started_utc": utc_now(), "time_limit_s": time_limit_s, "retry_failed": retry_failed,
                             "force": force, "physinv": _version()}
     with folder_lock(out):
         remove_stale_temporaries(out)
+        (out / RUNNING_FOLDER).mkdir(exist_ok=True)
+        run_token = uuid.uuid4().hex
+        meta["run_token"] = run_token
         rows: dict[str, dict[str, Any]] = {}
         tasks: list[Task] = []
         for spec in specs:
-            row, task = _plan(spec, out, time_limit_s, force=force, retry_failed=retry_failed)
+            row, task = _plan(spec, out, time_limit_s, force=force, retry_failed=retry_failed,
+                              folder=outputs.get(spec.id), run_token=run_token)
             if row is not None:
                 rows[spec.id] = row
             if task is not None:
@@ -199,8 +216,8 @@ def _executor(scheduler: str | None, workers: int | None, specs: list[TrialSpec]
     return ex
 
 
-def _plan(spec: TrialSpec, out: Path, time_limit_s: float | None, *, force: bool,
-          retry_failed: bool) -> tuple[dict[str, Any] | None, Task | None]:
+def _plan(spec: TrialSpec, out: Path, time_limit_s: float | None, *, force: bool, retry_failed: bool,
+          folder: Path | None = None, run_token: str = "") -> tuple[dict[str, Any] | None, Task | None]:
     """(row, None) for a trial reused or refused, (None, task) for one to run."""
     settings = build_settings(spec.options, spec.where)
     limit = spec.options.get("time_limit_s", time_limit_s)
@@ -209,7 +226,7 @@ def _plan(spec: TrialSpec, out: Path, time_limit_s: float | None, *, force: bool
         key, record = trial_key(spec, settings)
     except PhysinvInputError as exc:
         return {**base, "status": "error", "error": str(exc)}, None
-    folder = _folder(spec, out, key)
+    folder = folder or out / TRIALS_FOLDER / f"{spec.id}-{key[:12]}"
     base.update(output_dir=str(folder), input_hash=key)
     try:
         existing = _complete_summary(folder)
@@ -233,14 +250,10 @@ def _plan(spec: TrialSpec, out: Path, time_limit_s: float | None, *, force: bool
     job = TrialJob(id=spec.id, kind=spec.kind, inputs={k: str(v) for k, v in spec.inputs().items()},
                    settings=settings.replace(time_limit_s=limit, parallel=False), transforms=transforms(spec.options),
                    import_options=import_options(spec.options, spec.kind),
-                   out_dir=str(folder), input_hash=key, key_record=record, manifest=spec.where)
-    return None, Task(key=spec.id, fn=run_trial, arg=job, marker=folder / STARTED_MARKER, limit_s=wall_limit(limit))
-
-
-def _folder(spec: TrialSpec, out: Path, key: str) -> Path:
-    if spec.output is None:
-        return out / TRIALS_FOLDER / f"{spec.id}-{key[:12]}"
-    return spec.output if spec.output.is_absolute() else out / spec.output
+                   out_dir=str(folder), input_hash=key, key_record=record, manifest=spec.where, run_token=run_token,
+                   attempt_log=str(out / RUNNING_FOLDER / f"{spec.id}.log"))
+    return None, Task(key=spec.id, fn=run_trial, arg=job, marker=out / RUNNING_FOLDER / f"{spec.id}.json",
+                      limit_s=wall_limit(limit))
 
 
 def _complete_summary(folder: Path) -> dict[str, Any] | None:
@@ -291,9 +304,12 @@ def _claim(folder: Path, key: str) -> None:
 def _row(o: TaskOutcome, job: TrialJob) -> dict[str, Any]:
     m = o.marker or {}
     worker = m.get("worker") or (f"{m['pid']}@{m.get('host', '')}" if m.get("pid") else None)
+    # a Dask scheduler reruns the task of a lost worker by itself: the trial's attempt log counts those too
+    attempts = max(o.attempts, attempts_started(job.attempt_log, job.run_token)) if job.attempt_log else o.attempts
     if o.value is not None:
         r = dict(o.value)
-        r.update(attempts=o.attempts, worker=worker)
+        r.pop("reexecuted", None)
+        r.update(attempts=attempts, worker=worker)
         r.setdefault("id", job.id)
         r.setdefault("output_dir", job.out_dir)
         r.setdefault("input_hash", job.input_hash)
@@ -306,9 +322,9 @@ def _row(o: TaskOutcome, job: TrialJob) -> dict[str, Any]:
         b = done["batch"]
         return {**{k: b.get(k) for k in FIELDS if k in b}, "status": done.get("status"),
                 "success": Status.of(done.get("status")).success, "skipped": False, "objective": done.get("objective"),
-                "attempts": o.attempts, "worker": worker, "output_dir": job.out_dir, "input_hash": job.input_hash}
+                "attempts": attempts, "worker": worker, "output_dir": job.out_dir, "input_hash": job.input_hash}
     return {"id": job.id, "status": o.failure, "success": False, "skipped": False, "error": o.message,
-            "wall_s": o.wall_s, "attempts": o.attempts, "worker": worker, "output_dir": job.out_dir,
+            "wall_s": o.wall_s, "attempts": attempts, "worker": worker, "output_dir": job.out_dir,
             "input_hash": job.input_hash, "finished_utc": utc_now()}
 
 

@@ -129,7 +129,7 @@ def _read_c3d(p: Path) -> EmgData:
 
 
 def _read_csv(p: Path) -> EmgData:
-    with open(p, newline="") as f:
+    with open(p, newline="", encoding="utf-8-sig", errors="replace") as f:  # a spreadsheet's BOM is not a label
         sample = f.read(4096)
         f.seek(0)
         delim = "\t" if sample.count("\t") > sample.count(",") else ","

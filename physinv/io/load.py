@@ -135,7 +135,7 @@ def window(problem: Any, *, t0: float | None = None, t1: float | None = None,
     """``problem`` on [t0, t1] (s, None = its own ends), resampled to ``sample_rate`` (Hz) if given."""
     if t0 is not None or t1 is not None:
         problem = problem.time_slice(t0, t1)
-    if sample_rate:
+    if sample_rate is not None:
         problem = problem.resample(sample_rate)
     return problem
 

@@ -152,7 +152,11 @@ def write(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> Path:
     path = Path(path)
     if path.suffix != ".npz":
         raise PhysinvInputError(f"problem files end in .npz, got {path}")
-    atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+    try:
+        atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+    except OSError as exc:
+        raise PhysinvInputError(f"cannot write the problem file {path}: {exc.strerror or exc}; choose another "
+                                "path (a writable folder on a disk)") from None
     return path
 
 
@@ -166,7 +170,7 @@ def read_npz(path: str | os.PathLike, what: str = "problem file") -> dict[str, n
             return {k: z[k] for k in z.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError, zlib.error, KeyError) as exc:
         raise PhysinvInputError(f"{path} is not a readable {what} (corrupt or truncated?): {exc}") from None
-    except AttributeError as exc:  # np.load on bytes that are neither .npy nor .npz
+    except (AttributeError, TypeError) as exc:  # np.load on bytes that are neither .npy nor .npz (a .npy: no with)
         raise PhysinvInputError(f"{path} is not a readable {what} (not an .npz archive): {exc}") from None
 
 

@@ -1,8 +1,9 @@
 """Write a Result to an output folder: OpenSim .sto and CSV tables, JSON summary, identified models.
 
-Every file is written atomically (temporary file beside it, then ``os.replace``), and
-``summary.json`` is written last: a folder with a ``summary.json`` holds a complete run. An
-interrupted run leaves no half-written file that looks complete.
+A run folder is written as a transaction (:mod:`physinv.io.run_folder`): the files go into a
+staging folder beside the target, ``summary.json`` last, and the staging folder replaces the target
+in one atomic rename. A folder with a ``summary.json`` holds one complete run and nothing else; an
+interrupted or failed write leaves the previous run as it was.
 
 Files (columns keep the OpenSim muscle/actuator names):
   excitations.sto/.csv, activations.sto/.csv, forces.sto/.csv (N)
@@ -24,26 +25,40 @@ from typing import Any
 
 import numpy as np
 
-from physinv.errors import PhysinvInputError
 from physinv.atomic import atomic_write
+from physinv.errors import PhysinvInputError
+from physinv.io.run_folder import COMPLETE_MARKER, RunTransaction, write_error
 from physinv.io.sto import write_table
 from physinv.jsonable import to_jsonable
 from physinv.result import Result
 
-COMPLETE_MARKER = "summary.json"
 MOMENT_ARMS_FILE = "moment_arms.csv"
 
 
 def default_output_dir(name: str, root: str | Path = "physinv-runs") -> Path:
-    """``root/<name>-<UTC timestamp>``, with a numeric suffix so an earlier run is never overwritten."""
+    """``root/<name>-<UTC timestamp>``, with a numeric suffix so an earlier run is never overwritten.
+
+    The folder is created (empty) here, so two runs started in the same second get two folders.
+    """
     safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_") or "run"
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     base = Path(root) / f"{safe}-{stamp}"
+    try:
+        base.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise PhysinvInputError(f"cannot create {base.parent} for the run's output: {exc.strerror or exc}; give "
+                                "--out DIR") from None
     out, i = base, 1
-    while out.exists():
-        out = base.with_name(f"{base.name}-{i}")
-        i += 1
-    return out
+    while True:
+        try:
+            out.mkdir()
+            return out
+        except FileExistsError:
+            out = base.with_name(f"{base.name}-{i}")
+            i += 1
+        except OSError as exc:
+            raise PhysinvInputError(f"cannot create the output folder {out}: {exc.strerror or exc}; give --out DIR") \
+                from None
 
 
 def write_json(path: Path, obj: Any) -> Path:
@@ -91,20 +106,40 @@ def _read_moment_arms(path: Path, muscles: list[str], dofs: list[str]) -> np.nda
 
 
 def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Write all output files of ``result`` into folder ``out`` (created; must be writable).
+    """Write all output files of ``result`` as the run folder ``out``, as one transaction.
 
-    Returns the run summary exactly as written to ``out/summary.json`` (JSON-ready)."""
-    out = Path(out)
+    The files are written into a staging folder beside ``out`` and published with one atomic
+    rename (:mod:`physinv.io.run_folder`): ``out`` is afterwards exactly this run's files, and a
+    failure (full disk, SIGKILL) leaves the previous contents of ``out`` as they were.
+
+    Returns the run summary exactly as written to ``out/summary.json`` (JSON-ready).
+
+    Raises:
+        PhysinvInputError: ``out`` is not a place a run can be published (a file, a folder of
+            other files, /proc, unwritable), another process is writing it, or writing failed
+            (:class:`~physinv.io.run_folder.OutputWriteError`; ``out`` unchanged).
+    """
+    with RunTransaction(out) as tx:
+        summary = write_run_files(result, tx.staging, extra_summary=extra_summary, target=tx.target)
+        tx.commit()
+    return summary
+
+
+def write_run_files(result: Result, folder: Path, *, extra_summary: dict[str, Any] | None = None,
+                    target: Path | None = None) -> dict[str, Any]:
+    """Write the run's files into ``folder`` (the staging folder of a transaction publishing ``target``),
+    ``summary.json`` last; return the summary.
+
+    An ``OSError`` becomes :class:`~physinv.io.run_folder.OutputWriteError` naming ``target``.
+    """
     try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".physinv-write-test"
-        probe.write_bytes(b"")
-        probe.unlink()
+        return _write_files(result, Path(folder), extra_summary)
     except OSError as exc:
-        raise PhysinvInputError(f"output folder {out} is not writable: {exc}; choose another with --out") from None
+        raise write_error(Path(target or folder), exc) from None
+
+
+def _write_files(result: Result, out: Path, extra_summary: dict[str, Any] | None) -> dict[str, Any]:
     marker = out / COMPLETE_MARKER
-    if marker.exists():
-        marker.unlink()  # the folder is being rewritten: it is not complete until the end
     t, m, a = result.time, result.muscle_names, result.actuator_names
     files: list[Path] = []
     files += _table(out, "excitations", t, m, result.excitation)
@@ -184,9 +219,6 @@ def read_result(out: str | Path) -> Result:
     details that the files do not hold (objective terms per block, solver messages) are absent;
     the equilibrium residual is recomputed as muscle moments + actuator forces − joint moments.
     """
-    from physinv.result import BlockResult
-    from physinv.status import PhaseReport
-
     out = Path(out)
     if not out.is_dir():
         raise PhysinvInputError(f"{out}: no such output folder (give the folder a physinv run wrote, e.g. with --out)")
@@ -198,6 +230,21 @@ def read_result(out: str | Path) -> Result:
                                 "running or was interrupted); re-run the solve with --out pointing here") from None
     except json.JSONDecodeError as exc:
         raise PhysinvInputError(f"{marker}: not valid JSON ({exc}); re-run the solve") from None
+    if not isinstance(summary, dict):
+        raise PhysinvInputError(f"{marker}: not a physinv summary (a JSON object expected); re-run the solve")
+    try:
+        return _result_from_files(out, marker, summary)
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError) as exc:
+        if isinstance(exc, PhysinvInputError):
+            raise
+        raise PhysinvInputError(f"{marker}: values physinv did not write ({type(exc).__name__}: {exc}); the folder was "
+                                "edited or damaged: re-run the solve") from None
+
+
+def _result_from_files(out: Path, marker: Path, summary: dict[str, Any]) -> Result:
+    from physinv.result import BlockResult
+    from physinv.status import PhaseReport
+
     need = ["excitations.csv", "activations.csv", "forces.csv", "joint_moments.csv", "muscle_moments.csv"]
     missing = [f for f in need if not (out / f).is_file()]
     if missing:

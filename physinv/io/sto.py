@@ -33,6 +33,7 @@ columns. `detect_degrees_mislabelled` flags rotational columns that are implausi
 """
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import re
@@ -54,6 +55,7 @@ __all__ = [
     "write_table",
     "to_radians",
     "detect_degrees_mislabelled",
+    "detect_radians_labelled_degrees",
     "coordinate_name",
     "atomic_write",
 ]
@@ -155,6 +157,51 @@ def _to_float(cell: str) -> float:
         return v
 
 
+_CHUNK_LINES = 20_000
+"""Rows parsed at a time by :func:`read_table` (a few MB of text)."""
+
+
+def _parse_rows(p: Path, block: list[str], first: int, labels: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``block`` (lines ``first``...) as a float array [n, ncol] and their line numbers.
+
+    numpy's C reader parses the common case; any chunk it refuses (a ragged row, a non-numeric cell,
+    a platform's NaN spelling, trailing tabs) is parsed line by line by the reference rules of
+    `_split`/`_to_float`, which give the same numbers and the error naming the line.
+    """
+    ncol = len(labels)
+    keep = [(i, ln) for i, ln in enumerate(block) if ln.strip()]
+    nos = np.fromiter((first + i for i, _ in keep), dtype=np.int64, count=len(keep))
+    lines = [ln for _, ln in keep]
+    if not lines:
+        return np.zeros((0, ncol)), nos
+    tabs = sum("\t" in ln for ln in lines)
+    if tabs in (0, len(lines)):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error")  # e.g. "input contained no data": take the careful path
+                arr = np.loadtxt(lines, dtype=np.float64, delimiter="\t" if tabs else None, comments=None, ndmin=2)
+            if arr.shape == (len(lines), ncol):
+                return arr, nos
+        except (ValueError, Warning):
+            pass
+    arr = np.empty((len(lines), ncol))
+    for r, (ln, k) in enumerate(zip(lines, nos)):
+        cells = _split(ln)
+        if len(cells) != ncol:
+            raise PhysinvInputError(
+                f"{p}, line {k}: {len(cells)} cells but {ncol} column labels (time + {ncol - 1}); "
+                "the row is ragged (truncated file or a missing/extra cell). Fix or remove the row."
+            )
+        try:
+            arr[r] = [_to_float(c) for c in cells]
+        except ValueError:
+            bad = next(j for j, c in enumerate(cells) if not _is_number(c))
+            raise PhysinvInputError(
+                f"{p}, line {k}, column {labels[bad]!r}: cell {cells[bad]!r} is not a number"
+            ) from None
+    return arr, nos
+
+
 def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rtol: float = 1e-9) -> Table:
     """Read an OpenSim ``.sto`` / ``.mot`` file (see the module docstring for defect handling).
 
@@ -169,87 +216,90 @@ def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rt
     p = Path(path)
     if not p.is_file():
         raise PhysinvInputError(f"{p}: file not found (OpenSim table .sto/.mot expected)")
-    with open(p, "r", encoding="utf-8", errors="replace") as f:
-        lines = f.read().splitlines()
     msgs: list[str] = []
-    # ---- header
-    end = None
-    for i, ln in enumerate(lines):
-        if ln.strip().lower() == "endheader":
-            end = i
-            break
-    if end is None:
-        raise PhysinvInputError(
-            f"{p}: no 'endheader' line; an OpenSim table has header lines (name, key=value) ending with "
-            "'endheader', then the column labels. Add the header or export the file from OpenSim."
-        )
-    metadata: dict[str, str] = {}
-    text: list[str] = []
-    name = ""
-    for i, ln in enumerate(lines[:end]):
-        s = ln.strip().strip("\t")
-        if not s:
-            continue
-        if "=" in s:
-            k, v = s.split("=", 1)
-            metadata[k.strip()] = v.strip()
-        elif i == 0:
-            name = s
-        else:
-            text.append(s)
-    if text:
-        metadata["header_text"] = "\n".join(text)
-    # ---- labels
-    li = end + 1
-    while li < len(lines) and not lines[li].strip():
-        li += 1
-    if li >= len(lines):
-        raise PhysinvInputError(f"{p}: no column labels after 'endheader' (line {end + 1})")
-    labels = _split(lines[li])
-    if not labels or labels[0].lower() != "time":
-        raise PhysinvInputError(
-            f"{p}, line {li + 1}: the first column label must be 'time', got {labels[:1]!r}"
-        )
-    columns = labels[1:]
-    seen: dict[str, int] = {}
-    dups = []
-    for c in columns:
-        seen[c] = seen.get(c, 0) + 1
-        if seen[c] == 2:
-            dups.append(c)
-    if dups:
-        raise PhysinvInputError(
-            f"{p}, line {li + 1}: duplicated column label(s) {dups}; column labels must be unique. "
-            "Rename or remove the duplicates."
-        )
-    ncol = len(labels)
-    # ---- data
-    rows: list[list[float]] = []
-    line_no: list[int] = []
-    for k in range(li + 1, len(lines)):
-        ln = lines[k]
-        if not ln.strip():
-            continue
-        cells = _split(ln)
-        if len(cells) != ncol:
+    with open(p, "r", encoding="utf-8", errors="replace") as f:
+        # ---- header (read line by line: the data rows are streamed below, never held as text)
+        head: list[str] = []
+        end = None
+        for ln in f:
+            if ln.strip().lower() == "endheader":
+                end = len(head)
+                break
+            head.append(ln.rstrip("\r\n"))
+        if end is None:
             raise PhysinvInputError(
-                f"{p}, line {k + 1}: {len(cells)} cells but {ncol} column labels (time + {ncol - 1}); "
-                "the row is ragged (truncated file or a missing/extra cell). Fix or remove the row."
+                f"{p}: no 'endheader' line; an OpenSim table has header lines (name, key=value) ending with "
+                "'endheader', then the column labels. Add the header or export the file from OpenSim."
             )
-        try:
-            rows.append([_to_float(c) for c in cells])
-        except ValueError:
-            bad = next(j for j, c in enumerate(cells) if not _is_number(c))
+        metadata: dict[str, str] = {}
+        text: list[str] = []
+        name = ""
+        for i, ln in enumerate(head):
+            s = ln.strip().strip("\t")
+            if not s:
+                continue
+            if "=" in s:
+                k, v = s.split("=", 1)
+                metadata[k.strip()] = v.strip()
+            elif i == 0:
+                name = s
+            else:
+                text.append(s)
+        if text:
+            metadata["header_text"] = "\n".join(text)
+        # ---- labels
+        li = end + 1
+        label_line = None
+        for ln in f:
+            if ln.strip():
+                label_line = ln
+                break
+            li += 1
+        if label_line is None:
+            raise PhysinvInputError(f"{p}: no column labels after 'endheader' (line {end + 1})")
+        labels = _split(label_line)
+        if not labels or labels[0].lower() != "time":
             raise PhysinvInputError(
-                f"{p}, line {k + 1}, column {labels[bad]!r}: cell {cells[bad]!r} is not a number"
-            ) from None
-        line_no.append(k + 1)
-    arr = np.asarray(rows, dtype=np.float64).reshape(len(rows), ncol)
-    time, data = arr[:, 0].copy(), arr[:, 1:].copy()
+                f"{p}, line {li + 1}: the first column label must be 'time', got {labels[:1]!r}"
+            )
+        columns = labels[1:]
+        seen: dict[str, int] = {}
+        dups = []
+        for c in columns:
+            seen[c] = seen.get(c, 0) + 1
+            if seen[c] == 2:
+                dups.append(c)
+        if dups:
+            raise PhysinvInputError(
+                f"{p}, line {li + 1}: duplicated column label(s) {dups}; column labels must be unique. "
+                "Rename or remove the duplicates."
+            )
+        ncol = len(labels)
+        # ---- data, in chunks of rows parsed by numpy's C reader (memory: the float64 table + one chunk)
+        chunks: list[np.ndarray] = []
+        numbers: list[np.ndarray] = []
+        first = li + 2  # line number of the next line read
+        while True:
+            block = list(itertools.islice(f, _CHUNK_LINES))
+            if not block:
+                break
+            arr, nos = _parse_rows(p, block, first, labels)
+            first += len(block)
+            chunks.append(arr)
+            numbers.append(nos)
+    n_rows = sum(c.shape[0] for c in chunks)
+    time = np.empty(n_rows)
+    data = np.empty((n_rows, ncol - 1))
+    r = 0
+    while chunks:  # fill the table chunk by chunk, releasing each: no second full copy
+        c = chunks.pop(0)
+        time[r:r + c.shape[0]], data[r:r + c.shape[0]] = c[:, 0], c[:, 1:]
+        r += c.shape[0]
+    line_no = np.concatenate(numbers) if numbers else np.zeros(0, dtype=np.int64)
     # ---- header counts
-    if "nRows" in metadata and _int_or_none(metadata["nRows"]) != len(rows):
-        _warn(msgs, f"{p}: header says nRows={metadata['nRows']} but the file has {len(rows)} data rows; "
-                    f"using {len(rows)}.")
+    if "nRows" in metadata and _int_or_none(metadata["nRows"]) != n_rows:
+        _warn(msgs, f"{p}: header says nRows={metadata['nRows']} but the file has {n_rows} data rows; "
+                    f"using {n_rows}.")
     if "nColumns" in metadata and _int_or_none(metadata["nColumns"]) != ncol:
         _warn(msgs, f"{p}: header says nColumns={metadata['nColumns']} but the file has {ncol} columns "
                     f"(time + {ncol - 1}); using {ncol}.")
@@ -288,7 +338,7 @@ def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rt
                     + f" (values equal to within {maxdiff:.3g}; the first row is kept; OpenSim itself "
                     "refuses such files).")
         time, data = time[keep], data[keep]
-        line_no = [n for n, kp in zip(line_no, keep) if kp]
+        line_no = line_no[keep]
     # ---- finiteness
     if not allow_nonfinite and not np.all(np.isfinite(data)):
         bad = np.argwhere(~np.isfinite(data))
@@ -301,7 +351,7 @@ def read_table(path: str | os.PathLike, *, allow_nonfinite: bool = False, dup_rt
         )
     in_deg = metadata.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
     return Table(time=time, columns=columns, data=data, metadata=metadata, in_degrees=in_deg,
-                 warnings=msgs, path=p, name=name, n_dropped=len(rows) - len(time))
+                 warnings=msgs, path=p, name=name, n_dropped=n_rows - len(time))
 
 
 def _is_number(c: str) -> bool:
@@ -436,3 +486,25 @@ def detect_degrees_mislabelled(
                "coupled coordinates) let the importer recompute them from the independent coordinates.")
         warnings.warn(msg, PhysinvDataWarning, stacklevel=2)
     return flagged
+
+
+def detect_radians_labelled_degrees(table: Table, rotational_columns: Iterable[str], *,
+                                    max_abs_deg: float = math.pi, min_range_deg: float = 0.05) -> list[str]:
+    """The rotational columns when a table says ``inDegrees=yes`` but holds radians, else ``[]``.
+
+    Flagged when every rotational column (labels or coordinate names) stays within
+    ``±max_abs_deg`` (π: as degrees, the whole trial would move less than 3.2° at every joint)
+    while at least one of them moves (range above ``min_range_deg``): numbers that small are
+    joint angles in radians. Converting them as degrees would shrink every angle 57-fold.
+    """
+    if not table.in_degrees:
+        return []
+    wanted = set(rotational_columns)
+    cols = [j for j, c in enumerate(table.columns) if c in wanted or coordinate_name(c) in wanted]
+    if not cols:
+        return []
+    x = table.data[:, cols]
+    x = np.where(np.isfinite(x), x, 0.0)
+    if np.max(np.abs(x)) <= max_abs_deg and np.max(np.ptp(x, axis=0)) > min_range_deg:
+        return [table.columns[j] for j in cols]
+    return []

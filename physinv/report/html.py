@@ -72,6 +72,11 @@ def write_report(out_dir: str | Path, *, path: str | Path | None = None, side: s
     result = read_result(out)
     summary = _read_json(out / "summary.json") or {}
     studies = _read_json(out / RANDOM_STARTS_FILE)
-    text = render_report(result, summary=summary, out_dir=out, side=side, random_starts=studies)
+    try:
+        text = render_report(result, summary=summary, out_dir=out, side=side, random_starts=studies)
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError) as exc:
+        # physinv wrote these files; values of the wrong type mean they were edited or damaged
+        raise PhysinvInputError(f"{out}: summary.json or {RANDOM_STARTS_FILE} holds values physinv did not write "
+                                f"({type(exc).__name__}: {exc}); re-run the solve into this folder") from None
     target = Path(path) if path is not None else out / REPORT_FILE
     return atomic_write(target, lambda f: f.write(text.encode("utf-8")))

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, find, given, settings
 from hypothesis import strategies as st
 
 from physinv.errors import PhysinvInputError
@@ -221,23 +221,42 @@ def problem_inputs(draw) -> dict:
                 tau=draw(st.sampled_from([0.015, 0.0, -1.0, float("nan"), 1e9])))
 
 
+def _build(inp):
+    J = len(inp["muscle_names"])
+    muscles = MuscleParameters(max_isometric_force=inp["fmax"], optimal_fiber_length=np.full(J, 0.1),
+                               tendon_slack_length=np.full(J, 0.2), pennation_angle_at_optimal=np.zeros(J),
+                               max_contraction_velocity=np.full(J, 10.0))
+    return Problem.build(time=inp["time"], dof_names=inp["dof_names"], muscle_names=inp["muscle_names"],
+                         moment_arms=inp["moment_arms"], joint_moments=inp["joint_moments"], lmt=inp["lmt"],
+                         vmt=inp["vmt"], muscles=muscles, activation_time_constant=inp["tau"])
+
+
+def _validates(inp) -> bool:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PhysinvDataWarning)
+            _build(inp)
+        return True
+    except PhysinvInputError:
+        return False
+
+
 @FAST
 @given(inp=problem_inputs())
 def test_build_only_clear_errors(inp):
-    def build():
-        J = len(inp["muscle_names"])
-        muscles = MuscleParameters(max_isometric_force=inp["fmax"], optimal_fiber_length=np.full(J, 0.1),
-                                   tendon_slack_length=np.full(J, 0.2), pennation_angle_at_optimal=np.zeros(J),
-                                   max_contraction_velocity=np.full(J, 10.0))
-        return Problem.build(time=inp["time"], dof_names=inp["dof_names"], muscle_names=inp["muscle_names"],
-                             moment_arms=inp["moment_arms"], joint_moments=inp["joint_moments"], lmt=inp["lmt"],
-                             vmt=inp["vmt"], muscles=muscles, activation_time_constant=inp["tau"])
-
-    p = _only_our_errors(build)
+    p = _only_our_errors(lambda: _build(inp))
     if p is not None:  # a problem that validates is sound
-        assume(True)
         assert p.n_samples >= 2 and np.all(np.diff(p.time) > 0)
         for a in (p.moment_arms, p.joint_moments, p.lmt, p.vmt):
             assert np.all(np.isfinite(a))
         assert np.all(np.abs(p.joint_moments) <= 1e6) and np.all(np.abs(p.moment_arms) <= 1.0)
         assert np.all(np.abs(p.moment_arms).max(axis=(0, 1)) > 1e-6)  # no muscle without a moment arm
+
+
+def test_problem_inputs_reach_valid_and_invalid_problems():
+    """The strategy above is not vacuous: it produces problems that validate and problems that do not
+    (so both branches of test_build_only_clear_errors run)."""
+    quiet = settings(max_examples=300, deadline=None, database=None,
+                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+    assert _validates(find(problem_inputs(), _validates, settings=quiet))
+    assert not _validates(find(problem_inputs(), lambda inp: not _validates(inp), settings=quiet))

@@ -28,7 +28,7 @@ def _complete(out: Path) -> set[str]:
 
 def _worker_pids(out: Path) -> set[int]:
     pids = set()
-    for m in (out / "trials").glob("*/.physinv-trial.json"):
+    for m in (out / ".physinv-running").glob("*.json"):
         try:
             pids.add(int(json.loads(m.read_text())["pid"]))
         except (OSError, ValueError, KeyError):

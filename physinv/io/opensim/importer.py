@@ -38,7 +38,13 @@ from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
 from physinv.io.grf import read_external_loads, vertical_grf
 from physinv.atomic import atomic_write
 from physinv.io.opensim.external_loads import GROUND_FORCES, prepare_external_loads
-from physinv.io.sto import PhysinvDataWarning, detect_degrees_mislabelled, read_table, write_table
+from physinv.io.sto import (
+    PhysinvDataWarning,
+    detect_degrees_mislabelled,
+    detect_radians_labelled_degrees,
+    read_table,
+    write_table,
+)
 from physinv.text import span
 from physinv.io.opensim import cache as model_cache
 from physinv.io.opensim.progress import PREFIX as PROGRESS_PREFIX
@@ -531,6 +537,12 @@ def import_trial(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysinvDataWarning)
         bad = detect_degrees_mislabelled(kin, rot_free)
+    as_radians = detect_radians_labelled_degrees(kin, rot_free)
+    if as_radians:
+        raise PhysinvInputError(
+            f"{coords_p}: the header says inDegrees=yes but every free rotational column ({len(as_radians)}, e.g. "
+            f"{as_radians[:3]}) stays within ±π: these are radians labelled as degrees (as degrees the trial would "
+            "move less than 3.2° at every joint). Set inDegrees=no in the file's header")
     if bad:
         _warn(msgs, f"{coords_p}: inDegrees=no but free rotational column(s) {bad} are implausible as radians "
                     "(|q| > 7 or range > 2π); they are probably in degrees and were NOT corrected. Fix the file.")
