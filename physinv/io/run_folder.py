@@ -32,7 +32,10 @@ from physinv.batch.lock import run_folder_lock
 from physinv.errors import PhysinvInputError
 
 COMPLETE_MARKER = "summary.json"
-RUN_FOLDER_SIGNS = (COMPLETE_MARKER, ".physinv-key", "error.json")
+CARRIED = ("c3d_inputs",)
+"""Inputs a run writes into its target before its solve (``physinv run --c3d``): copied into the staging
+folder when the run did not produce them there, so the published run keeps them."""
+RUN_FOLDER_SIGNS = (COMPLETE_MARKER, ".physinv-key", "error.json") + CARRIED
 """Files that make an existing folder a physinv run folder (replaceable by a new run)."""
 PSEUDO_FILESYSTEMS = ("/proc", "/sys", "/dev")
 STAGING_INFIX = ".staging-"
@@ -150,6 +153,10 @@ class RunTransaction:
         """Publish the staging folder at the target (the old run, if any, is deleted); return the target."""
         assert self.staging is not None, "commit() outside the with block"
         try:
+            for name in CARRIED:
+                src = self.target / name
+                if src.is_dir() and not (self.staging / name).exists():
+                    shutil.copytree(src, self.staging / name)
             _fsync_tree(self.staging)
             if self.target.exists():
                 old = _swap(self.staging, self.target)

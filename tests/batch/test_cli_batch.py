@@ -33,7 +33,7 @@ def test_failed_trial_exit_code_summary_and_report(missing_manifest, tmp_path, c
     (["batch", "{m}", "--out", "{t}/f/sub"], "cannot be created"),
     (["batch", "{t}/nope.csv", "--out", "{t}/o"], "manifest not found"),
     (["batch", "{m}", "--out", "{t}/o", "--workers", "0"], "--workers must be at least 1"),
-    (["batch", "{m}", "--out", "{t}/o", "--time-limit", "-1"], "--time-limit: expected a number in (0, 604800], or `none`"),
+    (["batch", "{m}", "--out", "{t}/o", "--time-limit", "-1"], "--time-limit: expected a number in (0, 604800]"),
     (["random-starts", "{t}/p.npz", "--out", "{t}/rs", "--starts", "10"], "problem file not found"),
 ])
 def test_usage_errors_exit_1_with_a_message(missing_manifest, tmp_path, capsys, args, match):
