@@ -27,6 +27,14 @@ from typing import Any, Sequence
 
 from physinv.errors import PhysinvError
 
+EXIT_CODES = """exit codes:
+  0    success: every block optimal (or acceptable)
+  1    error in the inputs or options (the message says which file, column, dof or option)
+  2    solved, but not successfully: infeasible (the console explains which dofs, when, by how much, and
+       what to change; the elastic solution is written), time or iteration limit, solver error; also
+       argparse's code for a malformed command line
+  130  interrupted (Ctrl-C)"""
+
 
 def _progress_printer(quiet: bool):
     if quiet:
@@ -84,7 +92,8 @@ def _add_import_inputs(p: argparse.ArgumentParser, required: bool, command: str)
     g.add_argument("--emg-file", dest="emg", help="EMG envelopes .sto/.mot/.csv or raw .c3d")
     g.add_argument("--function-based-paths", help="FunctionBasedPathSet .xml replacing the muscle paths")
     # run: the transforms (t0, t1, sample_rate) are listed with the solve options
-    add_arguments(g, command, kinds=("import", "transform") if command == "import" else ("import",))
+    # (import: the transforms and the one setting it uses, reserves)
+    add_arguments(g, command, kinds=("import", "transform", "settings") if command == "import" else ("import",))
 
 
 def _add_emg_map_options(p: argparse.ArgumentParser, command: str) -> None:
@@ -119,8 +128,28 @@ def _load_problem(args: argparse.Namespace, output: str | None = None):
 
     # --c3d: the files derived from it (TRC, IK .mot, external loads) stay in the run folder
     c3d_files = Path(args.out) / "c3d_inputs" if getattr(args, "out", None) and not output else None
-    return load_problem(_inputs(args), _options(args), save_import_to=output, c3d_files=c3d_files,
+    p = load_problem(_inputs(args), _options(args), save_import_to=output, c3d_files=c3d_files,
                         progress=_progress_printer(getattr(args, "quiet", False)))
+    _say_window_choices(p.provenance, args)
+    return p
+
+
+def _say_window_choices(prov: dict, args: argparse.Namespace) -> None:
+    """Print what the loading chose for the user: auto residual strengths, the gait cycle."""
+    say = _progress_printer(getattr(args, "quiet", False))
+    settings = prov.get("settings") or {}
+    if not say:
+        return
+    if settings.get("residuals") == "auto" and getattr(args, "residuals", None):
+        say("residuals auto (1.2 × peak inverse dynamics): " + ", ".join(
+            f"{r['coordinate']} {r['optimal_force']:.4g} {'N' if r['kind'] == 'translational' else 'N·m'}"
+            for r in settings.get("residual_actuators") or []))
+    c = settings.get("cycle")
+    if c and getattr(args, "cycle", None):
+        say(f"{c['side']} gait cycle: heel strike {c['heel_strike_s']:.3f} s to {c['next_heel_strike_s']:.3f} s"
+            + (f", toe off {c['toe_off_s']:.3f} s" if c.get("toe_off_s") else "") + f" ({c['threshold_N']:g} N threshold)"
+            + ("" if c.get("complete", True) else
+               f"; the data cover {c['window_s'][0]:.3f}..{c['window_s'][1]:.3f} s = {100 * c['fraction']:.0f} %"))
 
 
 def _print_emg_map(problem, settings, quiet: bool) -> None:
@@ -163,6 +192,7 @@ def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None)
 
 
 def _solve_and_write(problem, settings, out: Path, args: argparse.Namespace, extra: dict[str, Any] | None) -> int:
+    from physinv.analysis.infeasibility import explain as explain_infeasibility
     from physinv.io.results import write_result
     from physinv.solver.pipeline import solve
 
@@ -174,11 +204,15 @@ def _solve_and_write(problem, settings, out: Path, args: argparse.Namespace, ext
     t0 = time.perf_counter()
     result = solve(problem, settings, progress=say)
     wall = time.perf_counter() - t0
-    summary = write_result(result, out, extra_summary={"wall_s": wall, "output_dir": str(out), **(extra or {})})
+    why = explain_infeasibility(result)
+    summary = write_result(result, out, extra_summary={"wall_s": wall, "output_dir": str(out),
+                                                       "infeasibility": why.to_dict(), **(extra or {})})
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
         print(result.table())
+        if why:
+            print(why.text())
         print(f"wrote {out}/ in {wall:.2f} s (status {result.status})")
     joint_loads_failed = False
     if getattr(args, "joint_loads", False):
@@ -492,7 +526,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="physinv",
         description="Physiological inverse of measured motion: muscle excitations, activations and forces "
-                    "(Phase I convex program hot-starts the exact Phase II; Pipeleers et al. 2008).")
+                    "(Phase I convex program hot-starts the exact Phase II; Pipeleers et al. 2008).",
+        epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
     from physinv import __version__
 
     ap.add_argument("--version", action="version", version=f"physinv {__version__}")
@@ -505,7 +540,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_joint_load_options(p, flag=True)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("run", help="solve a problem file or OpenSim inputs",
-                       description="Solve a problem file (.npz from `physinv import`) or OpenSim inputs directly.")
+                       description="Solve a problem file (.npz from `physinv import`) or OpenSim inputs directly.",
+                       epilog=EXIT_CODES, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("problem", nargs="?", help="problem file (.npz)")
     _add_import_inputs(p, required=False, command="run")
     _add_solve_options(p, "run", report=True)

@@ -273,6 +273,36 @@ class CoordinateActuators(Constraint):
         return "`COORD:FORCE[:MIN:MAX]` items (repeat the flag; in a manifest separate them by ';')"
 
 
+@dataclass(frozen=True)
+class Residuals(Constraint):
+    """``auto`` or ``F[:M]`` -> the importer's residuals: "auto" or (rotational M N·m, translational F N, bound 1)."""
+
+    metavar: str | None = "auto|F[:M]"
+    default_moment_Nm: float = 250.0
+
+    def parse(self, value: Any, where: str) -> str | tuple[float, float, float]:
+        expected = "auto, F or F:M (translational N, rotational N·m, each > 0; e.g. 400:300)"
+        if isinstance(value, (list, tuple)):
+            if len(value) != 3:
+                raise _fail(where, "(rotational N·m, translational N, bound)", value)
+            return tuple(Interval(0, math.inf, closed="neither").parse(x, where) for x in value)  # type: ignore[return-value]
+        text = str(value).strip()
+        if text.lower() == "auto":
+            return "auto"
+        parts = text.split(":")
+        if not 1 <= len(parts) <= 2:
+            raise _fail(where, expected, value)
+        try:
+            vals = [Interval(0, math.inf, closed="neither").parse(x, where) for x in parts]
+        except PhysinvInputError:
+            raise _fail(where, expected, value) from None
+        return (vals[1] if len(vals) == 2 else self.default_moment_Nm, vals[0], 1.0)
+
+    def describe(self) -> str:
+        return ("`auto` (each root dof's residual = 1.2 × its peak inverse-dynamics force or moment) or `F[:M]` "
+                "(F N on translations, M N·m on rotations, controls ±1)")
+
+
 def _ipopt_value(s: str, where: str) -> Any:
     """IPOPT option values: integers, numbers, else strings (IPOPT checks names and values)."""
     for conv in (int, float):
@@ -435,7 +465,9 @@ _OPTIONS: tuple[Option, ...] = (
            commands=SOLVE, command_defaults={"demo": PHASES, "run": PHASES}),
     Option("reserves", "settings", Interval(0, 1e4, closed="right"), None,
            "add a reserve actuator of this optimal force on every muscle-driven dof that lacks one; none = the "
-           "problem's actuators as they are", unit="N·m", commands=SOLVE, nullable=True),
+           "problem's actuators as they are. OpenSim inputs: also the optimal force of the unbounded reserves the "
+           "import puts on every coordinate without an actuator (none = 1 N·m, as MocoInverse)", unit="N·m",
+           commands=SOLVE + ("import",), nullable=True),
     Option("contraction", "settings", Choice(CONTRACTIONS), "affine",
            "Phase II contraction model: affine F = v + w·a (exact for rigid tendons, as [P08]) or exact (compliant "
            "tendons get the implicit normalized-tendon-force dynamics of De Groote et al. 2016)", commands=SOLVE),
@@ -467,6 +499,11 @@ _OPTIONS: tuple[Option, ...] = (
            "resampled to it (default: its own rate); identify: the rate to identify at", unit="Hz",
            aliases=("--import-rate", "--fs"), manifest_aliases=("import_rate",),
            commands=SOLVE + ("import", "identify"), nullable=True),
+    Option("cycle", "transform", Choice(("right", "left")), None,
+           "solve one gait cycle of that foot: heel strike to the next heel strike, at the 20 N upward crossings of "
+           "its vertical GRF (OpenSim inputs: from the external loads; when the kinematics hold no full cycle, the "
+           "part of the GRF's cycle they cover, with a warning; a problem file: from its own GRF); within t0..t1 "
+           "if given; none = the whole time window", commands=("run", "import"), nullable=True),
     # --- OpenSim import
     Option("lowpass", "import", Interval(0, math.inf, closed="neither", unit="Hz"), None,
            "low-pass the kinematics before inverse dynamics (OpenSim users often use 6 Hz); none = unfiltered",
@@ -508,6 +545,13 @@ _OPTIONS: tuple[Option, ...] = (
     Option("import_cache", "import", Flag(), True,
            "use the per-model import cache ($PHYSINV_CACHE, default ~/.cache/physinv; see `physinv cache`)",
            commands=("run", "import")),
+    Option("actuator_file", "import", Text(), None,
+           "add the CoordinateActuators of an OpenSim actuator set (.xml ForceSet, e.g. a CMC actuator file); its "
+           "point/torque actuators (CMC's pelvis residuals) and those on welded or residual dofs are skipped, named "
+           "in a warning; none = no file", flag="--actuators", commands=("run", "import"), nullable=True),
+    Option("residuals", "import", Residuals(), None,
+           "strength of the residual actuators on the root (pelvis) joint's coordinates; none = MocoInverse's 50 N "
+           "on translations and 250 N·m on rotations (50:250)", commands=("run", "import"), nullable=True),
 )
 OPTIONS: dict[str, Option] = {o.name: o for o in _OPTIONS}
 MANIFEST_KEYS: dict[str, Option] = {**{o.name: o for o in _OPTIONS if o.in_manifest},

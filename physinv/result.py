@@ -39,6 +39,7 @@ class BlockResult:
     contraction_r2_min: float
     infeasible: dict[str, list[float]] = field(default_factory=dict)
     emg_scales: dict[str, float] = field(default_factory=dict)  # fitted (or fixed) EMG scale factors
+    solution: str = ""  # the phase whose solution is written: phase2, phase1, classical, or elastic (infeasible)
 
     @property
     def status(self) -> Status:
@@ -77,6 +78,7 @@ class BlockResult:
             "muscles_at_upper_bound": self.muscles_at_upper_bound,
             "infeasible": self.infeasible,
             **({"emg_scales": self.emg_scales} if self.emg_scales else {}),
+            "solution": self.solution,
         }
 
     def to_dict(self) -> dict[str, Any]:

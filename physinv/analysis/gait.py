@@ -45,13 +45,16 @@ import numpy as np
 from physinv.errors import PhysinvInputError
 
 __all__ = ["GaitEvents", "GaitCycle", "GaitTimeline", "detect_gait_events", "events_from_grf", "side_of",
-           "gait_cycles", "find_gait_cycle", "cycle_window", "DEFAULT_THRESHOLD_N", "DEFAULT_HYSTERESIS_N",
+           "gait_cycles", "find_gait_cycle", "cycle_window", "cycle_for_window", "DEFAULT_THRESHOLD_N", "DEFAULT_HYSTERESIS_N",
            "DEFAULT_EDGE_FRAMES"]
 
 DEFAULT_THRESHOLD_N = 20.0
 DEFAULT_HYSTERESIS_N = 10.0
 DEFAULT_MIN_PHASE_S = 0.05
 DEFAULT_EDGE_FRAMES = 3
+EDGE_MIN_S = 0.025
+"""Edge events are extrapolated at least this far (s) whatever the sample rate: ``edge_frames``
+samples of a 1200 Hz force plate are only 2.5 ms (GC5's first left heel strike is 7 ms before its data)."""
 
 
 @dataclass(frozen=True)
@@ -182,7 +185,7 @@ def _edge_crossing(t: np.ndarray, f: np.ndarray, level: float, edge: int, edge_f
         return None
     t_cross = float(t[edge] + (level - f[edge]) / slope)
     gap = (t[0] - t_cross) if edge == 0 else (t_cross - t[-1])
-    return t_cross if 0.0 < gap <= edge_frames * dt + 1e-12 else None
+    return t_cross if 0.0 < gap <= max(edge_frames * dt, EDGE_MIN_S) + 1e-12 else None
 
 
 def events_from_grf(time: np.ndarray, grf_vertical: np.ndarray, body_names: Sequence[str], *,
@@ -232,6 +235,39 @@ def find_gait_cycle(time: np.ndarray, grf_vertical: np.ndarray, body_names: Sequ
             f"the {side} foot has {len(cycles)} full gait cycle(s) in {t[0]:.3f}–{t[-1]:.3f} s (heel strikes at "
             f"{hs} s, vertical GRF crossing {threshold_n:g} N upwards); cycle {cycle} does not exist")
     return cycles[cycle]
+
+
+def cycle_for_window(time: np.ndarray, grf_vertical: np.ndarray, body_names: Sequence[str], side: str, *,
+                     within: tuple[float, float] | None = None, partial: bool = False,
+                     threshold_n: float = DEFAULT_THRESHOLD_N, hysteresis_n: float = DEFAULT_HYSTERESIS_N
+                     ) -> GaitCycle:
+    """The gait cycle of ``side`` ('right'/'left'/'r'/'l') that ``--cycle`` solves: the first full cycle
+    (heel strike to the next heel strike, `gait_cycles`) inside ``within`` (s, e.g. the kinematics);
+    with ``partial``, when none lies inside, the cycle of the GRF that overlaps ``within`` most (the
+    caller solves the overlap; the cycle still defines 0–100 %). Raises PhysinvInputError naming the
+    foot's GRF and heel strikes when there is none."""
+    key = {"right": "r", "left": "l"}.get(side.lower(), side.lower())
+    name = {"r": "right", "l": "left"}.get(key, key)
+    events = events_from_grf(time, grf_vertical, body_names, threshold_n=threshold_n, hysteresis_n=hysteresis_n)
+    if key not in events:
+        raise PhysinvInputError(f"--cycle {name}: the ground reaction forces act on {list(body_names)}, none of "
+                                f"which is a {name} foot (a body name ending in _{key})")
+    lo, hi = within if within is not None else (-np.inf, np.inf)
+    every = gait_cycles(events[key])
+    inside = [c for c in every if c.start >= lo - 1e-9 and c.end <= hi + 1e-9]
+    if inside:
+        return inside[0]
+    if partial and every:
+        overlap = [min(c.end, hi) - max(c.start, lo) for c in every]
+        k = int(np.argmax(overlap))
+        if overlap[k] > 0:
+            return every[k]
+    span = "" if within is None else f" within {lo:.4g}..{hi:.4g} s"
+    bodies = [b for b in body_names if side_of(b) == key]
+    raise PhysinvInputError(
+        f"no full {name} gait cycle{span}: the {name} vertical GRF ({', '.join(bodies)}) crosses {threshold_n:g} N "
+        f"upwards (heel strike) at {[round(x, 4) for x in sorted(events[key].heel_strikes)]} s; a cycle needs two "
+        "heel strikes of that foot on the force plates. Give the time range yourself (--t0/--t1) or try the other side.")
 
 
 def cycle_window(cycle: GaitCycle, time: np.ndarray) -> tuple[float, float]:

@@ -17,6 +17,10 @@ OPENSIM_INPUTS = ("model", "coordinates", "external_loads", "emg", "function_bas
 """Input files of an OpenSim import; ``c3d`` (+ ``ik_tasks``) stands for the kinematics and external loads."""
 PROBLEM_FILE_OPTIONS = ("emg_map", "emg_side")
 """The import options that also apply to a problem file (they change its EMG channel map)."""
+DEFAULT_RESIDUALS = (250.0, 50.0, 1.0)
+"""Residuals without the option: MocoInverse's (rotational 250 N·m, translational 50 N, controls ±1)."""
+DEFAULT_RESERVES_NM = 1.0
+"""Reserves' optimal force without the option (ModOpAddReserves(1), as MocoInverse)."""
 
 
 def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name: str | None = None,
@@ -37,13 +41,15 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
     kw = dict(
         emg_map=options.get("emg_map") or None, emg_side=SIDES[options.get("emg_side")],
         function_based_paths=inputs.get("function_based_paths"),
-        time_range=(t0, t1) if t0 is not None and t1 is not None else None,
+        time_range=(t0, t1) if t0 is not None and t1 is not None else None, cycle=options.get("cycle"),
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
         model_processing=options.get("model_processing") or "mocoinverse",
         active_force_width_scale=options.get("active_force_width_scale") or 1.5,
         ground_forces=options.get("ground_forces") or "keep",
         extra_coordinate_actuators=list(options.get("coordinate_actuators") or ()) or None, timeout_s=timeout_s,
-        assembly=options.get("assembly") or "auto", cache=options.get("import_cache", True) is not False)
+        assembly=options.get("assembly") or "auto", cache=options.get("import_cache", True) is not False,
+        actuator_file=options.get("actuator_file"), residuals=options.get("residuals") or DEFAULT_RESIDUALS,
+        reserves_optimal_force=options.get("reserves") or DEFAULT_RESERVES_NM)
     if inputs.get("c3d"):
         bundle, source = _import_c3d(inputs, kw, output, c3d_files, progress)
     else:
@@ -54,7 +60,8 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
                               emg=emg_input(inputs.get("emg"), options), **kw)
         source = Path(inputs["coordinates"])
     problem = Problem.from_arrays(bundle, name=name or source.stem, source=str(source))
-    problem = window(problem, t0=t0, t1=t1)
+    if not options.get("cycle"):  # the cycle's window is the import's grid already
+        problem = window(problem, t0=t0, t1=t1)
     if output:
         problem.save(output)
     return problem
@@ -148,7 +155,42 @@ def load_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name:
     from physinv.problem import Problem
 
     if inputs.get("problem"):
+        at_import = [k for k in ("residuals", "actuator_file") if options.get(k)]
+        if at_import:
+            raise PhysinvInputError(f"{', '.join(at_import)} act at the OpenSim import; the problem file "
+                                    f"{inputs['problem']} was imported already: re-import it with these options")
         p = remap_emg(Problem.load(inputs["problem"]), options.get("emg_map") or {}, options.get("emg_side"))
+        if options.get("cycle"):
+            p = cycle_slice(window(p, t0=options.get("t0"), t1=options.get("t1")), options["cycle"])
+            return window(p, sample_rate=options.get("sample_rate"))
         return window(p, t0=options.get("t0"), t1=options.get("t1"), sample_rate=options.get("sample_rate"))
     return import_problem(inputs, options, name=name, output=save_import_to, timeout_s=timeout_s,
                           c3d_files=c3d_files, progress=progress)
+
+
+def cycle_slice(problem: Any, side: str) -> Any:
+    """``problem`` cut to one gait cycle of ``side`` found from its own vertical GRF (extras.grf_vertical):
+    from the sample at or before the heel strike to the one at or after the next, so both events are
+    inside. When the problem holds no full cycle, the part of the cycle it holds (see
+    `physinv.analysis.gait.cycle_for_window`). The cycle is recorded in ``provenance['settings']['cycle']``
+    as the importer records it."""
+    from physinv.analysis.gait import DEFAULT_THRESHOLD_N, cycle_for_window
+
+    grf = problem.extras.get("grf_vertical")
+    bodies = list(problem.provenance.get("grf_body_names") or [])
+    if grf is None or not bodies:
+        raise PhysinvInputError(f"cycle {side!r}: the problem {problem.name!r} has no vertical GRF (import it with "
+                                "external loads), so its gait events are unknown; give t0/t1 instead")
+    c = cycle_for_window(problem.time, grf, bodies, side, partial=True)
+    t = problem.time
+    lo = float(t[max(0, t.searchsorted(c.start, "right") - 1)])
+    hi = float(t[min(t.size - 1, t.searchsorted(c.end))])
+    start, end = max(c.start, lo), min(c.end, hi)
+    rec = dict(side={"r": "right", "l": "left"}.get(c.side, c.side), heel_strike_s=c.start, next_heel_strike_s=c.end,
+               toe_off_s=c.toe_off, threshold_N=DEFAULT_THRESHOLD_N, grf_file="the problem's grf_vertical",
+               window_s=[lo, hi], fraction=min(1.0, (end - start) / c.duration),
+               complete=bool(lo <= c.start and hi >= c.end))
+    prov = dict(problem.provenance)
+    prov["settings"] = dict(prov.get("settings") or {}, cycle=rec)
+    prov["gait_cycle"] = dict(side=c.side, start=c.start, end=c.end, toe_off=c.toe_off)  # the report's timeline
+    return problem.time_slice(lo, hi).replace(provenance=prov)

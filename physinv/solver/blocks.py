@@ -81,20 +81,31 @@ def decompose(problem: Problem, tol: float = MOMENT_ARM_TOLERANCE_M, *,
         muscles = np.flatnonzero(labels[N:] == lab)
         dofs = np.flatnonzero((labels[:N] == lab) & muscle_dofs)
         acts = np.flatnonzero(np.isin(act_dof, dofs))
-        label = _label(problem, muscles, len(blocks))
+        label = _label(problem, muscles, dofs, len(blocks))
+        if label in {b.label for b in blocks}:
+            label = f"{label}{len(blocks)}"
         sub = problem.subset(muscles=muscles, dofs=dofs, actuators=acts, name=f"{problem.name}:{label}")
         blocks.append(Block(label, sub, muscles, dofs, acts))
     only = np.flatnonzero(~muscle_dofs)
     return blocks, solve_actuator_only(problem, only)
 
 
-def _label(problem: Problem, muscles: np.ndarray, i: int) -> str:
+# dof-name keywords -> the body region a person calls the block by (checked in this order)
+_REGIONS = (("trunk", ("lumbar", "back", "spine", "trunk", "torso", "thorax", "abdomen")),
+            ("neck", ("neck", "head", "cervical")),
+            ("arm", ("arm", "shoulder", "elbow", "wrist", "pro_sup", "hand", "finger")))
+
+
+def _label(problem: Problem, muscles: np.ndarray, dofs: np.ndarray, i: int) -> str:
+    """right / left (legs: all muscles _r / _l), trunk, neck, arm (by the dofs' names, with the side when
+    every muscle has one), else ``block<i>``. Labels are unique within a problem (``--block`` keys)."""
     names = [problem.muscle_names[j] for j in muscles]
-    if all(n.endswith("_r") for n in names):
-        return "right"
-    if all(n.endswith("_l") for n in names):
-        return "left"
-    return f"block{i}"
+    side = "right" if all(n.endswith("_r") for n in names) else "left" if all(n.endswith("_l") for n in names) else ""
+    dof_names = [problem.dof_names[n].lower() for n in dofs]
+    for region, keys in _REGIONS:
+        if dof_names and all(any(k in d for k in keys) for d in dof_names):
+            return f"{side} {region}".strip() if region == "arm" else region
+    return side or f"block{i}"
 
 
 def solve_actuator_only(problem: Problem, dofs: np.ndarray, weights: np.ndarray | None = None) -> ActuatorOnlyDofs:

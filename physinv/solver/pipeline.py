@@ -72,6 +72,9 @@ def _phase1(blk: PreparedBlock, sols: dict, reports: dict) -> tuple[Any, list[di
         hot = blk.phase1(elastic=ELASTIC_PENALTY).solve(time_limit_s=settings.time_limit_s)
         ph1.report.details["elastic_hot_start"] = hot.report.status.value
         ph1.report.details["elastic_max_slack_Nm"] = hot.report.details.get("elastic_max_slack_Nm")
+        hot.report.phase = "elastic"
+        reports["elastic"] = hot.report  # written as the result when the strict phases fail
+        sols["elastic"] = {"a": hot.a, "u": hot.u, "c": hot.c, "F": tr.force(hot.a).ravel()}
     return hot, [r.to_dict() for r in runs], infeasible
 
 
@@ -93,9 +96,14 @@ def _phase2(blk: PreparedBlock, hot: Any, sols: dict, reports: dict) -> Any:
     return ph2_problem
 
 
-def final_phase(phases: Any) -> str:
-    """The phase whose solution is the result: Phase II if it ran, else Phase I, else classical."""
-    return next(p for p in ("phase2", "phase1", "classical") if p in phases)
+def final_phase(phases: Any, reports: dict[str, PhaseReport] | None = None) -> str:
+    """The phase whose solution is the result: Phase II if it ran, else Phase I, else classical; but
+    the elastic Phase I (equilibrium slack penalized, see `ELASTIC_PENALTY`) when the strict problem
+    is infeasible and that phase failed, so an infeasible block still gets its nearest solution."""
+    key = next(p for p in ("phase2", "phase1", "classical") if p in phases)
+    if reports is not None and "elastic" in phases and not reports[key].success and reports["elastic"].success:
+        return "elastic"
+    return key
 
 
 def solve_block(blk: PreparedBlock) -> BlockOutcome:
@@ -121,14 +129,14 @@ def solve_block(blk: PreparedBlock) -> BlockOutcome:
             reports[key].details["terms"] = evaluate(tr, s["a"], s["u"], s["c"], s["F"], s["s"])
             if s["s"].size:
                 reports[key].details["emg_scales"] = scales_of(tr.weights.emg, s["s"])
-    key = final_phase(sols)
+    key = final_phase(sols, reports)
     fin, ok = sols[key], reports[key].success
     nan = float("nan")
     terms = reports[key].details.get("terms", {}) if ok else {}
     eq = _equilibrium_residual(tr, fin["F"], fin["c"]) if ok else np.array([nan])
     if not ok:
         dyn = np.array([nan])
-    elif ph2_problem is not None:
+    elif ph2_problem is not None and key == "phase2":
         dyn = np.concatenate([ph2_problem.dynamics_residual(fin["a"], fin["u"]).ravel(),
                               ph2_problem.contraction_residual(fin["x"]).ravel()])
     else:  # Phase I or the classical inverse: their own (linear) dynamics hold by construction
@@ -152,6 +160,7 @@ def solve_block(blk: PreparedBlock) -> BlockOutcome:
         max_dynamics_residual=float(np.max(np.abs(dyn))) if ok else nan, max_bound_violation=viol,
         muscles_at_upper_bound=at_upper, contraction_r2_min=float(lin.model.r2.min()), infeasible=infeasible,
         emg_scales=scales_of(tr.weights.emg, fin["s"]) if ok else {},
+        solution=key,
     )
     return BlockOutcome(result, sols)
 
@@ -240,7 +249,8 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
               for ph in ("final", "phase1", "classical")}
     for blk, out in zip(blocks, outcomes):
         sols = out.solutions
-        for ph, key in (("final", final_phase(sols)), ("phase1", "phase1"), ("classical", "classical")):
+        for ph, key in (("final", final_phase(sols, out.result.phases)), ("phase1", "phase1"),
+                        ("classical", "classical")):
             if key not in sols:
                 continue
             s = sols[key]

@@ -79,3 +79,66 @@ def test_bad_inputs_name_the_foot():
         detect_gait_events([0.0, 0.1, 0.2], [0.0, np.nan, 1.0], body="calcn_l")
     with pytest.raises(PhysinvInputError, match="2 columns but 1 body names"):
         events_from_grf([0.0, 0.1], np.zeros((2, 2)), ["calcn_r"])
+
+
+def test_events_a_few_frames_outside_the_record_are_kept():
+    """A record starting 1.65 frames after a heel strike and ending 2.35 frames before a toe off (linear
+    60 ms loading/unloading ramps, as real GRF) still reports both events, extrapolated."""
+    t = np.arange(0.0, 2.0, 0.01)
+    hs_true, to_true = 0.3035, 0.9035  # 20 N crossings: ramps 0 -> 700 N in 60 ms
+
+    f = 700.0 * np.clip(np.minimum(t - (hs_true - 0.06 * 20 / 700), (to_true + 0.06 * 20 / 700) - t) / 0.06, 0, 1)
+    cut = (t >= hs_true + 0.015) & (t <= to_true - 0.02)  # first sample 1.65 frames in, last 2.35
+    ev = detect_gait_events(t[cut], f[cut], body="calcn_r")
+    assert ev.heel_strikes == (pytest.approx(hs_true, abs=1e-9),) and ev.toe_offs == (pytest.approx(to_true, abs=1e-9),)
+    # farther than edge_frames (3 samples) outside: not reported
+    far = (t >= hs_true + 0.045) & (t <= to_true - 0.045)
+    assert detect_gait_events(t[far], f[far], body="calcn_r").heel_strikes == ()
+    none = detect_gait_events(t[cut], f[cut], body="calcn_r", edge_frames=0)
+    assert none.heel_strikes == () and none.toe_offs == ()
+    # mid-stance edges (flat force) are no events
+    mid = (t >= 0.5) & (t <= 0.7)
+    flat = detect_gait_events(t[mid], f[mid], body="calcn_r")
+    assert flat.heel_strikes == () and flat.toe_offs == ()
+
+
+def test_cycle_window_full_partial_and_explained_failure():
+    from physinv.analysis.gait import cycle_for_window as cycle_window
+
+    t = np.arange(0.0, 2.5, 0.001)
+    grf = np.stack([foot_force(t, FIRST_HS_S), foot_force(t, FIRST_HS_S + 0.5)], axis=1)
+    bodies = ["calcn_r", "calcn_l"]
+    c = cycle_window(t, grf, bodies, "right")
+    hs = detect_gait_events(t, grf[:, 0], body="calcn_r").heel_strikes
+    assert (c.start, c.end) == (hs[0], hs[1]) and c.side == "r" and c.toe_off is not None
+    assert cycle_window(t, grf, bodies, "left").start > c.start
+    with pytest.raises(PhysinvInputError, match=r"no full right gait cycle within .*heel strike"):
+        cycle_window(t, grf, bodies, "right", within=(hs[0] + 0.1, hs[1] + 0.1))
+    part = cycle_window(t, grf, bodies, "right", within=(hs[0] + 0.1, hs[1] + 0.1), partial=True)
+    assert (part.start, part.end) == (hs[0], hs[1])
+    with pytest.raises(PhysinvInputError, match="none of which is a right foot"):
+        cycle_window(t, grf[:, 1:], ["calcn_l"], "right")
+
+
+def test_cli_cycle_on_a_problem_file_solves_one_full_cycle(tmp_path, capsys):
+    """`physinv run PROBLEM --cycle right`: the window runs from the sample at the first right heel strike
+    to the one at the next, and the written run holds that full cycle (so the report can use % cycle)."""
+    import json
+
+    from physinv.cli import main
+    from physinv.io.results import read_result
+    from tests.report.helpers import gait_problem
+
+    p = gait_problem()
+    path = p.save(tmp_path / "gait.npz")
+    ev = events_from_grf(p.time, p.extras["grf_vertical"], ["calcn_r", "calcn_l"])["r"]
+    hs0, hs1 = ev.heel_strikes[0], ev.heel_strikes[1]
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--cycle", "right", "--phases", "phase1", "--out", str(out)]) == 0
+    assert "right gait cycle: heel strike" in capsys.readouterr().err
+    t0, t1 = json.loads((out / "summary.json").read_text())["time_range_s"]
+    dt = float(p.time[1] - p.time[0])
+    assert hs0 - dt <= t0 <= hs0 and hs1 <= t1 <= hs1 + dt
+    r = read_result(out)
+    tl = GaitTimeline.build(r.time, events_from_grf(r.time, r.extras["grf_vertical"], ["calcn_r", "calcn_l"]), "r")
+    assert tl.is_cycle and tl.cycle.start == pytest.approx(hs0, abs=1e-9)

@@ -32,6 +32,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from physinv import hints
 from physinv.errors import OpenSimUnavailableError, PhysinvInputError
 from physinv.hints import hint
 from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
@@ -72,6 +73,13 @@ EXTRA_KEYS = ("emg emg_channel_names emg_map_channel emg_map_muscle grf_vertical
 OUTPUT_KEYS = tuple(REFERENCE_KEYS) + tuple(EXTRA_KEYS)
 
 _TOL = 1e-9  # s, slack on time-range checks (grids built by floating-point sums)
+
+AUTO_RESIDUAL_FACTOR = 1.2
+"""``residuals="auto"``: each residual's optimal force is this times the peak |inverse-dynamics
+generalized force| of its dof over the grid (control bound 1), so the residuals can always carry
+the trial's own dynamic inconsistency."""
+AUTO_RESIDUAL_FLOOR = 1.0
+"""Smallest auto residual optimal force (N or N·m), for dofs with (almost) no generalized force."""
 
 
 @dataclass(frozen=True)
@@ -299,7 +307,8 @@ def opensim_version() -> str | None:
 
 
 #: request entries that change the processed model (and so the per-model cache key)
-MODEL_OPTIONS = ("model_processing", "residuals", "reserves_optimal_force", "extra_coordinate_actuators")
+MODEL_OPTIONS = ("model_processing", "residuals", "reserves_optimal_force", "extra_coordinate_actuators",
+                 "actuator_file")
 
 
 def _cache_request(cache, model_p: Path, fbp_p: Path | None, req: Mapping[str, Any]) -> dict:
@@ -307,7 +316,10 @@ def _cache_request(cache, model_p: Path, fbp_p: Path | None, req: Mapping[str, A
     root = model_cache.cache_root() if cache is True else (Path(cache).expanduser() if cache else None)
     if root is None:
         return {}
-    key, desc = model_cache.model_key(model_p, {k: req[k] for k in MODEL_OPTIONS}, opensim_version() or "?", fbp_p)
+    opts = {k: req[k] for k in MODEL_OPTIONS}
+    if req.get("actuator_file"):  # its content changes the processed model
+        opts["actuator_file_sha256"] = _sha256(Path(req["actuator_file"]))
+    key, desc = model_cache.model_key(model_p, opts, opensim_version() or "?", fbp_p)
     return dict(cache_root=str(root), cache_key=key, cache_entry=str(model_cache.entry_path(root, key)),
                 cache_desc=desc)
 
@@ -323,6 +335,7 @@ def import_trial(
     emg_side: str | None = None,
     function_based_paths: str | os.PathLike | None = None,
     time_range: tuple[float, float] | None = None,
+    cycle: str | None = None,
     grid: Sequence[float] | np.ndarray | None = None,
     sample_rate: float | None = None,
     lowpass_hz: float | None = None,
@@ -331,8 +344,9 @@ def import_trial(
     passive_fiber_forces: bool = False,
     tendon_compliance: bool = False,
     reserves_optimal_force: float = 1.0,
-    residuals: tuple[float, float, float] = (250.0, 50.0, 1.0),
+    residuals: tuple[float, float, float] | str = (250.0, 50.0, 1.0),
     extra_coordinate_actuators: Sequence | None = None,
+    actuator_file: str | os.PathLike | None = None,
     kinematics_padding: float | None = 0.5,
     ground_forces: str = "keep",
     output: str | os.PathLike | None = None,
@@ -360,6 +374,11 @@ def import_trial(
     emg_map, emg_side : channel -> muscle(s) overrides and side filter, see `physinv.io.emg.map_channels`.
     function_based_paths : FunctionBasedPathSet ``.xml`` -> ``ModOpReplacePathsWithFunctionBasedPaths``.
     time_range : (start, end) s; default the whole kinematics file.
+    cycle : ``"right"`` or ``"left"``: the time range is the first full gait cycle of that foot in the
+        kinematics (and ``time_range`` if given), heel strike to heel strike, found from the vertical
+        GRF of ``external_loads`` (20 N threshold, `physinv.analysis.gait.cycle_for_window`). When the
+        kinematics hold no full cycle, the part of the GRF's cycle they cover most is used (warned).
+        Recorded in the provenance as ``settings.cycle`` (heel strikes, window, fraction, complete).
     grid : explicit time grid (s), or ``sample_rate`` (Hz) for a uniform one from start to end
         (default 100 Hz: ``np.arange(start, end + eps, 0.01)``, as the reference export).
     lowpass_hz : low-pass the kinematics (OpenSim's ``TabOpLowPassFilter``, padded IIR) before
@@ -370,16 +389,26 @@ def import_trial(
         resample it at the smallest step.
     model_processing : ``"mocoinverse"`` = exampleMocoInverse's operators (weld mtp_r/mtp_l if present,
         residuals, rigid tendon, DeGrooteFregly2016, no passive fiber force, active force width x1.5,
-        function-based paths if given, reserves) or ``"none"`` (the model as is, plus the optional
-        paths/actuators).
+        function-based paths if given, reserves) done by `physinv.io.opensim.processing`: residuals
+        on the root joint's coordinates of any motion type (Gait2392's *Coupled* pelvis translations
+        too) and every muscle class converted (docs/model_processing.md), or ``"none"`` (the model as
+        is, plus the optional paths/actuators).
+    reserves_optimal_force : optimal force (N·m) of the unbounded reserves ``ModOpAddReserves`` puts on
+        every coordinate without an actuator.
+    residuals : ``(rotational N·m, translational N, bound)`` optimal forces of the ``residual_<dof>``
+        actuators on the root joint's coordinates (default MocoInverse's 250 N·m, 50 N, controls ±1), or
+        ``"auto"``: each sized from the trial's own inverse dynamics, `AUTO_RESIDUAL_FACTOR` × peak
+        |generalized force| on the grid (bound 1; recorded in the provenance as ``residual_actuators``).
     active_force_width_scale, passive_fiber_forces, tendon_compliance : with ``"mocoinverse"``
         processing: the width factor of the active force-length curve (MocoInverse 1.5; 1.0 = the
         curve as published), whether passive fiber forces stay in and whether tendons keep the
         model's compliance (MocoInverse: both off; compliant tendons need the solve's
         ``contraction="exact"``).
-    reserves_optimal_force, residuals : ``ModOpAddReserves(F)`` and ``ModOpAddResiduals(rot, trans, bound)``.
     extra_coordinate_actuators : CoordinateActuators added before the reserves, as
         `CoordinateActuatorSpec` or tuples ``(coordinate, optimal_force, min, max[, name])``.
+    actuator_file : OpenSim actuator set (.xml ForceSet, e.g. gait2354_CMC_Actuators.xml): its
+        CoordinateActuators are added before the reserves; point/torque actuators (CMC's pelvis
+        residuals) and actuators on residual dofs are skipped with a warning.
     kinematics_padding : assemble and spline only the kinematics within [start - pad, end + pad] s
         (long trials); None = the whole file. The shared trials' results change by < 1e-6 N·m.
     output : also write the arrays there (npz, atomically). Nothing is written on error.
@@ -427,17 +456,37 @@ def import_trial(
         raise PhysinvInputError(f"ground_forces must be one of {GROUND_FORCES}, got {ground_forces!r}")
     if lowpass_hz is not None and not (math.isfinite(float(lowpass_hz)) and float(lowpass_hz) > 0):
         raise PhysinvInputError(f"lowpass_hz must be None or > 0 Hz, got {lowpass_hz!r}")
-    if len(tuple(residuals)) != 3:
-        raise PhysinvInputError(f"residuals must be (rotational N·m, translational N, bound), got {residuals!r}")
+    auto_residuals = isinstance(residuals, str)
+    if auto_residuals and residuals != "auto":
+        raise PhysinvInputError(f"residuals must be 'auto' or (rotational N·m, translational N, bound), got {residuals!r}")
+    residuals = (1.0, 1.0, 1.0) if auto_residuals else tuple(float(x) for x in residuals)
+    if len(residuals) != 3 or not all(math.isfinite(x) and x > 0 for x in residuals):
+        raise PhysinvInputError(f"residuals must be 'auto' or (rotational N·m, translational N, bound) > 0, "
+                                f"got {residuals!r}")
     if not float(reserves_optimal_force) > 0:
         raise PhysinvInputError(f"reserves_optimal_force must be > 0, got {reserves_optimal_force!r}")
     specs = [_as_spec(x) for x in (extra_coordinate_actuators or [])]
     if assembly not in ASSEMBLY_MODES:
         raise PhysinvInputError(f"assembly must be one of {ASSEMBLY_MODES}, got {assembly!r}")
+    actuators_p = None
+    if actuator_file is not None:
+        actuators_p = _file(actuator_file, "actuator set (.xml)")
+        inputs["actuator_file"] = actuators_p
 
     # ---- kinematics: time range, grid, NaN within the window used
     kin = read_table(coords_p, allow_nonfinite=True)
     msgs += kin.warnings
+    cycle_info = None
+    if cycle is not None:
+        if grid is not None:
+            raise PhysinvInputError("give cycle or an explicit grid, not both")
+        time_range, cycle_info = _cycle_range(cycle, loads_p, kin.time, time_range,
+                                              1.0 / (100.0 if sample_rate is None else float(sample_rate)))
+        if not cycle_info["complete"]:
+            _warn(msgs, f"cycle={cycle!r}: no full {cycle_info['side']} gait cycle lies within the kinematics "
+                        f"{float(kin.time[0]):.4g}..{float(kin.time[-1]):.4g} s; solving {time_range[0]:.4g}..{time_range[1]:.4g} s, "
+                        f"{100 * cycle_info['fraction']:.0f} % of the cycle from heel strike {cycle_info['heel_strike_s']:.4g} s "
+                        f"to {cycle_info['next_heel_strike_s']:.4g} s found in the GRF")
     g = _make_grid(float(kin.time[0]), float(kin.time[-1]), time_range, grid, sample_rate, str(coords_p))
     if kinematics_padding is None:
         window = (float(kin.time[0]), float(kin.time[-1]))
@@ -514,6 +563,7 @@ def import_trial(
             ignore_tendon_compliance=not tendon_compliance,
             reserves_optimal_force=float(reserves_optimal_force),
             extra_coordinate_actuators=[s.as_request() for s in specs],
+            actuator_file=str(actuators_p) if actuators_p else None,
             lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
             kinematics_window=None if kinematics_padding is None else list(window),
             grid=[float(x) for x in g], workdir=str(wd), assembly=assembly,
@@ -530,6 +580,8 @@ def import_trial(
     info = json.loads(str(res.pop("worker_info")))
     for w in info.get("warnings", []):
         _warn(msgs, w)
+
+    residual_acts = _size_residuals(res, info.get("residuals", []), auto_residuals)
 
     # ---- defects and actuation reports
     _report_assembly(msgs, info, res, coords_p)
@@ -586,9 +638,12 @@ def import_trial(
         time_range=[float(g[0]), float(g[-1])],
         grid=dict(n=int(g.size), start=float(g[0]), end=float(g[-1]), explicit=grid is not None,
                   uniform=uniform, sample_rate=sr_out, dt=None if sr_out is None else 1.0 / sr_out),
-        settings=dict(model_processing=model_processing, residuals=list(map(float, residuals)),
+        settings=dict(model_processing=model_processing,
+                      residuals="auto" if auto_residuals else list(map(float, residuals)),
                       active_force_width_scale=float(active_force_width_scale),
                       passive_fiber_forces=bool(passive_fiber_forces), tendon_compliance=bool(tendon_compliance),
+                      residual_actuators=residual_acts, cycle=cycle_info, muscle_conversion=info.get("muscle_conversion"),
+                      actuator_file=info.get("actuator_file"),
                       reserves_optimal_force=float(reserves_optimal_force),
                       extra_coordinate_actuators=[s.as_request() for s in specs],
                       lowpass_hz=lowpass_hz, kinematics_window=list(window),
@@ -602,12 +657,61 @@ def import_trial(
                                        "(already filtered if lowpass_hz) assembled kinematics, linear "
                                        "interpolation onto the grid; coupled coordinates folded"),
         emg_muscle_map={c: mapping.get(c, []) for c in emg_names},
+        gait_cycle=None if cycle_info is None else dict(  # read by the report's gait timeline
+            side=cycle_info["side"][0], start=cycle_info["heel_strike_s"], end=cycle_info["next_heel_strike_s"],
+            toe_off=cycle_info["toe_off_s"]),
         timings_s=dict(worker=worker_s, total=_time.perf_counter() - t_start, **info.get("timings_s", {})),
         warnings=msgs,
     )
     out["provenance"] = np.array(json.dumps(prov, indent=1, default=str))
     if output is not None:
         save_bundle(output, out)
+    return out
+
+
+def _cycle_range(side: str, loads_p: Path | None, kin_time: np.ndarray, time_range, dt: float
+                 ) -> tuple[tuple[float, float], dict]:
+    """(time range, record) of the first full gait cycle of ``side`` inside the kinematics (and time_range).
+
+    The range starts at the heel strike and ends one grid step ``dt`` (s) past the next one when the
+    kinematics allow, so the grid's last sample is at or after it: the cycle's closing heel strike
+    is then inside the imported GRF and gait-event detection sees it."""
+    from physinv.analysis.gait import DEFAULT_THRESHOLD_N, cycle_for_window
+
+    if str(side).lower() not in ("right", "left", "r", "l"):
+        raise PhysinvInputError(f"cycle must be 'right' or 'left', got {side!r}")
+    if loads_p is None:
+        raise PhysinvInputError("cycle: the gait cycle is found from the ground reaction forces; give external_loads")
+    lo, hi = float(kin_time[0]), float(kin_time[-1])
+    if time_range is not None:
+        lo, hi = max(lo, float(time_range[0])), min(hi, float(time_range[1]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysinvDataWarning)  # reported once, when the GRF is resampled below
+        gtab, bodies, gv = vertical_grf(loads_p)
+    c = cycle_for_window(gtab.time, gv, bodies, str(side), within=(lo, hi), partial=True)
+    start, end = max(c.start, lo), min(c.end, hi)
+    if end == c.end:
+        end = min(hi, c.end + dt * (1 - 1e-6))
+    rec = dict(side={"r": "right", "l": "left"}.get(c.side, c.side), heel_strike_s=c.start, next_heel_strike_s=c.end,
+               toe_off_s=c.toe_off, threshold_N=DEFAULT_THRESHOLD_N, grf_file=str(loads_p), window_s=[start, end],
+               fraction=min(1.0, (end - start) / c.duration), complete=bool(start == c.start and end >= c.end))
+    return (start, end), rec
+def _size_residuals(res: dict, residuals: Sequence[dict], auto: bool) -> list[dict]:
+    """The residual actuators as used: ``auto`` sets each one's optimal force (in ``res``) to
+    `AUTO_RESIDUAL_FACTOR` × the peak |tau_id| of its dof. Returns [{name, coordinate, kind,
+    optimal_force, peak_tau_id}] (N or N·m)."""
+    names, coords = res["act_names"].tolist(), res["coord_names"].tolist()
+    out = []
+    for r in residuals:
+        if r["name"] not in names or r["coordinate"] not in coords:
+            continue
+        k, j = names.index(r["name"]), coords.index(r["coordinate"])
+        peak = float(np.max(np.abs(res["tau_id"][:, j])))
+        if auto:
+            res["act_optimal_force"][k] = max(AUTO_RESIDUAL_FACTOR * peak, AUTO_RESIDUAL_FLOOR)
+        out.append(dict(name=r["name"], coordinate=r["coordinate"], kind=r["kind"],
+                        motion_type=r.get("motion_type"), optimal_force=float(res["act_optimal_force"][k]),
+                        peak_tau_id=peak))
     return out
 
 
@@ -657,10 +761,11 @@ def _report_actuation(msgs: list[str], res: dict, root_coordinates: Sequence[str
         res_k = [k for k, c in enumerate(acoord) if c == n and areserve[k]]
         have = (f"only a reserve actuator of {float(aforce[res_k[0]]):g} {unit}, which would then dominate the "
                 "objective" if res_k else "no actuator, so the problem is infeasible there")
-        fix = ("It is a root (ground) dof: add residual actuators ("
-               + hint(python="model_processing='mocoinverse' adds them, see residuals=",
-                      cli="--model-processing mocoinverse adds them") + ")." if n in root_coordinates else
-               "Add a torque actuator, e.g. " + hint(python=f"extra_coordinate_actuators=[({n!r}, 100.0, -1.0, 1.0)]",
-                                                     cli=f"--coordinate-actuator {n}:100:-1:1") + ".")
+        if n in root_coordinates:
+            proc = "--model-processing mocoinverse" if hints.syntax() == "cli" else "model_processing='mocoinverse'"
+            fix = f"It is a root (ground) dof: it needs residual actuators ({proc} adds them; {hints.residuals()})."
+        else:
+            fix = (f"Add a torque actuator, e.g. {hints.coordinate_actuator(n, 100.0)}, or the CoordinateActuators "
+                   f"of an actuator set ({hints.actuator_file()}).")
         _warn(msgs, depth=1, msg=f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
                                  f"{have}. {fix}")

@@ -11,9 +11,11 @@ Besides opensim it uses only the standard library, numpy and its numpy-only help
 
 The processing reproduces ``shared/reference/scripts/export_bundle.py`` (OpenSim 4.6):
 
-1. model: ``ModelProcessor`` with the MocoInverse operators (or none), optional function-based
-   paths, optional extra ``CoordinateActuator``s added before ``ModOpAddReserves``; or, when the
-   request names an existing per-model cache entry, that processed model (`cache`);
+1. model: `physinv.io.opensim.processing` (MocoInverse's operators without their restrictions:
+   residuals on the root joint's coordinates of any motion type, every Hill-type muscle class
+   converted to DeGrooteFregly2016), or the model as is; optional function-based paths, extra
+   ``CoordinateActuator`` s and an actuator file added before ``ModOpAddReserves``;
+   or, when the request names an existing per-model cache entry, that processed model (`cache`);
 2. kinematics: ``TableProcessor(...).processAndConvertToRadians(model)`` (optional
    ``TabOpLowPassFilter``), then dependent (coupled) coordinates recomputed from the independent
    ones: from the coupler functions, or with OpenSim's assembler row by row (`constraints`;
@@ -43,6 +45,7 @@ from physinv.io.opensim import cache, paths, polynomial_paths, progress
 from physinv.io.opensim.constraints import assemble_rows
 from physinv.io.opensim.constraints import coord_of_label as _coord_of_label
 from physinv.io.opensim.constraints import table_to_numpy as _table_to_numpy
+from physinv.io.opensim import processing
 
 PARAMS = ["max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal",
           "max_contraction_velocity", "activation_time_constant", "deactivation_time_constant",
@@ -76,56 +79,12 @@ def _atomic_json(path: str, obj: dict) -> None:
     os.replace(tmp, path)
 
 
-def _build_model(osim, req, info):
-    """The processed model, as in export_bundle.py build() (external loads NOT added)."""
-    path = req["model"]
-    processing = req["model_processing"]
-    base = osim.Model(path)
-    joints = {base.getJointSet().get(i).getName() for i in range(base.getJointSet().getSize())}
-    mp = osim.ModelProcessor(path)
-    if processing == "mocoinverse":
-        weld = [j for j in ("mtp_r", "mtp_l") if j in joints]
-        if weld:
-            v = osim.StdVectorString()
-            for j in weld:
-                v.append(j)
-            mp.append(osim.ModOpReplaceJointsWithWelds(v))
-        info["welded_joints"] = weld
-        r = req["residuals"]
-        mp.append(osim.ModOpAddResiduals(float(r[0]), float(r[1]), float(r[2])))
-        if req.get("ignore_tendon_compliance", True):
-            mp.append(osim.ModOpIgnoreTendonCompliance())
-        mp.append(osim.ModOpReplaceMusclesWithDeGrooteFregly2016())
-        if req.get("ignore_passive_fiber_force", True):
-            mp.append(osim.ModOpIgnorePassiveFiberForcesDGF())
-        mp.append(osim.ModOpScaleActiveFiberForceCurveWidthDGF(float(req.get("active_force_width_scale", 1.5))))
-    elif processing != "none":
-        raise WorkerInputError(f"model_processing must be 'mocoinverse' or 'none', got {processing!r}")
-    if req.get("function_based_paths"):
-        mp.append(osim.ModOpReplacePathsWithFunctionBasedPaths(req["function_based_paths"]))
-    extras = req.get("extra_coordinate_actuators") or []
-    reserves = processing == "mocoinverse"
-    if extras:
-        m0 = mp.process()
-        m0.initSystem()
-        cset = m0.getCoordinateSet()
-        for e in extras:
-            if not cset.contains(e["coordinate"]):
-                names = [cset.get(i).getName() for i in range(cset.getSize())]
-                raise WorkerInputError(
-                    f"extra_coordinate_actuators: coordinate {e['coordinate']!r} is not in model {path} "
-                    f"(coordinates: {names})")
-            ca = osim.CoordinateActuator(e["coordinate"])
-            ca.setName(e["name"])
-            ca.setOptimalForce(float(e["optimal_force"]))
-            ca.setMinControl(float(e["min_control"]))
-            ca.setMaxControl(float(e["max_control"]))
-            m0.addForce(ca)
-        m0.finalizeConnections()
-        mp = osim.ModelProcessor(m0)
-    if reserves:
-        mp.append(osim.ModOpAddReserves(float(req["reserves_optimal_force"])))
-    return mp.process()
+def _build_model(osim, req, info, warns):
+    """The processed model (external loads NOT added): `physinv.io.opensim.processing.build_model`."""
+    try:
+        return processing.build_model(osim, req, info, warns)
+    except processing.ProcessingError as e:
+        raise WorkerInputError(str(e)) from None
 
 
 def _uniform(osim, kin, where: str, warns: list):
@@ -172,7 +131,9 @@ def _model_for_request(osim, req, info, timings):
         info.update(meta.get("build_info", {}))
         info["cache"] = dict(status="hit", entry=entry)
     else:
-        model = _build_model(osim, req, info)
+        pw: list = []
+        model = _build_model(osim, req, info, pw)
+        info["processing_warnings"] = pw  # replayed on a cache hit (build_info)
         info["cache"] = dict(status="miss" if entry else "off", entry=entry)
     state = model.initSystem()
     timings["build_model"] = time.perf_counter() - tic
@@ -199,6 +160,7 @@ def run(req: dict) -> dict:
     timings, info, warns = {}, {}, []
     progress.emit("model")
     model, state, meta = _model_for_request(osim, req, info, timings)
+    warns += info.get("processing_warnings", [])
     grid = np.asarray(req["grid"], dtype=float)
     NT = grid.size
 
@@ -253,8 +215,7 @@ def run(req: dict) -> dict:
     Q, QD, QDD = _splined(osim, all_paths, tk, qk, grid)
     free = [j for j, c in enumerate(coords_all) if not c.isConstrained(state) and not c.get_locked()]
     coord_names = [all_names[j] for j in free]
-    mtype = {j: ("rotational" if coords_all[j].getMotionType() == 1 else "translational")
-             for j in range(len(coords_all))}
+    mtype = {j: processing.coordinate_kind(osim, model, state, coords_all[j]) for j in range(len(coords_all))}
     coord_types = [mtype[j] for j in free]
     timings["splines"] = time.perf_counter() - tic
 
@@ -276,7 +237,9 @@ def run(req: dict) -> dict:
             gmodel = osim.Model(req["model"])
             geometric = (gmodel, gmodel.initSystem())
         meta = dict(paths.analyse_paths(osim, model, state, coords_all, free, model_couplers, poses, geometric),
-                    build_info={k: info[k] for k in ("welded_joints",) if k in info}, key=req.get("cache_desc"),
+                    build_info={**{k: info[k] for k in ("welded_joints", "residuals", "muscle_conversion", "actuator_file")
+                                   if k in info}, "processing_warnings": list(info.get("processing_warnings", []))},
+                    key=req.get("cache_desc"),
                     created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
         timings["analyse_paths"] = time.perf_counter() - tic
         if req.get("cache_entry"):
@@ -383,7 +346,7 @@ def run(req: dict) -> dict:
             continue
         acts.append(dict(name=ca.getName(), coordinate=ca.get_coordinate(), optimal_force=ca.getOptimalForce(),
                          min_control=ca.getMinControl(), max_control=ca.getMaxControl(),
-                         is_reserve=bool(re.match(r".*reserve_.*", "/forceset/" + ca.getName()))))
+                         is_reserve=bool(re.search(r"(^|_)reserve(_|$)", ca.getName()))))
 
     # ---------------- inverse dynamics (InverseDynamicsTool, actuators excluded)
     progress.emit("inverse dynamics")
@@ -702,7 +665,7 @@ def run_joint_reactions(req: dict) -> dict:
     wd = req["workdir"]
     tic = time.perf_counter()
     geo_req = dict(req, function_based_paths=None)
-    model = _build_model(osim, geo_req, info)
+    model = _build_model(osim, geo_req, info, warns)
     added = _add_missing_actuators(osim, model, req.get("additional_actuators") or [], req["model"])
     state = model.initSystem()
     timings["build_model"] = time.perf_counter() - tic
@@ -859,7 +822,7 @@ def run_joint_reactions(req: dict) -> dict:
     for k, m in enumerate(methods):
         arrays[f"check_geometry__{k}"] = resid[m["name"]]
     if req.get("function_based_paths"):
-        fbp_model = _build_model(osim, req, {})
+        fbp_model = _build_model(osim, req, {}, [])
         _add_missing_actuators(osim, fbp_model, req.get("additional_actuators") or [], req["model"])
         fbp_model, fbp_state = _with_external_loads(osim, fbp_model, req.get("external_loads"))
         _, resid_f = _generalized_residuals(osim, fbp_model, fbp_state, coords_all=[

@@ -1,0 +1,47 @@
+"""The issue's one-command example on the shared Gait2354 trial: `physinv run --model … --cycle right
+--report --out DIR` either ends optimal, or explains its infeasibility on the console naming the lumbar
+dofs and the CLI fix — and the same command with the fixes the console printed ends optimal."""
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+
+from physinv.cli import main
+from tests.conftest import requires_opensim, shared_path
+
+pytestmark = [pytest.mark.opensim, pytest.mark.slow, pytest.mark.shared, requires_opensim]
+
+
+def suggested_options(console: str) -> list[str]:
+    """The CLI options of the console's fixes: the first --residuals, every --coordinate-actuator."""
+    fixes = console.split("to fix, try:", 1)[1]
+    res = re.search(r"--residuals (\S+?),? ", fixes)
+    out = ["--residuals", res.group(1)] if res else []
+    for spec in re.findall(r"--coordinate-actuator (\S+)", fixes):
+        out += ["--coordinate-actuator", spec]
+    return out
+
+
+def test_gait2354_cycle_report_then_the_printed_fix(tmp_path, capsys):
+    d = shared_path("data", "opensim", "gait2354")
+    cmd = ["run", "--model", str(d / "subject01_simbody.osim"), "--coordinates", str(d / "subject01_walk1_ik.mot"),
+           "--external-loads", str(d / "subject01_walk1_grf.xml"), "--cycle", "right", "--report"]
+    rc = main([*cmd, "--out", str(tmp_path / "first")])
+    first = capsys.readouterr().out
+    assert (tmp_path / "first" / "report.html").is_file()
+    if rc == 0:
+        return  # optimal at once: nothing to explain
+    assert rc == 2
+    for dof in ("lumbar_extension", "lumbar_bending", "lumbar_rotation"):
+        assert re.search(rf"^\s+{dof} \(trunk block\)", first, flags=re.M), dof
+        assert f"--coordinate-actuator {dof}:" in first
+    fix = suggested_options(first)
+    assert "--coordinate-actuator" in fix
+    rc = main([*cmd, *fix, "--out", str(tmp_path / "fixed")])
+    second = capsys.readouterr().out
+    s = json.loads((tmp_path / "fixed" / "summary.json").read_text())
+    assert rc == 0 and s["status"] == "optimal", second
+    assert "cannot meet" not in second and "reserve actuators dominate" not in second
+    assert (tmp_path / "fixed" / "report.html").is_file()
