@@ -43,6 +43,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from physinv.errors import PhysinvInputError
+from physinv.hints import hint
 
 __all__ = ["GaitEvents", "GaitCycle", "GaitTimeline", "detect_gait_events", "events_from_grf", "side_of",
            "gait_cycles", "find_gait_cycle", "cycle_window", "cycle_for_window", "DEFAULT_THRESHOLD_N", "DEFAULT_HYSTERESIS_N",
@@ -267,7 +268,8 @@ def cycle_for_window(time: np.ndarray, grf_vertical: np.ndarray, body_names: Seq
     raise PhysinvInputError(
         f"no full {name} gait cycle{span}: the {name} vertical GRF ({', '.join(bodies)}) crosses {threshold_n:g} N "
         f"upwards (heel strike) at {[round(x, 4) for x in sorted(events[key].heel_strikes)]} s; a cycle needs two "
-        "heel strikes of that foot on the force plates. Give the time range yourself (--t0/--t1) or try the other side.")
+        "heel strikes of that foot on the force plates. Give the time range yourself ("
+        + hint(python="time_range=(t0, t1)", cli="--t0/--t1") + ") or try the other side.")
 
 
 def cycle_window(cycle: GaitCycle, time: np.ndarray) -> tuple[float, float]:
