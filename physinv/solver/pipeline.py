@@ -74,7 +74,7 @@ def _phase1(blk: PreparedBlock, sols: dict, reports: dict) -> tuple[Any, list[di
         ph1.report.details["elastic_max_slack_Nm"] = hot.report.details.get("elastic_max_slack_Nm")
         hot.report.phase = "elastic"
         reports["elastic"] = hot.report  # written as the result when the strict phases fail
-        sols["elastic"] = {"a": hot.a, "u": hot.u, "c": hot.c, "F": tr.force(hot.a).ravel()}
+        sols["elastic"] = {"a": hot.a, "u": hot.u, "c": hot.c, "F": tr.force(hot.a).ravel(), "s": hot.s}
     return hot, [r.to_dict() for r in runs], infeasible
 
 
