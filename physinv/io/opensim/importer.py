@@ -308,7 +308,7 @@ def opensim_version() -> str | None:
 
 #: request entries that change the processed model (and so the per-model cache key)
 MODEL_OPTIONS = ("model_processing", "residuals", "reserves_optimal_force", "extra_coordinate_actuators",
-                 "actuator_file")
+                 "actuator_file", "active_force_width_scale", "ignore_passive_fiber_force", "ignore_tendon_compliance")
 
 
 def _cache_request(cache, model_p: Path, fbp_p: Path | None, req: Mapping[str, Any]) -> dict:
