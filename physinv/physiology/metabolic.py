@@ -8,8 +8,10 @@ Two phenomenological models, with OpenSim 4.6's conventions and default constant
   and lengthening heat ``S A 0.3 α_ST ṽ`` (ṽ = fiber velocity in optimal lengths per second,
   α_ST = 100/v_max,ST, α_FT = 153/v_max,FT, v_max,ST = v_max/2.5), positive contractile work only,
   aerobic factor S = 1.5, A = u if u > a else (u + a)/2. ``version=2003`` uses Umberger et al.
-  2003's lengthening heat (4 α_ST ṽ instead of 0.3 α_ST ṽ) and counts negative work, the total
-  of each muscle floored at 0.
+  2003's lengthening heat (4 α_ST ṽ instead of 0.3 α_ST ṽ) and counts negative work, the
+  shortening heat raised where needed so that each muscle's total stays ≥ 0 (OpenSim's
+  ``include_negative_mechanical_work`` and ``forbid_negative_total_power``); ``recruitment=True``
+  is OpenSim's ``use_Bhargava_recruitment_model`` (OpenSim's default probe = 2003 + recruitment).
 * ``"bhargava"`` -- Bhargava et al. (2004), Moco's ``Bhargava2004SmoothedMuscleMetabolics``:
   activation heat ``m (40 r sin(πu/2) + 133 (1−r)(1−cos(πu/2)))``, maintenance heat with
   OpenSim's piecewise-linear fiber-length dependence, shortening heat ``0.25 F_fiber (−v)`` when
@@ -185,12 +187,14 @@ def _piecewise_linear(m: Any, x: Any, xs: tuple, ys: tuple) -> Any:
 
 def metabolic_rate(model: Model, u: Any, a: Any, fiber: FiberData, params: MetabolicParameters, *,
                    smoothing: Smoothing | None = Smoothing(), minimum_heat_rate: bool = True,
-                   version: int = 2010, aerobic_factor: float = 1.5) -> MetabolicRate:
+                   version: int = 2010, recruitment: bool = False, aerobic_factor: float = 1.5) -> MetabolicRate:
     """Metabolic power (W) of every sample and muscle; see the module docstring.
 
     ``u``, ``a``: excitations and activations ``(K, J)`` (numpy or CasADi, same shape); values
     outside [0, 1] are evaluated as given (the models are meant for [0, 1]; see
-    ``physinv.analysis.metabolics`` for flagging). ``version`` (Umberger only): 2010 or 2003.
+    ``physinv.analysis.metabolics`` for flagging). Umberger only: ``version`` 2010 or 2003;
+    ``recruitment`` replaces the fixed slow-twitch ratio by Bhargava's excitation-dependent one (as
+    OpenSim's probe does by default, ``use_Bhargava_recruitment_model``).
     """
     if model not in MODELS:
         raise PhysinvInputError(f"metabolic model must be one of {MODELS}, got {model!r}")
@@ -216,6 +220,9 @@ def metabolic_rate(model: Model, u: Any, a: Any, fiber: FiberData, params: Metab
     if model == "umberger":
         vn = v / lopt  # optimal lengths per second (Umberger's normalization)
         A = 0.5 * (u + a) + 0.5 * ramp_a(u - a)
+        if recruitment:  # Bhargava's recruitment: r·sin/(r·sin + (1−r)(1−cos)) = r/(r + (1−r) tan(πu/4))
+            x = 0.25 * math.pi * u
+            r = r * m.cos(x) / (r * m.cos(x) + (1.0 - r) * m.sin(x))
         h_am = 128.0 * (1.0 - r) + 25.0
         longer = m.if_else(nfl > 1.0, 1.0 + 0.0 * nfl, 0.0 * nfl)
         am = aerobic_factor * _pow06(m, A, sm.epsilon if sm else None) * h_am * (1.0 - longer * 0.6 * (1.0 - fl))
@@ -226,16 +233,16 @@ def metabolic_rate(model: Model, u: Any, a: Any, fiber: FiberData, params: Metab
         conc = aerobic_factor * A * A * (slow * r + alpha_ft * sh * (1.0 - r))
         ecc = aerobic_factor * A * ((4.0 if version == 2003 else 0.3) * alpha_st) * ramp_v(vn)
         short = (conc + ecc) * (1.0 + longer * (fl - 1.0))
-        if version == 2003:
+        if version == 2003:  # negative work counted; the shortening heat is raised so the total stays >= 0
             work = -f_act * v / mass
+            e0 = am + short + work
+            short = short + (ramp_p(e0) - e0)
         else:
             work = f_act * ramp_v(-vn) * lopt / mass
         heat = am + short
         if minimum_heat_rate:
             heat = MIN_HEAT_RATE + ramp_p(heat - MIN_HEAT_RATE)
         total = heat + work
-        if version == 2003:  # negative work counted: the muscle's total power is floored at 0
-            total = ramp_p(total)
         return MetabolicRate(total * mass, am * mass, short * mass, work * mass)
     # Bhargava et al. 2004 (W directly).
     half_pi = 0.5 * math.pi

@@ -40,39 +40,42 @@ def data():
     return fd, mp, u, a
 
 
-@pytest.mark.parametrize("model", MODELS)
+VARIANTS = [("bhargava", {}), ("umberger", {}), ("umberger", dict(version=2003, recruitment=True))]
+
+
+@pytest.mark.parametrize("model,kw", VARIANTS)
 @pytest.mark.parametrize("smooth", [True, False])
 @pytest.mark.parametrize("minimum", [True, False])
-def test_numpy_equals_casadi(data, model, smooth, minimum):
+def test_numpy_equals_casadi(data, model, kw, smooth, minimum):
     fd, mp, u, a = data
     sm = Smoothing() if smooth else None
-    num = metabolic_rate(model, u, a, fd, mp, smoothing=sm, minimum_heat_rate=minimum)
+    num = metabolic_rate(model, u, a, fd, mp, smoothing=sm, minimum_heat_rate=minimum, **kw)
     U, A = ca.SX.sym("u", K, J), ca.SX.sym("a", K, J)
-    sym = metabolic_rate(model, U, A, fd, mp, smoothing=sm, minimum_heat_rate=minimum)
+    sym = metabolic_rate(model, U, A, fd, mp, smoothing=sm, minimum_heat_rate=minimum, **kw)
     f = ca.Function("f", [U, A], [sym.total, sym.activation_maintenance, sym.shortening, sym.work])
     for got, want in zip(f(u, a), (num.total, num.activation_maintenance, num.shortening, num.work)):
         np.testing.assert_allclose(np.asarray(got), want, rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("model", MODELS)
+@pytest.mark.parametrize("model,kw", VARIANTS)
 @pytest.mark.parametrize("smooth", [True, False])
-def test_nonnegative_and_zero_at_rest(data, model, smooth):
+def test_nonnegative_and_zero_at_rest(data, model, kw, smooth):
     fd, mp, u, a = data
     sm = Smoothing() if smooth else None
-    r = metabolic_rate(model, u, a, fd, mp, smoothing=sm, minimum_heat_rate=False)
+    r = metabolic_rate(model, u, a, fd, mp, smoothing=sm, minimum_heat_rate=False, **kw)
     assert np.all(r.total >= -1e-9)
     # Active muscles spend energy; Bhargava counts negative work, so a lengthening muscle may reach the floor 0.
     spends = r.total > 0
-    assert spends.all() if model == "umberger" else spends[fd.velocity <= 0].all()
+    assert spends.all() if not (model == "bhargava" or kw) else spends[fd.velocity <= 0].all()
     rest = fiber_data(PARAMS, fd.norm_length * 0 + PARAMS.tendon_slack_length + PARAMS.optimal_fiber_length, np.zeros((K, J)))
-    z = metabolic_rate(model, np.zeros((K, J)), np.zeros((K, J)), rest, mp, smoothing=sm, minimum_heat_rate=False)
+    z = metabolic_rate(model, np.zeros((K, J)), np.zeros((K, J)), rest, mp, smoothing=sm, minimum_heat_rate=False, **kw)
     assert np.max(np.abs(z.total)) < 1e-12
     # With OpenSim's minimum heat rate an idle muscle costs exactly 1 W/kg.
-    zmin = metabolic_rate(model, np.zeros((K, J)), np.zeros((K, J)), rest, mp, smoothing=sm, minimum_heat_rate=True)
+    zmin = metabolic_rate(model, np.zeros((K, J)), np.zeros((K, J)), rest, mp, smoothing=sm, minimum_heat_rate=True, **kw)
     np.testing.assert_allclose(zmin.total, np.broadcast_to(mp.mass, (K, J)), rtol=1e-12)
     # More excitation at rest length and zero speed costs more.
-    lo = metabolic_rate(model, np.full((K, J), 0.2), np.full((K, J), 0.2), rest, mp, smoothing=sm)
-    hi = metabolic_rate(model, np.full((K, J), 0.6), np.full((K, J), 0.6), rest, mp, smoothing=sm)
+    lo = metabolic_rate(model, np.full((K, J), 0.2), np.full((K, J), 0.2), rest, mp, smoothing=sm, **kw)
+    hi = metabolic_rate(model, np.full((K, J), 0.6), np.full((K, J), 0.6), rest, mp, smoothing=sm, **kw)
     assert np.all(hi.total > lo.total)
 
 

@@ -886,9 +886,13 @@ def main(argv: list[str]) -> int:
                 arrays = run_inverse_kinematics(osim, req)
             except ValueError as e:
                 raise WorkerInputError(str(e)) from None
+        elif kind == "metabolics":
+            from physinv.io.opensim.metabolics_worker import run_metabolics
+
+            arrays = run_metabolics(req, _build_model, WorkerInputError)
         else:
-            raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import', 'joint_reactions' or "
-                                   "'inverse_kinematics')")
+            raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import', 'joint_reactions', "
+                                   "'inverse_kinematics' or 'metabolics')")
         _atomic_savez(req["output"], arrays)
         _atomic_json(status, {"ok": True, "output": req["output"]})
         return 0
