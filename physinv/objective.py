@@ -14,6 +14,10 @@ Terms (each summed over samples with quadrature weights q_k and over muscles/act
 * ``actuator``: Σ w_c q_k c_ki² over actuator controls (reserves, residuals, coordinate actuators);
   reserves can get their own weight.
 * ``emg``: Σ w_e q_k (u_kj − s·EMG_kc)² over EMG-mapped muscles, scale s fixed (EMG is max-normalized).
+* ``metabolic``: w_m · ∫ Σ_j Ė_j dt, the muscles' metabolic energy in J (trapezoidal rule; Ė from
+  ``physinv.physiology.metabolic``, smoothed; model ``metabolic_model``: "umberger" = Umberger
+  2010, "umberger2003" = OpenSim's default Umberger probe (2003 + Bhargava recruitment),
+  "bhargava" = Bhargava 2004). Rigid tendons only (the fiber state comes from the kinematics).
 
 The MocoInverse-compatible cost (:meth:`Objective.mocoinverse`) is ∫ Σ u² over all controls
 (muscle excitations and actuator controls, each actuator's control = its force / optimal force),
@@ -30,10 +34,17 @@ from typing import Any, Callable, Literal
 import numpy as np
 
 from physinv.errors import PhysinvInputError
+from physinv.physiology.metabolic import FiberData, MetabolicParameters, fiber_data, metabolic_rate
 from physinv.problem import Problem
 
 Quadrature = Literal["sum", "trapezoidal", "simpson"]
 ForceScale = Literal["max_isometric_force", "volume", "one"]
+METABOLIC_MODELS: dict[str, dict[str, Any]] = {
+    "umberger": dict(model="umberger", version=2010, recruitment=False),
+    "umberger2003": dict(model="umberger", version=2003, recruitment=True),
+    "bhargava": dict(model="bhargava"),
+}
+"""Metabolic models of the ``metabolic`` term (keyword arguments of ``metabolic_rate``)."""
 
 
 @dataclass(frozen=True)
@@ -50,9 +61,11 @@ class Objective:
     emg_tracking: float = 0.0
     emg_scale: float = 1.0
     quadrature: Quadrature = "sum"
+    metabolic: float = 0.0
+    metabolic_model: str = "umberger"
 
     def __post_init__(self) -> None:
-        for name in ("force", "excitation", "activation", "actuator", "emg_tracking"):
+        for name in ("force", "excitation", "activation", "actuator", "emg_tracking", "metabolic"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise PhysinvInputError(f"objective weight {name} must be >= 0, got {v}")
@@ -68,8 +81,11 @@ class Objective:
             raise PhysinvInputError(f"quadrature must be 'sum', 'trapezoidal' or 'simpson', got {self.quadrature!r}")
         if not (np.isfinite(self.emg_scale) and self.emg_scale > 0):
             raise PhysinvInputError(f"emg_scale must be positive, got {self.emg_scale}")
-        if self.force + self.excitation + self.activation == 0:
-            raise PhysinvInputError("the objective has no muscle term: give force, excitation or activation a weight > 0")
+        if self.metabolic_model not in METABOLIC_MODELS:
+            raise PhysinvInputError(f"metabolic_model must be one of {sorted(METABOLIC_MODELS)}, got {self.metabolic_model!r}")
+        if self.force + self.excitation + self.activation + self.metabolic == 0:
+            raise PhysinvInputError("the objective has no muscle term: give force, excitation, activation or metabolic "
+                                    "a weight > 0")
 
     @staticmethod
     def mocoinverse() -> "Objective":
@@ -78,7 +94,14 @@ class Objective:
 
     @staticmethod
     def preset(name: str) -> "Objective":
-        """Named objectives for the CLI: stress2, stress3, excitation, activation, mocoinverse."""
+        """Named objectives for the CLI: stress2, stress3, excitation, activation, mocoinverse,
+        metabolic[:umberger|umberger2003|bhargava] (metabolic energy alone, in J)."""
+        if name == "metabolic" or name.startswith("metabolic:"):
+            model = name.partition(":")[2] or "umberger"
+            if model not in METABOLIC_MODELS:
+                raise PhysinvInputError(f"unknown metabolic model {model!r} in objective {name!r}; choose one of "
+                                        f"{sorted(METABOLIC_MODELS)}")
+            return Objective(force=0.0, metabolic=1.0, metabolic_model=model)
         presets = {
             "stress2": Objective(),
             "stress3": Objective(force_power=3),
@@ -87,7 +110,8 @@ class Objective:
             "mocoinverse": Objective.mocoinverse(),
         }
         if name not in presets:
-            raise PhysinvInputError(f"unknown objective {name!r}; choose one of {sorted(presets)}")
+            raise PhysinvInputError(f"unknown objective {name!r}; choose one of {sorted(presets)} or "
+                                    "metabolic[:umberger|umberger2003|bhargava]")
         return presets[name]
 
     def to_dict(self) -> dict[str, Any]:
@@ -118,6 +142,33 @@ def force_scale(objective: Objective, problem: Problem) -> np.ndarray:
     return np.ones(problem.n_muscles)
 
 
+@dataclass(frozen=True, eq=False)
+class MetabolicTerm:
+    """What the ``metabolic`` term needs on one block: model, fiber state [K, J], muscle parameters."""
+
+    name: str
+    fiber: FiberData
+    params: MetabolicParameters
+
+    @staticmethod
+    def of(problem: Problem, model: str = "umberger") -> "MetabolicTerm":
+        """The term for ``problem``'s muscles (OpenSim's default mass and 50 % slow-twitch fibers)."""
+        if model not in METABOLIC_MODELS:
+            raise PhysinvInputError(f"metabolic model must be one of {sorted(METABOLIC_MODELS)}, got {model!r}")
+        return MetabolicTerm(model, fiber_data(problem.muscles, problem.lmt, problem.vmt),
+                             MetabolicParameters.from_muscles(problem.muscles))
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """Keyword arguments of ``metabolic_rate`` for this model."""
+        return dict(METABOLIC_MODELS[self.name])
+
+    def rate(self, u: Any, a: Any, **kw: Any) -> Any:
+        """[K, J] metabolic power (W) at excitations/activations [K, J] (numpy or CasADi)."""
+        opts = self.options
+        return metabolic_rate(opts.pop("model"), u, a, self.fiber, self.params, **opts, **kw).total
+
+
 @dataclass(frozen=True)
 class ObjectiveData:
     """Weight arrays for one block (flat, sample-major: index k*J + j or k*A + i)."""
@@ -131,6 +182,8 @@ class ObjectiveData:
     emg_index: np.ndarray  # [K*P] flat index into u of each tracked (sample, muscle)
     emg_target: np.ndarray  # [K*P] s·EMG
     force_scale: np.ndarray  # [J] C, so that the force term uses F/C
+    metabolic_weight: np.ndarray | None = None  # [K*J] w_m × trapezoidal weights (s)
+    metabolic: MetabolicTerm | None = None
 
 
 def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
@@ -153,6 +206,10 @@ def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
         emg_index = (np.arange(K)[:, None] * J + mus[None, :]).ravel()
         emg_target = (objective.emg_scale * problem.emg.data[:, cols]).ravel()
         emg_weight = np.repeat(q, P) * objective.emg_tracking
+    met_w, met = None, None
+    if objective.metabolic > 0:
+        met = MetabolicTerm.of(problem, objective.metabolic_model)
+        met_w = np.repeat(quadrature_weights("trapezoidal", K, problem.sample_period), J) * objective.metabolic
     return ObjectiveData(
         force_weight=kj(objective.force),
         force_power=objective.force_power,
@@ -163,6 +220,8 @@ def objective_data(objective: Objective, problem: Problem) -> ObjectiveData:
         emg_index=emg_index,
         emg_target=emg_target,
         force_scale=force_scale(objective, problem),
+        metabolic_weight=met_w,
+        metabolic=met,
     )
 
 
@@ -179,11 +238,12 @@ WeightedSum = Callable[[np.ndarray, Any, int], Any]
 
 
 def objective_terms(data: ObjectiveData, *, force_normalized: Any, activation: Any, excitation: Any,
-                    actuator: Any, emg_residual: Any, wsum: WeightedSum) -> dict[str, Any]:
+                    actuator: Any, emg_residual: Any, wsum: WeightedSum, metabolic_rate: Any = None) -> dict[str, Any]:
     """The cost terms (name -> expression) from flat decision quantities in any language.
 
-    ``force_normalized`` = F/C, ``emg_residual`` = u[emg_index] − emg_target (or None).
-    ``wsum(weights, x, power)`` = Σ weights · x**power in the caller's language.
+    ``force_normalized`` = F/C, ``emg_residual`` = u[emg_index] − emg_target (or None),
+    ``metabolic_rate`` = flat [K*J] metabolic power (W; exact, or Phase I's convex surrogate).
+    ``wsum(weights, x, power)`` = Σ weights · x**power in the caller's language (power 1: Σ weights · x).
     """
     terms: dict[str, Any] = {}
     if data.force_weight is not None:
@@ -196,9 +256,13 @@ def objective_terms(data: ObjectiveData, *, force_normalized: Any, activation: A
         terms["actuator"] = wsum(data.actuator_weight, actuator, 2)
     if data.emg_weight is not None and emg_residual is not None:
         terms["emg"] = wsum(data.emg_weight, emg_residual, 2)
+    if data.metabolic_weight is not None:
+        if metabolic_rate is None:
+            raise PhysinvInputError("this program cannot evaluate the metabolic term (no metabolic rate given)")
+        terms["metabolic"] = wsum(data.metabolic_weight, metabolic_rate, 1)
     return terms
 
 
 def numpy_wsum(w: np.ndarray, x: np.ndarray, p: int) -> float:
-    """Σ w·|x|^p with numpy."""
-    return float(np.sum(w * np.abs(x) ** p))
+    """Σ w·|x|^p with numpy (p = 1: Σ w·x, signed)."""
+    return float(np.sum(w * np.asarray(x))) if p == 1 else float(np.sum(w * np.abs(x) ** p))

@@ -138,11 +138,14 @@ def fiber_data(params: MuscleParameters, lmt: np.ndarray, vmt: np.ndarray) -> Fi
 @dataclass(frozen=True)
 class Smoothing:
     """Widths of the smooth forms: ``activation`` (of u − a), ``velocity`` (optimal lengths per
-    second), ``power`` (W/kg, heat-rate and total-power floors) and ``epsilon`` of (A + ε)^0.6."""
+    second), ``power`` (W/kg, heat-rate and total-power floors) and ``epsilon`` of (A + ε)^0.6.
 
-    activation: float = 1e-3
-    velocity: float = 1e-3
-    power: float = 1e-2
+    The defaults are a compromise measured on gait10dof18musc (EID, Phase II, Umberger and
+    Bhargava): ramp widths 10× smaller (1e-3, 1e-3, 1e-2) cost 1.5–20× the IPOPT iterations."""
+
+    activation: float = 1e-2
+    velocity: float = 1e-2
+    power: float = 0.1
     epsilon: float = 1e-6
 
 
@@ -209,9 +212,7 @@ def metabolic_rate(model: Model, u: Any, a: Any, fiber: FiberData, params: Metab
     nfl, v, fl, fv, fpas, fmax, lopt, vmax = match_params(
         variables, fiber.norm_length, fiber.velocity, fiber.active_fl, fiber.fv, fiber.passive_force,
         fiber.fmax, fiber.lopt, fiber.vmax)
-    J = np.shape(fiber.fmax)[-1]
-    K = np.shape(fiber.fmax)[0]
-    mass, r = match_params(variables, np.broadcast_to(params.mass, (K, J)), np.broadcast_to(params.slow_twitch_ratio, (K, J)))
+    mass, r = match_params(variables, params.mass, params.slow_twitch_ratio)
     sm = smoothing
     ramp_a = lambda x: _ramp(m, x, sm.activation if sm else None)  # noqa: E731
     ramp_v = lambda x: _ramp(m, x, sm.velocity if sm else None)  # noqa: E731

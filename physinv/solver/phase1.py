@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from identification import LinearModel
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
+from physinv.solver.metabolic_surrogate import surrogate_program
 from physinv.solver.transcription import Transcription
 from physinv.status import PhaseReport, from_cvxpy
 from physinv.problem import moment_sum
@@ -84,6 +85,8 @@ def _model_dict(model: Any) -> Any:
 
 
 def _cvx_wsum(w: np.ndarray, x: Any, p: int) -> Any:
+    if p == 1:
+        return w @ x
     if p == 2:
         return cp.sum_squares(cp.multiply(np.sqrt(w), x))
     return cp.sum(cp.multiply(w, cp.power(cp.abs(x), p)))
@@ -152,9 +155,13 @@ class Phase1:
         off, slope = tr.force_normalized_parts()
         w = tr.weights
         emg_res = (self.u[w.emg_index] - w.emg_target) if w.emg_weight is not None else None
+        met = None
+        if w.metabolic is not None:
+            met, met_cons = surrogate_program(w.metabolic, self.u, self.a)
+            cons += met_cons
         self.terms = objective_terms(
             w, force_normalized=off + cp.multiply(slope, self.a), activation=self.a, excitation=self.u,
-            actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum,
+            actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum, metabolic_rate=met,
         )
         cost = sum(self.terms.values())
         if self.slack is not None:

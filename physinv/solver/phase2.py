@@ -55,6 +55,8 @@ leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost
 
 
 def _ca_wsum(w: np.ndarray, x: Any, p: int) -> Any:
+    if p == 1:
+        return ca.dot(ca.DM(w), x)
     return ca.dot(ca.DM(w), x**2) if p == 2 else ca.dot(ca.DM(w), ca.fabs(x) ** p)
 
 
@@ -201,9 +203,12 @@ class Phase2:
         self.n_eq = K * tr.N
         w = tr.weights
         emg_res = (u[w.emg_index.tolist()] - ca.DM(w.emg_target)) if w.emg_weight is not None else None
+        # Metabolic power of the exact (smoothed) model on the [K, J] views, flattened sample-major
+        # (the same equations mapped per sample in SX cost 2x per iteration, measured).
+        met = ca.vec(w.metabolic.rate(uK, aK).T) if w.metabolic is not None else None
         terms = objective_terms(
             w, force_normalized=force_n, activation=a, excitation=u,
-            actuator=c if A else None, emg_residual=emg_res, wsum=_ca_wsum,
+            actuator=c if A else None, emg_residual=emg_res, wsum=_ca_wsum, metabolic_rate=met,
         )
         f = sum(terms.values())
         gg = ca.vertcat(*g)

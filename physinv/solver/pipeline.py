@@ -48,9 +48,13 @@ def evaluate(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, F: 
     """The objective terms at a numeric point (flat arrays, F in N), with the solvers' formula."""
     w = tr.weights
     C = np.tile(w.force_scale, tr.K)
+    met = None
+    if w.metabolic is not None:
+        met = np.ravel(w.metabolic.rate(np.reshape(u, (tr.K, tr.J)), np.reshape(a, (tr.K, tr.J))))
     return objective_terms(
         w, force_normalized=np.ravel(F) / C, activation=a, excitation=u, actuator=c if tr.A else None,
         emg_residual=(u[w.emg_index] - w.emg_target) if w.emg_weight is not None else None, wsum=numpy_wsum,
+        metabolic_rate=met,
     )
 
 

@@ -84,7 +84,7 @@ def test_smoothing_close_to_exact(data, model):
     fd, mp, u, a = data
     ex = metabolic_rate(model, u, a, fd, mp, smoothing=None).total.sum()
     sm = metabolic_rate(model, u, a, fd, mp, smoothing=Smoothing()).total.sum()
-    assert abs(sm - ex) / ex < 2e-3
+    assert abs(sm - ex) / ex < 1e-2
 
 
 def test_umberger_hand_value():
