@@ -31,11 +31,12 @@ SAMPLE_RATE_RANGE_HZ = (10.0, 2000.0)
 """Sample rates physinv accepts (Hz): below 10 Hz the activation dynamics (time constants of
 10–70 ms) are not resolved; above 2 kHz a gait trial has tens of thousands of samples per block."""
 
-OBJECTIVE_PRESETS = ("stress2", "stress3", "excitation", "activation", "mocoinverse")
+OBJECTIVE_PRESETS = ("stress2", "stress3", "excitation", "activation", "mocoinverse", "metabolic", "metabolic:umberger",
+                     "metabolic:umberger2003", "metabolic:bhargava")
 ACTIVATIONS = ("degroote_fregly", "he", "linear")
 SCHEMES = ("backward_euler", "trapezoidal", "midpoint", "exact_zoh")
 INITIAL_CONDITIONS = ("steady", "free", "periodic")
-PHASES = ("phase1", "phase2", "classical")
+PHASES = ("phase1", "phase2", "classical", "mso")
 CONTRACTIONS = ("affine", "exact")
 MODEL_PROCESSING = ("mocoinverse", "none")
 
@@ -332,8 +333,10 @@ _OPTIONS: tuple[Option, ...] = (
     # --- objective
     Option("objective", "objective", Choice(OBJECTIVE_PRESETS), "stress2",
            "cost: stress2 = Σ(F/Fmax)² [P08 eq. 15]; stress3 = Σ(F/Fmax)³; excitation = Σu²; activation = Σa²; "
-           "mocoinverse = ∫Σu² over excitations and actuator controls, as OpenSim MocoInverse. Actuator controls are "
-           "always penalized (see actuator_weight)", commands=SOLVE),
+           "mocoinverse = ∫Σu² over excitations and actuator controls, as OpenSim MocoInverse; metabolic[:model] = "
+           "the muscles' metabolic energy ∫ΣĖ dt in J (umberger = Umberger 2010, default; umberger2003 = OpenSim's "
+           "default Umberger probe; bhargava = Bhargava 2004), seed 002's extended inverse dynamics. Actuator controls "
+           "are always penalized (see actuator_weight)", commands=SOLVE),
     Option("actuator_weight", "objective", Interval(0, math.inf), None,
            "weight of the squared actuator controls (reserves, residuals, coordinate actuators); none = the "
            "objective's own (1)", commands=SOLVE, nullable=True),
@@ -341,6 +344,11 @@ _OPTIONS: tuple[Option, ...] = (
            "EMG tracking weight on muscles with EMG: adds Σ(u − EMG)² (0 = off). On the embedded trial 1 raises the "
            "median EMG correlation from 0.61 to 0.76 with reserves < 0.2 % of peak moments; 3 and more drive "
            "muscles to full activation", commands=SOLVE),
+    Option("metabolic_weight", "objective", Interval(0, math.inf), 0.0,
+           "adds the metabolic energy w·∫ΣĖ dt (J, model metabolic_model) to any objective, e.g. effort + metabolic "
+           "(0 = off; the metabolic presets use 1)", commands=SOLVE),
+    Option("metabolic_model", "objective", Choice(("umberger", "umberger2003", "bhargava")), None,
+           "metabolic model of metabolic_weight (none = the preset's, else umberger)", commands=SOLVE, nullable=True),
     # --- settings
     Option("activation", "settings", Choice(ACTIVATIONS), "degroote_fregly",
            "activation dynamics of Phase II: degroote_fregly (OpenSim 4.6, the same physiology as MocoInverse), he "
@@ -363,8 +371,10 @@ _OPTIONS: tuple[Option, ...] = (
            "order of Phase I's identified linear activation model (1 as [P08]; 2 is available)",
            flag="--order", manifest_aliases=("order",), commands=SOLVE),
     Option("phases", "settings", Subset(PHASES), ("phase1", "phase2"),
-           "programs to run: phase1 (convex), phase2 (exact, hot-started by phase1), classical (static optimization)",
-           commands=SOLVE, command_defaults={"demo": PHASES, "run": PHASES}),
+           "programs to run: phase1 (convex), phase2 (exact, hot-started by phase1), classical (static optimization), "
+           "mso (modified static optimization, seed 002: per frame, the previous frame's activations bound this "
+           "frame's through the activation dynamics)",
+           commands=SOLVE, command_defaults={"demo": PHASES[:3], "run": PHASES[:3]}),
     Option("reserves", "settings", Interval(0, 1e4, closed="right"), None,
            "add a reserve actuator of this optimal force on every muscle-driven dof that lacks one; none = the "
            "problem's actuators as they are", unit="N·m", commands=SOLVE, nullable=True),
@@ -536,5 +546,5 @@ def settings_docstring() -> str:
             unit = f" ({o.unit})" if o.unit else ""
             rows.append(f"    {o.name}: {o.help}{unit}; {o.constraint.describe()}; default {o.default_text()}.")
     rows.insert(0, "    objective: cost terms and weights (an Objective; CLI/manifest: objective, actuator_weight, "
-                   "emg_weight); default Σ (F/Fmax)² + Σ actuator control².")
+                   "emg_weight, metabolic_weight, metabolic_model); default Σ (F/Fmax)² + Σ actuator control².")
     return "\n".join(rows)

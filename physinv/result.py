@@ -42,7 +42,7 @@ class BlockResult:
     @property
     def status(self) -> Status:
         """The status of the last phase that ran (Phase II if it ran)."""
-        for name in ("phase2", "phase1", "classical"):
+        for name in ("phase2", "phase1", "classical", "mso"):
             if name in self.phases:
                 return self.phases[name].status
         return Status.SKIPPED
@@ -68,6 +68,9 @@ class BlockResult:
             "phase2_iterations": p2.iterations if p2 else None,
             "classical_status": cl.status if cl else None,
             "classical_s": round(cl.wall_s + cl.build_s, 4) if cl else None,
+            **({"mso_status": self.phases["mso"].status, "mso_s": round(self.phases["mso"].wall_s + self.phases["mso"].build_s, 4),
+                "mso_infeasible_frames_s": self.phases["mso"].details.get("infeasible_frames_s", [])}
+               if "mso" in self.phases else {}),
             "objective": _num(self.objective),
             "max_reserve": _num(self.max_reserve),
             "worst_residual": _num(max(self.max_equilibrium_residual, self.max_dynamics_residual)),
@@ -111,6 +114,7 @@ class Result:
     objective_terms: dict[str, float]
     phase1: dict[str, np.ndarray] = field(default_factory=dict)  # excitation/activation/force of Phase I
     classical: dict[str, np.ndarray] = field(default_factory=dict)  # activation/force of the classical inverse
+    mso: dict[str, np.ndarray] = field(default_factory=dict)  # excitation/activation/force/actuator_control of MSO
     actuator_only: dict[str, Any] = field(default_factory=dict)
     identification: list[dict[str, Any]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)

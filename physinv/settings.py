@@ -78,12 +78,16 @@ Attributes:
 def objective_from_options(values: Mapping[str, Any]) -> Objective:
     """The :class:`~physinv.objective.Objective` of the objective options (preset, then weights)."""
     obj = Objective.preset(values.get("objective") or OPTIONS["objective"].default)
-    changes: dict[str, float] = {}
+    changes: dict[str, Any] = {}
     if values.get("actuator_weight") is not None:
         # Reserves are actuators too: one weight for every actuator control.
         changes["actuator"] = changes["reserve"] = values["actuator_weight"]
     if values.get("emg_weight"):
         changes["emg_tracking"] = values["emg_weight"]
+    if values.get("metabolic_weight"):
+        changes["metabolic"] = values["metabolic_weight"]
+    if values.get("metabolic_model"):
+        changes["metabolic_model"] = values["metabolic_model"]
     return replace(obj, **changes) if changes else obj
 
 

@@ -117,10 +117,11 @@ def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, An
     files += _table(out, "muscle_moments", t, result.dof_names, result.muscle_moments, sto=False)
     for key, arr in result.phase1.items():
         files += _table(out, f"phase1_{key}", t, m, arr, sto=False)
-    for key, arr in result.classical.items():
-        cols = a if key == "actuator_control" else m
-        if len(cols):
-            files += _table(out, f"classical_{key}", t, cols, arr, sto=False)
+    for stem, arrays in (("classical", result.classical), ("mso", result.mso)):
+        for key, arr in arrays.items():
+            cols = a if key == "actuator_control" else m
+            if len(cols):
+                files += _table(out, f"{stem}_{key}", t, cols, arr, sto=False)
     if result.emg is not None:
         files += _table(out, "emg", t, result.emg["channels"], result.emg["data"], sto=True)
         files.append(write_json(out / "emg_map.json", result.emg["muscle_map"]))

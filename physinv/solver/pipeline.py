@@ -18,11 +18,13 @@ from typing import Any, Callable
 import numpy as np
 
 from physinv.objective import numpy_wsum, objective_data, objective_terms
+from physinv.physiology import discretization
 from physinv.problem import Problem, moment_sum
 from physinv.result import BOUND_TOL, BlockResult, Result
 from physinv.settings import Settings
 from physinv.solver.blocks import Block
 from physinv.solver.classical import solve_classical
+from physinv.solver.mso import solve_mso
 from physinv.solver.phase1 import diagnose_infeasibility
 from physinv.solver.prepare import PreparedBlock, prepare
 from physinv.solver.transcription import Transcription
@@ -94,8 +96,8 @@ def _phase2(blk: PreparedBlock, hot: Any, sols: dict, reports: dict) -> Any:
 
 
 def final_phase(phases: Any) -> str:
-    """The phase whose solution is the result: Phase II if it ran, else Phase I, else classical."""
-    return next(p for p in ("phase2", "phase1", "classical") if p in phases)
+    """The phase whose solution is the result: Phase II if it ran, else Phase I, else classical, else MSO."""
+    return next(p for p in ("phase2", "phase1", "classical", "mso") if p in phases)
 
 
 def solve_block(blk: PreparedBlock) -> BlockOutcome:
@@ -116,6 +118,10 @@ def solve_block(blk: PreparedBlock) -> BlockOutcome:
         cl = solve_classical(tr, time_limit_s=settings.time_limit_s)
         reports["classical"] = cl.report
         sols["classical"] = {"a": cl.a, "u": cl.u, "c": cl.c, "F": tr.force(cl.a).ravel()}
+    if "mso" in settings.phases:
+        ms = solve_mso(tr, blk.activation, scheme=settings.scheme)
+        reports["mso"] = ms.report
+        sols["mso"] = {"a": ms.a, "u": ms.u, "c": ms.c, "F": tr.force(ms.a).ravel()}
     for key, s in sols.items():
         if reports[key].success:
             reports[key].details["terms"] = evaluate(tr, s["a"], s["u"], s["c"], s["F"])
@@ -126,6 +132,10 @@ def solve_block(blk: PreparedBlock) -> BlockOutcome:
     eq = _equilibrium_residual(tr, fin["F"], fin["c"]) if ok else np.array([nan])
     if not ok:
         dyn = np.array([nan])
+    elif key == "mso":  # its own discretized dynamics, checked like Phase II's
+        a_, u_ = fin["a"].reshape(K, J), fin["u"].reshape(K, J)
+        dyn = np.asarray(discretization.residual(blk.activation, settings.scheme, a_[:-1], a_[1:], u_[:-1], u_[1:],
+                                                 blk.problem.sample_period))
     elif ph2_problem is not None:
         dyn = np.concatenate([ph2_problem.dynamics_residual(fin["a"], fin["u"]).ravel(),
                               ph2_problem.contraction_residual(fin["x"]).ravel()])
@@ -227,10 +237,10 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
     K, J, A = problem.n_samples, problem.n_muscles, len(problem.actuators)
     nan = lambda *s: np.full(s, np.nan)  # noqa: E731
     arrays = {ph: {"a": nan(K, J), "u": nan(K, J), "c": nan(K, A), "F": nan(K, J)}
-              for ph in ("final", "phase1", "classical")}
+              for ph in ("final", "phase1", "classical", "mso")}
     for blk, out in zip(blocks, outcomes):
         sols = out.solutions
-        for ph, key in (("final", final_phase(sols)), ("phase1", "phase1"), ("classical", "classical")):
+        for ph, key in (("final", final_phase(sols)), ("phase1", "phase1"), ("classical", "classical"), ("mso", "mso")):
             if key not in sols:
                 continue
             s = sols[key]
@@ -270,6 +280,10 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
     if any("classical" in o.solutions for o in outcomes):
         classical = {"activation": arrays["classical"]["a"], "force": arrays["classical"]["F"],
                      "actuator_control": arrays["classical"]["c"]}
+    mso = {}
+    if any("mso" in o.solutions for o in outcomes):
+        mso = {"excitation": arrays["mso"]["u"], "activation": arrays["mso"]["a"], "force": arrays["mso"]["F"],
+               "actuator_control": arrays["mso"]["c"]}
     return Result(
         name=problem.name, time=np.asarray(problem.time), muscle_names=list(problem.muscle_names),
         dof_names=list(problem.dof_names), actuator_names=list(problem.actuators.names),
@@ -277,7 +291,7 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
         excitation=arrays["final"]["u"], activation=arrays["final"]["a"], force=F, actuator_control=c,
         actuator_force=act_force, equilibrium_residual=resid, joint_moments=np.asarray(problem.joint_moments),
         muscle_moments=muscle_moments, blocks=[o.result for o in outcomes], settings=settings.to_dict(),
-        objective=objective, objective_terms=terms, phase1=phase1, classical=classical,
+        objective=objective, objective_terms=terms, phase1=phase1, classical=classical, mso=mso,
         actuator_only={"dofs": [problem.dof_names[n] for n in only.dof_index], "infeasible": only.infeasible,
                        "objective": only_obj},
         identification=[r for o in outcomes if o.result.identified_model for r in o.result.identified_model["runs"]],
