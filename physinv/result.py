@@ -115,6 +115,8 @@ class Result:
     phase1: dict[str, np.ndarray] = field(default_factory=dict)  # excitation/activation/force of Phase I
     classical: dict[str, np.ndarray] = field(default_factory=dict)  # activation/force of the classical inverse
     mso: dict[str, np.ndarray] = field(default_factory=dict)  # excitation/activation/force/actuator_control of MSO
+    metabolics: dict[str, Any] = field(default_factory=dict)  # per solution: energy J, W, W/kg, bound violations
+    metabolic_power: dict[str, np.ndarray] = field(default_factory=dict)  # final solution: group/"total" -> [K] W
     actuator_only: dict[str, Any] = field(default_factory=dict)
     identification: list[dict[str, Any]] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
@@ -162,6 +164,7 @@ class Result:
                 "objective": _num(self.actuator_only.get("objective", float("nan"))),
             },
             "max_equilibrium_residual_Nm": _num(float(np.max(np.abs(self.equilibrium_residual)))),
+            "metabolics": self.metabolics,
             "timings_s": {k: round(v, 4) for k, v in self.timings.items()},
             "settings": self.settings,
             "versions": self.versions,

@@ -7,7 +7,9 @@ interrupted run leaves no half-written file that looks complete.
 Files (columns keep the OpenSim muscle/actuator names):
   excitations.sto/.csv, activations.sto/.csv, forces.sto/.csv (N)
   actuator_controls.sto/.csv and actuator_forces.sto/.csv (N·m | N; reserves, residuals, coordinate actuators)
-  phase1_*.csv and classical_*.csv when those phases ran
+  phase1_*.csv, classical_*.csv and mso_*.csv when those phases ran; metabolic_power.csv (W per
+  muscle group and in total over time, the final solution; summary.json "metabolics" has the energy
+  of every solution)
   emg.sto/.csv and emg_map.json (the problem's EMG envelopes and channel → muscle map), extra_*.csv
   (e.g. vertical ground reaction forces, N)
   moment_arms.csv (each muscle's time-mean moment arm on each dof, m: the report's muscle functions)
@@ -125,6 +127,10 @@ def write_result(result: Result, out: str | Path, *, extra_summary: dict[str, An
     if result.emg is not None:
         files += _table(out, "emg", t, result.emg["channels"], result.emg["data"], sto=True)
         files.append(write_json(out / "emg_map.json", result.emg["muscle_map"]))
+    if result.metabolic_power:
+        groups = list(result.metabolic_power)
+        files += _table(out, "metabolic_power", t, groups, np.column_stack([result.metabolic_power[g] for g in groups]),
+                        sto=False)
     for key, arr in result.extras.items():
         arr2 = arr.reshape(arr.shape[0], -1)
         files += _table(out, f"extra_{key}", t, [f"{key}_{i}" for i in range(arr2.shape[1])], arr2, sto=False)
@@ -228,6 +234,12 @@ def read_result(out: str | Path) -> Result:
               if (out / f"phase1_{k}.csv").is_file()}
     classical = {k: _read_csv_table(out / f"classical_{k}.csv", K)[2] for k in ("activation", "force", "actuator_control")
                  if (out / f"classical_{k}.csv").is_file()}
+    mso = {k: _read_csv_table(out / f"mso_{k}.csv", K)[2] for k in ("excitation", "activation", "force", "actuator_control")
+           if (out / f"mso_{k}.csv").is_file()}
+    metabolic_power = {}
+    if (out / "metabolic_power.csv").is_file():
+        _, groups, P = _read_csv_table(out / "metabolic_power.csv", K)
+        metabolic_power = {g: P[:, i] for i, g in enumerate(groups)}
     emg = None
     if (out / "emg.csv").is_file():
         _, chans, E = _read_csv_table(out / "emg.csv", K)
@@ -240,7 +252,7 @@ def read_result(out: str | Path) -> Result:
     blocks = []
     for row in summary.get("blocks", []):
         phases = {}
-        for ph in ("phase1", "phase2", "classical"):
+        for ph in ("phase1", "phase2", "classical", "mso"):
             st = row.get(f"{ph}_status")
             if st:
                 phases[ph] = PhaseReport(ph, st, wall_s=float(row.get(f"{ph}_s") or 0.0),
@@ -264,7 +276,8 @@ def read_result(out: str | Path) -> Result:
         muscle_moments=mm, blocks=blocks, settings=dict(summary.get("settings") or {}),
         objective=float("nan") if objective is None else float(objective),
         objective_terms={k: (float("nan") if v is None else float(v)) for k, v in (summary.get("objective_terms") or {}).items()},
-        phase1=phase1, classical=classical,
+        phase1=phase1, classical=classical, mso=mso, metabolics=dict(summary.get("metabolics") or {}),
+        metabolic_power=metabolic_power,
         actuator_only={"dofs": list(only.get("dofs", [])), "infeasible": dict(only.get("infeasible") or {}),
                        "objective": float("nan") if only.get("objective") is None else float(only["objective"])},
         identification=list(identification), timings={k: float(v) for k, v in (summary.get("timings_s") or {}).items()},

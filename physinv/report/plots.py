@@ -52,7 +52,7 @@ from physinv.status import Status
 
 __all__ = ["plot_excitation_vs_emg", "plot_classical_vs_physiological", "plot_random_starts", "plot_joint_moments",
            "plot_activation_heatmap", "plot_identification", "plot_gait_events", "plot_quantity", "default_fig4_muscles",
-           "side_muscles", "plot", "PLOT_KINDS", "PHASE2_COLOR", "PHASE1_COLOR", "CLASSICAL_COLOR"]
+           "side_muscles", "plot", "PLOT_KINDS", "plot_metabolic_power", "PHASE2_COLOR", "PHASE1_COLOR", "CLASSICAL_COLOR"]
 
 PHASE2_COLOR = "k"
 PHASE1_COLOR = "tab:blue"
@@ -213,6 +213,32 @@ def plot_classical_vs_physiological(result: Result, muscles: Sequence[str] | Non
 
 
 # ----------------------------------------------------------------------------- Fig. 5
+def plot_metabolic_power(result: Result, *, timeline: GaitTimeline | None = None, n_groups: int = 8,
+                         fig: Any = None, ax: Any = None) -> Any:
+    """Metabolic power (W) of the final solution over the gait axis: the total and the
+    ``n_groups`` muscle groups that spend the most energy (``Result.metabolic_power``)."""
+    if not result.metabolic_power:
+        raise PhysinvInputError(f"result {result.name!r} has no metabolic power (compliant tendons, or an old run)")
+    tl = _timeline(result, timeline)
+    if ax is None:
+        fig = new_figure(fig, (7.0, 3.4), left=0.75, right=1.9, top=0.3, bottom=0.55)
+        ax = fig.add_subplot(1, 1, 1)
+    else:
+        fig = ax.figure
+    groups = {g: p for g, p in result.metabolic_power.items() if g != "total"}
+    dt = np.gradient(result.time)
+    top = sorted(groups, key=lambda g: -float(np.sum(groups[g] * dt)))[:n_groups]
+    x, tot = masked(tl, result.metabolic_power["total"])
+    ax.plot(x, tot, color=PHASE2_COLOR, lw=1.8, label="all muscles")
+    for g in top:
+        ax.plot(x, masked(tl, groups[g])[1], lw=1.1, label=g)
+    ax.set_ylim(bottom=0)
+    ax.set_ylabel("metabolic power (W)")
+    decorate(ax, tl, labels=True, xlabel=True)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    return fig
+
+
 def plot_random_starts(study: Mapping[str, Any], *, fig: Any = None) -> Any:
     """Phase II from random starts vs the hot start, from ``RandomStartStudy.to_dict()``:
     objective relative to the hot start vs time relative to it (converged starts), and the

@@ -223,6 +223,39 @@ def forces_section(ctx: ReportContext) -> str:
     return "".join(out)
 
 
+# ----------------------------------------------------------------------------- metabolic energy
+METABOLIC_LABELS = {"final": "final (Phase II, else Phase I)", "phase1": "Phase I", "classical": "classical inverse",
+                    "mso": "modified static optimization"}
+
+
+def metabolic_section(ctx: ReportContext) -> str:
+    r = ctx.result
+    met = r.metabolics or {}
+    if not met:
+        return ""
+    head = '<section id="metabolics"><h2>Metabolic energy</h2>'
+    if met.get("skipped"):
+        return head + f"<p class='muted'>Not evaluated: {esc(met['skipped'])}</p></section>"
+    rows = []
+    for name, s in met.get("solutions", {}).items():
+        bv = s["bound_violations"]
+        outside = bv["activation"]["samples"] + bv["excitation"]["samples"]
+        rows.append([METABOLIC_LABELS.get(name, name), fmt(s["energy_J"], ".1f"), fmt(s["mean_W"], ".1f"),
+                     fmt(s.get("W_per_kg"), ".2f"), str(outside), s["excitation_source"]])
+    tab = table(["solution", "energy (J)", "mean power (W)", "W/kg body mass", "samples outside [0, 1]",
+                 "excitations"], rows, numeric=(1, 2, 3, 4))
+    out = [head, f"<p>Model: {esc(met.get('model', ''))} (physinv.physiology.metabolic; muscles only, no basal rate). "
+                 "Samples whose activation or excitation leaves [0, 1] are counted: there the models are not valid "
+                 "(the values are clipped to evaluate them).</p>", tab]
+    if r.metabolic_power:
+        out.append(_figure(lambda f: plots.plot_metabolic_power(r, timeline=ctx.analysis.timeline, fig=f),
+                           "metabolic power over the gait cycle",
+                           "Metabolic power of all muscles and of the groups that spend the most energy, final "
+                           "solution. " + esc(axis_caption(ctx.analysis.timeline)), "fig-metabolic"))
+    out.append("</section>")
+    return "".join(out)
+
+
 # ----------------------------------------------------------------------------- moments & reserves
 def moments_section(ctx: ReportContext) -> str:
     a, r = ctx.analysis, ctx.result
@@ -449,5 +482,6 @@ def failed_section(section: Callable[[ReportContext], str], exc: BaseException) 
 
 
 SECTIONS: tuple[Callable[[ReportContext], str], ...] = (
-    header, overview, emg_section, gait_section, forces_section, moments_section, contact_section, random_section,
+    header, overview, emg_section, gait_section, forces_section, metabolic_section, moments_section, contact_section,
+    random_section,
     solver_section, provenance_section)

@@ -1,8 +1,8 @@
 """Modified static optimization (MSO), Ackermann & Schiehlen (seed 002, §5): a baseline.
 
 Frame by frame, the classical inverse's instantaneous program (the objective's force, activation
-and actuator terms; Crowninshield–Brand's Σ(F/Fmax)³ is ``--objective stress3``) with one
-addition: the excitation that the inverted activation dynamics need to go from the previous
+and actuator terms, see :func:`criterion`; Crowninshield–Brand's Σ(F/Fmax)³ is ``--objective
+stress3``, and the criterion for a metabolic-only objective) with one addition: the excitation that the inverted activation dynamics need to go from the previous
 frame's activation to this frame's must lie in [u_min, u_max]. Because every activation rate
 increases with the excitation, that is a box on this frame's activation,
 
@@ -27,7 +27,7 @@ import cvxpy as cp
 import numpy as np
 
 from physinv.errors import PhysinvInputError
-from physinv.objective import objective_terms
+from physinv.objective import Objective, ObjectiveData, objective_data, objective_terms
 from physinv.physiology import discretization
 from physinv.solver.phase1 import Phase1Solution, _cvx_wsum
 from physinv.solver.transcription import Transcription
@@ -36,10 +36,21 @@ from physinv.status import PhaseReport, from_cvxpy
 _OK = ("optimal", "optimal_inaccurate")
 
 
-def _frame_weights(tr: Transcription, k: int):
+def criterion(objective: Objective) -> tuple[Objective, str]:
+    """MSO's instantaneous criterion from the objective: its force, activation, excitation (as
+    activation) and actuator terms; the time-integral metabolic term and EMG tracking dropped, and
+    Crowninshield–Brand's Σ(F/Fmax)³ (the seed's) when no muscle term is left."""
+    if objective.force + objective.activation + objective.excitation == 0:
+        obj = dataclasses.replace(objective, force=1.0, force_power=3, force_scale="max_isometric_force",
+                                  metabolic=0.0, emg_tracking=0.0)
+        return obj, "Crowninshield-Brand sum (F/Fmax)^3 + actuator term (the objective has no instantaneous muscle term)"
+    obj = dataclasses.replace(objective, metabolic=0.0, emg_tracking=0.0)
+    dropped = [n for n, v in (("metabolic", objective.metabolic), ("EMG tracking", objective.emg_tracking)) if v]
+    return obj, "the objective's instantaneous terms" + (f" ({' and '.join(dropped)} left out)" if dropped else "")
+
+
+def _frame_weights(w: ObjectiveData, k: int, J: int, A: int) -> ObjectiveData:
     """The objective weights of frame k (the cost of one instant)."""
-    w = tr.weights
-    J, A = tr.J, tr.A
     cut = lambda x, n: None if x is None else x[k * n:(k + 1) * n]  # noqa: E731
     return dataclasses.replace(w, force_weight=cut(w.force_weight, J), excitation_weight=cut(w.excitation_weight, J),
                                activation_weight=cut(w.activation_weight, J), actuator_weight=cut(w.actuator_weight, A),
@@ -74,11 +85,6 @@ class MSO:
     """The compiled per-frame program of one block; :meth:`solve` sweeps the frames."""
 
     def __init__(self, tr: Transcription, activation_model: Any, *, scheme: str = discretization.DEFAULT_SCHEME) -> None:
-        obj = tr.objective
-        if obj.metabolic > 0 or obj.emg_tracking > 0:
-            raise PhysinvInputError(
-                "MSO minimizes an instantaneous criterion per frame: the metabolic energy (a time integral) and EMG "
-                "tracking are not available there; use --objective stress3 (Crowninshield–Brand, as seed 002) or stress2")
         if scheme in discretization.HELD_SCHEMES:
             raise PhysinvInputError(f"MSO needs a scheme in which a frame's own excitation acts on it (backward_euler or "
                                     f"trapezoidal), got {scheme!r}")
@@ -103,8 +109,12 @@ class MSO:
                 if np.isfinite(hi[i]):
                     cons.append(self.c[i] <= hi[i])
         cons.append(lhs == self.rhs)
+        obj, self.criterion = criterion(tr.objective)
+        w = objective_data(obj, tr.problem)
+        C = np.tile(w.force_scale, K)
+        self.off_n, self.slope_n = tr.contraction.offset.ravel() / C, tr.contraction.slope.ravel() / C
         self.terms = objective_terms(
-            _frame_weights(tr, min(1, K - 1)), force_normalized=self.off + cp.multiply(self.slope, self.a),
+            _frame_weights(w, min(1, K - 1), J, A), force_normalized=self.off + cp.multiply(self.slope, self.a),
             activation=self.a, excitation=self.a, actuator=self.c, emg_residual=None, wsum=_cvx_wsum)
         self.problem = cp.Problem(cp.Minimize(sum(self.terms.values())), cons)
         self.build_s = time.perf_counter() - t0
@@ -115,8 +125,7 @@ class MSO:
         rows, cols = slice(k * N, (k + 1) * N), slice(k * J, (k + 1) * J)
         self.Rk.value = tr.eq_a[rows, cols].toarray()
         self.rhs.value = tr.eq_rhs[rows]
-        off, slope = tr.force_normalized_parts()
-        self.off.value, self.slope.value = off[cols], slope[cols]
+        self.off.value, self.slope.value = self.off_n[cols], self.slope_n[cols]
         self.lo.value, self.hi.value = lo, hi
         try:
             self.problem.solve(solver=cp.CLARABEL)
@@ -168,7 +177,7 @@ class MSO:
             iterations=K, wall_s=wall, cpu_s=cpu, build_s=self.build_s, n_variables=J + A,
             n_constraints=int(sum(int(np.prod(cn.shape)) for cn in self.problem.constraints)),
             objective=nan, details={"infeasible_frames_s": infeasible, "n_infeasible_frames": len(infeasible),
-                                    "scheme": self.scheme, "criterion": "instantaneous (classical inverse's terms)"})
+                                    "scheme": self.scheme, "criterion": self.criterion})
         if not ok:
             return Phase1Solution(np.full(K * J, nan), np.full(K * J, nan), np.full(K * A, nan), report, terms)
         return Phase1Solution(a.ravel(), u.ravel(), c.ravel(), report, terms)

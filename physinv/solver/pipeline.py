@@ -18,6 +18,7 @@ from typing import Any, Callable
 import numpy as np
 
 from physinv.objective import numpy_wsum, objective_data, objective_terms
+from physinv.analysis.metabolics import result_metabolics
 from physinv.physiology import discretization
 from physinv.problem import Problem, moment_sum
 from physinv.result import BOUND_TOL, BlockResult, Result
@@ -225,6 +226,7 @@ def solve(problem: Problem, settings: Settings | None = None, *,
                 progress(f"block {o.result.label}: {o.result.status}")
     t_solve = time.perf_counter() - t_solve
     result = merge(prepared.problem, [b.block for b in blocks], outcomes, prepared.actuator_only, settings)
+    result.metabolics, result.metabolic_power = result_metabolics(prepared.problem, result, settings)
     result.timings = {"decompose_s": t_dec, "blocks_s": t_solve, "total_s": time.perf_counter() - t_start,
                       "parallel": float(parallel and len(blocks) > 1)}
     result.versions = _versions()

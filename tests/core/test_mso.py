@@ -2,15 +2,12 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
-
-from physinv.errors import PhysinvInputError
 from physinv.experiments.synthetic import make_problem
 from physinv.objective import Objective
 from physinv.physiology import discretization
 from physinv.physiology.activation import HeActivation
 from physinv.settings import Settings
-from physinv.solver.mso import implied_excitation
+from physinv.solver.mso import criterion, implied_excitation
 from physinv.solver.pipeline import solve
 
 HE = HeActivation(0.011, 0.068)
@@ -55,8 +52,12 @@ def test_infeasible_frames_reported():
     assert r.blocks[0].summary()["mso_infeasible_frames_s"] == det["infeasible_frames_s"]
 
 
-def test_mso_refuses_time_integral_objectives():
+def test_mso_criterion_of_time_integral_objectives():
+    obj, text = criterion(Objective.preset("metabolic"))
+    assert (obj.force, obj.force_power, obj.metabolic) == (1.0, 3, 0.0) and "Crowninshield" in text
+    obj, text = criterion(Objective(force=1.0, metabolic=2.0))
+    assert (obj.force, obj.force_power, obj.metabolic) == (1.0, 2, 0.0) and "metabolic left out" in text
     p = _problem(200.0)
-    with pytest.raises(PhysinvInputError, match="instantaneous"):
-        solve(p, SETTINGS.replace(phases=("mso",), objective=Objective(force=1.0, emg_tracking=0.0, excitation=1.0,
-                                                                        metabolic=1.0)))
+    a = solve(p, SETTINGS.replace(phases=("mso",), objective=Objective.preset("metabolic")))
+    b = solve(p, SETTINGS.replace(phases=("mso",)))  # stress3
+    np.testing.assert_allclose(a.mso["activation"], b.mso["activation"], atol=1e-6)
