@@ -1,6 +1,6 @@
 """OpenSim Moco MocoInverse on a shared walking trial (run in its own, clean process).
 
-    python benchmarks/opensim_runners/run_mocoinverse.py --trial 3dwalking --out DIR [--mesh 0.02]
+    python benchmarks/opensim_runners/run_mocoinverse.py --trial 3dwalking --out DIR [--mesh 0.02] [--metabolic-weight W]
 
 Settings are those of the project's reference peer runs (shared/reference/scripts/run_mocoinverse.py,
 which is exampleMocoInverse.py of opensim-core 4.6), re-stated here:
@@ -13,6 +13,10 @@ which is exampleMocoInverse.py of opensim-core 4.6), re-stated here:
   reserves; RRA kinematics subject_adjusted_Kinematics_q_dedup.sto; t = 0.6–1.9 s.
 * mesh interval 0.02 s, MocoInverse defaults otherwise (Hermite–Simpson, tolerances 1e-3,
   cost ∫Σu² over all controls, a(t0) = u(t0)).
+* ``--metabolic-weight W``: Moco's Bhargava2004SmoothedMuscleMetabolics component on every muscle
+  (use_smoothing on, OpenSim's defaults otherwise) and a MocoOutputGoal ``W ∫ total_metabolic_rate dt``
+  added to the study MocoInverse builds (``initialize()``, then ``MocoStudy.solve()``); the goal's
+  metabolic energy (J) is written to stats.json (``moco_metabolic_J``).
 
 Writes into DIR: stats.json (objective, iterations, status, timings, own CPU time and peak RSS,
 versions), controls_excitations.csv (all controls), activations.csv, muscle_forces.csv
@@ -32,6 +36,9 @@ ap.add_argument("--shared", required=True, help="the shared/ folder (data/opensi
 ap.add_argument("--out", required=True, help="output folder")
 ap.add_argument("--mesh", type=float, default=0.02, help="mesh interval, s (default 0.02)")
 ap.add_argument("--maxiter", type=int, default=None, help="IPOPT iteration limit (default: Moco's)")
+ap.add_argument("--metabolic-weight", type=float, default=0.0,
+                help="add a MocoOutputGoal on the integral of Bhargava2004SmoothedMuscleMetabolics' total metabolic rate "
+                     "(all muscles, smoothing on, OpenSim's defaults) with this weight (per J); 0 = MocoInverse as is")
 ap.add_argument("--tolerance", type=float, default=None,
                 help="convergence and constraint tolerance (default: MocoInverse's 1e-3); used by the "
                      "benchmark's objective-gap study only")
@@ -113,24 +120,54 @@ info["num_muscles"] = model.getMuscles().getSize()
 info["time_range"] = [t0, t1]
 
 cpu0 = time.process_time()
-with T("solve_total"):
-    isol = inverse.solve()
+if args.metabolic_weight > 0:
+    # MocoInverse has no metabolic goal of its own: add the component to the model, build the study
+    # MocoInverse would solve and add the goal to it.
+    m2 = mp.process()
+    met = osim.Bhargava2004SmoothedMuscleMetabolics()
+    met.setName("metabolics")
+    met.set_use_smoothing(True)
+    mus = m2.getMuscles()
+    for i in range(mus.getSize()):
+        met.addMuscle(mus.get(i).getName(), mus.get(i))
+    m2.addComponent(met)
+    m2.finalizeConnections()
+    inverse.setModel(osim.ModelProcessor(m2))
+    with T("solve_total"):
+        study = inverse.initialize()
+        problem = study.updProblem()
+        goal = osim.MocoOutputGoal("metabolic_energy", args.metabolic_weight)
+        goal.setOutputPath("/metabolics|total_metabolic_rate")
+        problem.addGoal(goal)
+        sol = study.solve()
+    isol = None
+    info["metabolic_weight"] = args.metabolic_weight
+else:
+    with T("solve_total"):
+        isol = inverse.solve()
+    sol = isol.getMocoSolution()
 info["cpu_s_solve_process"] = time.process_time() - cpu0
-sol = isol.getMocoSolution()
-info.update(success=bool(sol.success()), status=sol.getStatus(), objective=sol.getObjective(),
+info.update(success=bool(sol.success()), status=sol.getStatus())
+if sol.isSealed():  # a failed solve (e.g. iteration limit) is sealed; its numbers are still reported
+    sol.unseal()
+info.update(objective=sol.getObjective(),
             iterations=sol.getNumIterations(), solver_duration_s=sol.getSolverDuration(),
             num_times=sol.getNumTimes(), num_states=sol.getNumStates(), num_controls=sol.getNumControls(),
             num_multipliers=sol.getNumMultipliers())
-if sol.isSealed():
-    sol.unseal()
 sol.write(os.path.join(out, "solution.sto"))
 table_to_csv(sol.exportToControlsTable(), os.path.join(out, "controls_excitations.csv"))
 t, labs, X = table_to_numpy(sol.exportToStatesTable())
 ia = [i for i, lab in enumerate(labs) if lab.endswith("/activation")]
 write_csv(os.path.join(out, "activations.csv"), t, [labs[i] for i in ia], X[:, ia])
-tt, ol, OX = table_to_numpy(isol.getOutputs())
-itf = [i for i, lab in enumerate(ol) if lab.endswith("|tendon_force")]
-write_csv(os.path.join(out, "muscle_forces.csv"), tt, [ol[i] for i in itf], OX[:, itf])
+if isol is not None:
+    tt, ol, OX = table_to_numpy(isol.getOutputs())
+    itf = [i for i, lab in enumerate(ol) if lab.endswith("|tendon_force")]
+    write_csv(os.path.join(out, "muscle_forces.csv"), tt, [ol[i] for i in itf], OX[:, itf])
+else:
+    # The metabolic goal's value (weight × ∫ total metabolic rate dt, Moco's quadrature) in J.
+    names = list(sol.getObjectiveTermNames())
+    info["objective_terms"] = {n: sol.getObjectiveTerm(n) for n in names}
+    info["moco_metabolic_J"] = info["objective_terms"]["metabolic_energy"] / args.metabolic_weight
 info["timings_s"] = T.t
 info.update(usage())
 dump_json(os.path.join(out, "stats.json"), info)
