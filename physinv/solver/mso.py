@@ -15,7 +15,7 @@ Frame 0 is plain static optimization (the seed's start). A frame whose box makes
 infeasible is reported (time) and solved without the box so the sweep can go on; its excitation
 is then clipped to [0, 1] and the dynamics residual of the result shows the violation.
 
-One compiled cvxpy program per block (frame data are Parameters), re-solved K times with Clarabel.
+K small conic programs per block, solved one after the other with Clarabel.
 """
 from __future__ import annotations
 
@@ -23,17 +23,16 @@ import dataclasses
 import time
 from typing import Any
 
-import cvxpy as cp
+import clarabel
 import numpy as np
+import scipy.sparse as sp
 
 from physinv.errors import PhysinvInputError
-from physinv.objective import Objective, ObjectiveData, objective_data, objective_terms
+from physinv.objective import Objective, ObjectiveData, objective_data
 from physinv.physiology import discretization
-from physinv.solver.phase1 import Phase1Solution, _cvx_wsum
+from physinv.solver.phase1 import Phase1Solution
 from physinv.solver.transcription import Transcription
-from physinv.status import PhaseReport, from_cvxpy
-
-_OK = ("optimal", "optimal_inaccurate")
+from physinv.status import PhaseReport, Status
 
 
 def criterion(objective: Objective) -> tuple[Objective, str]:
@@ -68,12 +67,23 @@ def implied_excitation(model: Any, scheme: str, a0: np.ndarray, a1: np.ndarray, 
     return model.invert(a1, rate, return_feasible=True)
 
 
+def monotone_in_excitation(model: Any) -> bool:
+    """True when the activation rate never decreases with u on [0, 1]² (checked on a 41 × 41 grid;
+    He's rate is not monotone below its vertex, DeGrooteFregly's and the linear one are)."""
+    g = np.linspace(0.0, 1.0, 41)
+    A_, U_ = np.meshgrid(g, g)
+    n = model.n_muscles or 1
+    d = np.asarray(model.d_rate_du(A_[..., None] + np.zeros(n), U_[..., None] + np.zeros(n)))
+    return bool(np.all(d >= 0.0))
+
+
 def reachable(model: Any, scheme: str, a0: np.ndarray, u0: np.ndarray, ts: float, umin: np.ndarray,
               umax: np.ndarray, n_grid: int = 41) -> tuple[np.ndarray, np.ndarray]:
     """[lo, hi] of the activations one step can reach from a0 with an excitation in [umin, umax].
 
-    The extremes over a grid of excitations: He's rate is not monotone in u below its vertex, so
-    the lowest activation need not come from u = umin; between grid points the box is conservative.
+    The extremes over ``n_grid`` excitations (2 = the ends, exact for rates monotone in u): He's
+    rate is not monotone in u below its vertex, so the lowest activation need not come from
+    u = umin; between grid points the box is conservative.
     """
     g = np.linspace(0.0, 1.0, n_grid)[:, None]
     U = umin + (umax - umin) * g
@@ -82,7 +92,12 @@ def reachable(model: Any, scheme: str, a0: np.ndarray, u0: np.ndarray, ts: float
 
 
 class MSO:
-    """The compiled per-frame program of one block; :meth:`solve` sweeps the frames."""
+    """The per-frame program of one block; :meth:`solve` sweeps the frames.
+
+    Each frame is a small conic program handed to Clarabel directly (a QP for Σ(F/C)², power cones
+    t ≥ |F/C|³ for Σ(F/C)³): through cvxpy the ~10 ms of canonicalization per frame made MSO several
+    times slower than the batched classical inverse.
+    """
 
     def __init__(self, tr: Transcription, activation_model: Any, *, scheme: str = discretization.DEFAULT_SCHEME) -> None:
         if scheme in discretization.HELD_SCHEMES:
@@ -91,50 +106,79 @@ class MSO:
         t0 = time.perf_counter()
         self.tr, self.model, self.scheme = tr, activation_model, scheme
         K, J, N, A = tr.K, tr.J, tr.N, tr.A
-        self.a = cp.Variable(J, name="a")
-        self.c = cp.Variable(A, name="c") if A else None
-        self.Rk = cp.Parameter((N, J), name="R_slope")
-        self.rhs = cp.Parameter(N, name="tau")
-        self.lo, self.hi = cp.Parameter(J, name="a_lo"), cp.Parameter(J, name="a_hi")
-        self.off, self.slope = cp.Parameter(J, name="offset"), cp.Parameter(J, name="slope")
-        lhs = self.Rk @ self.a
-        cons = [self.a >= self.lo, self.a <= self.hi]
-        if A:
-            B = tr.eq_c[:N, :A].toarray()  # the same actuation rows at every frame
-            lhs = lhs + B @ self.c
-            lo, hi = tr.bounds()["c"]
-            for i in range(A):
-                if np.isfinite(lo[i]):
-                    cons.append(self.c[i] >= lo[i])
-                if np.isfinite(hi[i]):
-                    cons.append(self.c[i] <= hi[i])
-        cons.append(lhs == self.rhs)
         obj, self.criterion = criterion(tr.objective)
-        w = objective_data(obj, tr.problem)
+        w = _frame_weights(objective_data(obj, tr.problem), min(1, K - 1), J, A)
         C = np.tile(w.force_scale, K)
         self.off_n, self.slope_n = tr.contraction.offset.ravel() / C, tr.contraction.slope.ravel() / C
-        self.terms = objective_terms(
-            _frame_weights(w, min(1, K - 1), J, A), force_normalized=self.off + cp.multiply(self.slope, self.a),
-            activation=self.a, excitation=self.a, actuator=self.c, emg_residual=None, wsum=_cvx_wsum)
-        self.problem = cp.Problem(cp.Minimize(sum(self.terms.values())), cons)
+        self.power = w.force_power if w.force_weight is not None else 2
+        zero = np.zeros(J)
+        self.wF = w.force_weight if w.force_weight is not None else zero
+        self.wAct = (w.activation_weight if w.activation_weight is not None else zero) + (
+            w.excitation_weight if w.excitation_weight is not None else zero)  # u := a within a frame
+        self.wC = w.actuator_weight if (A and w.actuator_weight is not None) else np.zeros(A)
+        self.B = tr.eq_c[:N, :A].toarray() if A else np.zeros((N, 0))  # the same actuation rows every frame
+        lo, hi = tr.bounds()["c"]
+        self.c_lo, self.c_hi = lo[:A], hi[:A]
+        self.settings = clarabel.DefaultSettings()
+        self.settings.verbose = False
+        self.n_grid = 2 if monotone_in_excitation(activation_model) else 41
+        # Per-frame equilibrium blocks (the block diagonal of eq_a) and the constant part of the constraints.
+        self.R_all = (np.asarray(tr.problem.moment_arms) * tr.contraction.slope[:, None, :]
+                      * tr.row_scale[:N][None, :, None])
+        cube = self.power == 3
+        nt = J if cube else 0
+        n = J + A + nt
+        fin_lo, fin_hi = np.flatnonzero(np.isfinite(self.c_lo)), np.flatnonzero(np.isfinite(self.c_hi))
+        rows = N + 2 * J + fin_hi.size + fin_lo.size + 3 * nt
+        M = np.zeros((rows, n))
+        M[:N, J:J + A] = self.B
+        M[N:N + J, :J] = np.eye(J)
+        M[N + J:N + 2 * J, :J] = -np.eye(J)
+        r = N + 2 * J
+        M[r + np.arange(fin_hi.size), J + fin_hi] = 1.0
+        M[r + fin_hi.size + np.arange(fin_lo.size), J + fin_lo] = -1.0
+        self.c_rhs = np.concatenate([self.c_hi[fin_hi], -self.c_lo[fin_lo]])
+        self.pow_row = r + fin_hi.size + fin_lo.size + 3 * np.arange(nt)
+        M[self.pow_row, J + A + np.arange(nt)] = -1.0
+        self.template = M
+        self.cones = [clarabel.ZeroConeT(N), clarabel.NonnegativeConeT(2 * J + fin_hi.size + fin_lo.size)] + (
+            [clarabel.PowerConeT(1.0 / 3.0)] * nt)
+        self.n_constraints = rows
         self.build_s = time.perf_counter() - t0
 
     def _frame(self, k: int, lo: np.ndarray, hi: np.ndarray) -> tuple[str, np.ndarray | None, np.ndarray]:
+        """Solve frame k with lo ≤ a ≤ hi: (status, a or None, c)."""
         tr = self.tr
         J, N, A = tr.J, tr.N, tr.A
         rows, cols = slice(k * N, (k + 1) * N), slice(k * J, (k + 1) * J)
-        self.Rk.value = tr.eq_a[rows, cols].toarray()
-        self.rhs.value = tr.eq_rhs[rows]
-        self.off.value, self.slope.value = self.off_n[cols], self.slope_n[cols]
-        self.lo.value, self.hi.value = lo, hi
+        off, slope = self.off_n[cols], self.slope_n[cols]
+        cube = self.power == 3
+        nt = J if cube else 0
+        # Objective ½ xᵀPx + qᵀx over x = (a, c, t).
+        pa = 2.0 * self.wAct + (0.0 if cube else 2.0 * self.wF * slope**2)
+        qa = np.zeros(J) if cube else 2.0 * self.wF * off * slope
+        P = sp.diags(np.concatenate([pa, 2.0 * self.wC, np.zeros(nt)]), format="csc")
+        q = np.concatenate([qa, np.zeros(A), self.wF if cube else np.zeros(0)])
+        # Constraints A x + s = b, s in the cones: equilibrium (zero), bounds (nonnegative), and for the
+        # cube (t_j, 1, off_j + slope_j a_j) in POW(1/3), i.e. t_j ≥ |off_j + slope_j a_j|³.
+        M = self.template.copy()
+        M[:N, :J] = self.R_all[k]
+        b = [tr.eq_rhs[rows], hi, -lo, self.c_rhs]
+        if cube:
+            M[self.pow_row + 2, np.arange(J)] = -slope
+            bp = np.zeros(3 * J)
+            bp[1::3], bp[2::3] = 1.0, off
+            b.append(bp)
+        Acon, rhs, cones = sp.csc_matrix(M), b, self.cones
         try:
-            self.problem.solve(solver=cp.CLARABEL)
-            status = self.problem.status
-        except cp.error.SolverError:
-            status = "solver_error"
-        if status not in _OK or self.a.value is None:
+            sol = clarabel.DefaultSolver(P, q, Acon, np.concatenate(rhs), cones, self.settings).solve()
+            status = str(sol.status)
+        except Exception as exc:  # the solver refused the data: a status, not a crash
+            return f"solver_error: {exc}", None, np.zeros(A)
+        if status not in ("Solved", "AlmostSolved"):
             return status, None, np.zeros(A)
-        return status, np.clip(np.asarray(self.a.value), 0.0, 1.0), (np.asarray(self.c.value) if A else np.zeros(0))
+        x = np.asarray(sol.x)
+        return status, np.clip(x[:J], 0.0, 1.0), x[J:J + A]
 
     def solve(self) -> Phase1Solution:
         """Sweep the frames; never raises for solver trouble (frames that fail are reported)."""
@@ -149,33 +193,39 @@ class MSO:
         c = np.zeros((K, A))
         infeasible, failed = [], []
         zeros, ones = np.zeros(J), np.ones(J)
+        backward = self.scheme == "backward_euler"
         for k in range(K):
             if k == 0:  # steady start u = a: the excitation bounds bound the activation
                 lo, hi = np.clip(umin, 0.0, 1.0), np.clip(umax, 0.0, 1.0)
             else:
-                lo, hi = reachable(model, self.scheme, a[k - 1], u[k - 1], ts, umin, umax)
+                lo, hi = reachable(model, self.scheme, a[k - 1], zeros if backward else u[k - 1], ts, umin, umax,
+                                   self.n_grid)
                 lo, hi = np.clip(lo, 0.0, 1.0), np.clip(hi, 0.0, 1.0)
-            status, ak, ck = self._frame(k, lo, hi)
+            _, ak, ck = self._frame(k, lo, hi)
             if ak is None and k:
                 infeasible.append(float(p.time[k]))
-                status, ak, ck = self._frame(k, zeros, ones)
+                _, ak, ck = self._frame(k, zeros, ones)
             if ak is None:
                 failed.append(float(p.time[k]))
                 break
             a[k], c[k] = ak, ck
             # Frame 0 is static optimization started at steady state (u = a); later excitations from the
-            # inverted dynamics.
-            u[k] = ak if k == 0 else implied_excitation(model, self.scheme, a[k - 1], ak, u[k - 1], ts)[0]
+            # inverted dynamics (backward Euler: a step does not depend on the previous excitation, so
+            # they are inverted all at once after the sweep).
+            if k == 0 or not backward:
+                u[k] = ak if k == 0 else implied_excitation(model, self.scheme, a[k - 1], ak, u[k - 1], ts)[0]
+        if backward and not failed and K > 1:
+            u[1:] = implied_excitation(model, self.scheme, a[:-1], a[1:], u[:-1], ts)[0]
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         ok = not failed
-        status = "optimal" if ok else from_cvxpy("infeasible", "")
+        status = Status.OPTIMAL if ok else Status.INFEASIBLE
         nan = float("nan")
         terms: dict[str, float] = {}
         report = PhaseReport(
             phase="mso", status=status, solver_status="all frames solved" if ok else f"frame at t={failed[0]} s failed",
             message="" if not infeasible else f"{len(infeasible)} frame(s) infeasible with the previous-frame bounds",
             iterations=K, wall_s=wall, cpu_s=cpu, build_s=self.build_s, n_variables=J + A,
-            n_constraints=int(sum(int(np.prod(cn.shape)) for cn in self.problem.constraints)),
+            n_constraints=self.n_constraints,
             objective=nan, details={"infeasible_frames_s": infeasible, "n_infeasible_frames": len(infeasible),
                                     "scheme": self.scheme, "criterion": self.criterion})
         if not ok:
