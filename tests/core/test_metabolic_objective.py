@@ -1,0 +1,82 @@
+"""The metabolic objective: Phase I's convex surrogate, Phase II's exact term, post-hoc evaluation."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from physinv.analysis.metabolics import metabolic_cost, muscle_groups
+from physinv.errors import PhysinvInputError
+from physinv.experiments.synthetic import make_problem
+from physinv.objective import Objective
+from physinv.settings import Settings
+from physinv.solver.metabolic_surrogate import fits, surrogate_r2, surrogate_rate
+from physinv.solver.pipeline import solve
+from physinv.solver.prepare import prepare
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return make_problem(n_muscles=8, n_dofs=2, n_samples=30, sample_rate=100.0, seed=5, reserves=5.0).problem
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model", ["umberger", "umberger2003", "bhargava"])
+def test_eid_spends_less_than_effort(problem, model):
+    eid = solve(problem, Settings(objective=Objective.preset(f"metabolic:{model}"), phases=("phase1", "phase2")))
+    eff = solve(problem, Settings(phases=("phase1", "phase2")))
+    assert eid.success and eff.success
+    assert eid.blocks[0].phases["phase1"].success  # the surrogate program is convex and solves
+    e_eid = metabolic_cost(problem, eid.activation, eid.excitation, model=model).energy_J
+    e_eff = metabolic_cost(problem, eff.activation, eff.excitation, model=model).energy_J
+    assert e_eid < e_eff
+    # The objective's metabolic term is the post-hoc energy (same equations, trapezoidal rule) ...
+    assert eid.objective_terms["metabolic"] == pytest.approx(e_eid, rel=1e-7)  # post-hoc clips u, a to [0, 1]
+    # ... also reported per solution in the result.
+    assert eid.metabolics["solutions"]["final"]["energy_J"] == pytest.approx(e_eid, rel=1e-12)
+    assert eid.metabolic_power["total"].shape == (problem.n_samples,)
+
+
+def test_surrogate_same_in_numpy_and_cvxpy(problem):
+    pre = prepare(problem, Settings(objective=Objective.preset("metabolic:bhargava")))
+    blk = pre.blocks[0]
+    ph1 = blk.phase1()
+    sol = ph1.solve()
+    term = blk.transcription.weights.metabolic
+    w = blk.transcription.weights.metabolic_weight
+    numeric = float(w @ surrogate_rate(term, sol.u, sol.a))
+    assert numeric == pytest.approx(sol.terms["metabolic"], rel=1e-5)
+    # R² against the exact rate (low here: at small activations the fitted lines' intercepts dominate)
+    exact = np.ravel(term.rate(sol.u.reshape(30, 8), sol.a.reshape(30, 8)))
+    sur = surrogate_rate(term, sol.u, sol.a)
+    r2 = 1 - np.sum((exact - sur) ** 2) / np.sum((exact - exact.mean()) ** 2)
+    assert surrogate_r2(term, sol.u, sol.a) == pytest.approx(r2, rel=1e-12)
+
+
+def test_fits_are_global_least_squares():
+    f = fits()
+    assert f["A^0.6"]["r2"] > 0.97 and f["sin(pi u/2)"]["r2"] > 0.95 and f["1-cos(pi u/2)"]["r2"] > 0.999
+    g = np.linspace(0, 1, 101)
+    v, w = f["A^0.6"]["coefficients"]
+    assert np.polyfit(g, g**0.6, 1) == pytest.approx([w, v])
+
+
+def test_posthoc_flags_and_groups(problem):
+    K, J = problem.n_samples, problem.n_muscles
+    a = np.full((K, J), 0.3)
+    a[10, 2] = 1.2
+    u = a.copy()
+    u[20, 4] = -0.1
+    c = metabolic_cost(problem, a, u)
+    assert not c.valid
+    assert c.bound_violations["activation"]["samples"] == 1 and c.bound_violations["excitation"]["samples"] == 2
+    # Static optimization: an activation jump no excitation in [0, 1] produces is flagged.
+    from physinv.physiology.activation import HeActivation
+
+    a2 = np.full((K, J), 0.05)
+    a2[25:, 0] = 0.9
+    c2 = metabolic_cost(problem, a2, None, activation_model=HeActivation(0.011, 0.068))
+    assert c2.bound_violations["excitation"]["samples"] >= 1 and c2.excitation_source.startswith("inverted")
+    with pytest.raises(PhysinvInputError, match="activation_model"):
+        metabolic_cost(problem, a2, None)
+    assert muscle_groups(["glmax1_r", "glmax2_r", "soleus_l", "vasti_r", "x3"]) == {
+        "glmax_r": [0, 1], "soleus_l": [2], "vasti_r": [3], "x": [4]}
