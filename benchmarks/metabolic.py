@@ -18,7 +18,8 @@ one warm-up solve, so imports and first-call costs are not counted), ``wall_s`` 
   benchmarks/opensim_runners/run_mocoinverse.py) with Moco's Bhargava2004SmoothedMuscleMetabolics
   and a MocoOutputGoal 0.01 · ∫ metabolic rate dt, in its own clean process (``nice``), wall =
   its ``solve`` (study set-up included, model processing excluded); ``MocoInverse_effort``: the
-  stored reference MocoInverse solution of the bundle (no timing).
+  stored reference MocoInverse solution of the bundle (no timing). ``--moco-timeout S`` kills
+  MocoInverse after S s; its time is then a lower bound (``wall_s_at_least``, ratios ``*_at_least``).
 
 For each: ``status``, ``wall_s``, ``metabolic_J`` / ``metabolic_W_per_kg`` (post-hoc, Umberger 2010,
 muscles only, no basal rate; body mass = the OpenSim model's), ``metabolic_bhargava_J``,
@@ -107,11 +108,11 @@ def _solution(result, phase: str) -> tuple[np.ndarray, np.ndarray | None]:
     return result.activation, result.excitation
 
 
-def _moco(trial: str, shared: Path, out: Path, env: dict[str, str]) -> dict[str, Any]:
+def _moco(trial: str, shared: Path, out: Path, env: dict[str, str], timeout_s: float) -> dict[str, Any]:
     d = out / f"moco_metabolic_{trial}"
     cmd = ["nice", "-n", "5", PYTHON, str(REPO / "benchmarks" / "opensim_runners" / "run_mocoinverse.py"),
            "--trial", trial, "--shared", str(shared), "--out", str(d), "--metabolic-weight", str(MOCO_METABOLIC_WEIGHT)]
-    run = run_child(cmd, log=d / "log.txt", env=env, timeout_s=4 * 3600)
+    run = run_child(cmd, log=d / "log.txt", env=env, timeout_s=timeout_s)
     stats = json.loads((d / "stats.json").read_text()) if (d / "stats.json").is_file() else {}
     return {"run": run.to_dict(), "stats": stats, "dir": d}
 
@@ -185,7 +186,7 @@ def surrogate_check(problem, settings, result) -> dict[str, Any]:
     return out
 
 
-def run_trial(trial: str, shared: Path, out: Path, moco: bool, env: dict[str, str]) -> dict[str, Any]:
+def run_trial(trial: str, shared: Path, out: Path, moco: bool, env: dict[str, str], moco_timeout_s: float) -> dict[str, Any]:
     from physinv.problem import Problem
     from physinv.solver.pipeline import solve
 
@@ -216,7 +217,7 @@ def run_trial(trial: str, shared: Path, out: Path, moco: bool, env: dict[str, st
         rows["MocoInverse_effort"] = _row("stored reference solution", None, problem, bundle["moco_activation"],
                                           bundle["moco_excitation"], ref, body_mass)
     if moco:
-        m = _moco(trial, shared, out, env)
+        m = _moco(trial, shared, out, env, moco_timeout_s)
         st = m["stats"]
         if st:
             a, u = _moco_arrays(m["dir"], problem)
@@ -225,8 +226,13 @@ def run_trial(trial: str, shared: Path, out: Path, moco: bool, env: dict[str, st
             rows["MocoInverse_metabolic"].update(iterations=st.get("iterations"), objective_terms=st.get("objective_terms"),
                                                  moco_metabolic_J=st.get("moco_metabolic_J"),
                                                  metabolic_weight=MOCO_METABOLIC_WEIGHT, process=m["run"])
-        else:
-            rows["MocoInverse_metabolic"] = {"status": "failed", "wall_s": None, "process": m["run"]}
+        else:  # killed at the time limit (or crashed): its wall time is a lower bound of the solve's
+            timed_out = m["run"]["wall_s"] >= moco_timeout_s
+            rows["MocoInverse_metabolic"] = {
+                "status": f"not finished after {moco_timeout_s:.0f} s (killed)" if timed_out else "failed",
+                "wall_s": None, "wall_s_at_least": m["run"]["wall_s"] if timed_out else None, "process": m["run"],
+                "last_ipopt_lines": (m["dir"] / "log.txt").read_text().splitlines()[-3:]
+                if (m["dir"] / "log.txt").is_file() else []}
     sur = surrogate_check(problem, ms["EID"], results["EID"])
     ratios = {
         "MSO_over_EID_metabolic": rows["MSO"]["metabolic_J"] / rows["EID"]["metabolic_J"],
@@ -239,6 +245,9 @@ def run_trial(trial: str, shared: Path, out: Path, moco: bool, env: dict[str, st
     if mm.get("wall_s"):
         ratios["MocoInverse_metabolic_wall_over_EID_wall"] = mm["wall_s"] / walls["EID"]
         ratios["MocoInverse_metabolic_wall_over_EID_matched_wall"] = mm["wall_s"] / walls["EID_matched"]
+    elif mm.get("wall_s_at_least"):  # lower bounds: MocoInverse had not finished
+        ratios["MocoInverse_metabolic_wall_over_EID_wall_at_least"] = mm["wall_s_at_least"] / walls["EID"]
+        ratios["MocoInverse_metabolic_wall_over_EID_matched_wall_at_least"] = mm["wall_s_at_least"] / walls["EID_matched"]
     return {"problem": {"muscles": problem.n_muscles, "samples": problem.n_samples, "dofs": problem.n_dofs,
                         "bundle": spec["bundle"], "body_mass_kg": body_mass},
             "methods": rows, "probe_rel_err": probe, "phase1_surrogate_r2": sur, "ratios": ratios}
@@ -250,6 +259,8 @@ def main() -> None:
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--no-moco", action="store_true", help="skip MocoInverse with the metabolic goal (minutes)")
+    ap.add_argument("--moco-timeout", type=float, default=4 * 3600.0, metavar="S",
+                    help="kill MocoInverse after this wall time (its time is then reported as a lower bound)")
     args = ap.parse_args()
     from physinv.io.opensim.importer import clean_environment
 
@@ -261,7 +272,7 @@ def main() -> None:
                               "note": "absolute times on a shared 2-core machine (load average in machine); compare "
                                       "the ratios, measured side by side in this run", "trials": {}}
     for trial in [t.strip() for t in args.trials.split(",") if t.strip()]:
-        report["trials"][trial] = run_trial(trial, shared, out, not args.no_moco, clean_environment())
+        report["trials"][trial] = run_trial(trial, shared, out, not args.no_moco, clean_environment(), args.moco_timeout)
         write_json(out / "metabolic.json", report)
     targets = {}
     for trial, r in report["trials"].items():
@@ -275,8 +286,10 @@ def main() -> None:
         }
         if trial == "3dwalking":
             targets[trial]["EID_le_10s"] = q["EID_wall_s"] <= 10.0
-            if "MocoInverse_metabolic_wall_over_EID_wall" in q:
-                targets[trial]["EID_20x_faster_than_MocoInverse_metabolic"] = q["MocoInverse_metabolic_wall_over_EID_wall"] >= 20
+            ratio = q.get("MocoInverse_metabolic_wall_over_EID_wall", q.get("MocoInverse_metabolic_wall_over_EID_wall_at_least"))
+            if ratio is not None:
+                targets[trial]["EID_20x_faster_than_MocoInverse_metabolic"] = ratio >= 20 or (
+                    None if "MocoInverse_metabolic_wall_over_EID_wall" not in q else False)
         print(trial, json.dumps(q, indent=1), json.dumps(targets[trial]))
     report["targets"] = targets
     report["machine"]["loadavg_at_end"] = list(os.getloadavg())
