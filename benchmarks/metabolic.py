@@ -192,7 +192,7 @@ def run_trial(trial: str, shared: Path, out: Path, moco: bool, env: dict[str, st
 
     spec = TRIALS[trial]
     bundle = np.load(shared / spec["bundle"])
-    problem = Problem.from_bundle(bundle)
+    problem = Problem.load(shared / spec["bundle"])
     ms = methods()
     solve(problem, ms["phase2_effort"])  # warm-up: imports, first CasADi/cvxpy calls
     results, walls = {}, {}

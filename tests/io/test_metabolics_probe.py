@@ -13,9 +13,10 @@ from tests.conftest import requires_opensim, shared_path
 @requires_opensim
 @pytest.mark.slow
 def test_probes_agree_on_gait10dof_states():
-    b = np.load(shared_path("reference", "export", "gait10dof_dt0.01", "bundle.npz"))
+    path = shared_path("reference", "export", "gait10dof_dt0.01", "bundle.npz")
+    b = np.load(path)
     model = shared_path("data", "opensim", "gait10dof18musc", "subject01.osim")
-    p = Problem.from_bundle(b)
+    p = Problem.load(path)
     idx = np.linspace(0, p.n_samples - 1, 30).astype(int)
     rng = np.random.default_rng(1)
     a, u = rng.uniform(0, 1, (30, p.n_muscles)), rng.uniform(0, 1, (30, p.n_muscles))
