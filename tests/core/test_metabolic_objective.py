@@ -80,3 +80,17 @@ def test_posthoc_flags_and_groups(problem):
         metabolic_cost(problem, a2, None)
     assert muscle_groups(["glmax1_r", "glmax2_r", "soleus_l", "vasti_r", "x3"]) == {
         "glmax_r": [0, 1], "soleus_l": [2], "vasti_r": [3], "x": [4]}
+
+
+def test_metabolics_written_and_read_back(problem, tmp_path):
+    from physinv.io.results import read_result, write_result
+
+    r = solve(problem, Settings(phases=("phase1", "phase2", "classical", "mso")))
+    assert set(r.metabolics["solutions"]) == {"final", "phase1", "classical", "mso"}
+    assert r.metabolics["solutions"]["classical"]["excitation_source"] == "inverted from the activations"
+    write_result(r, tmp_path)
+    back = read_result(tmp_path)
+    assert back.metabolics["solutions"]["mso"]["energy_J"] == pytest.approx(r.metabolics["solutions"]["mso"]["energy_J"])
+    # the CSV tables hold 10 significant digits
+    np.testing.assert_allclose(back.metabolic_power["total"], r.metabolic_power["total"], rtol=1e-8)
+    np.testing.assert_allclose(back.mso["activation"], r.mso["activation"], rtol=1e-8, atol=1e-12)
