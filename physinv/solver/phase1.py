@@ -34,6 +34,7 @@ import scipy.sparse as sp
 from identification import LinearModel
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
+from physinv.solver.metabolic_surrogate import surrogate_program
 from physinv.solver.transcription import INITIAL_CONDITIONS, InitialCondition, Transcription
 from physinv.status import PhaseReport, from_cvxpy
 from physinv.problem import moment_sum
@@ -113,6 +114,8 @@ def _model_dict(model: Any) -> Any:
 
 
 def _cvx_wsum(w: np.ndarray, x: Any, p: int) -> Any:
+    if p == 1:
+        return w @ x
     if p == 2:
         return cp.sum_squares(cp.multiply(np.sqrt(w), x))
     return cp.sum(cp.multiply(w, cp.power(cp.abs(x), p)))
@@ -217,9 +220,13 @@ class Phase1:
         w = tr.weights
         self.s, emg_res, emg_cons = emg_pieces(w.emg, self.u)
         prog.constraints += emg_cons
+        met = None
+        if w.metabolic is not None:
+            met, met_cons = surrogate_program(w.metabolic, self.u, self.a)
+            prog.constraints += met_cons
         self.terms = objective_terms(
             w, force_normalized=off + cp.multiply(slope, self.a), activation=self.a, excitation=self.u,
-            actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum,
+            actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum, metabolic_rate=met,
         )
         cost = sum(self.terms.values())
         if self.slack is not None:

@@ -39,7 +39,8 @@ WINDOWED_ABOVE = 2 * WINDOW_SAMPLES
 def windowed(tr: Transcription, initial: InitialCondition) -> bool:
     """Whether the block gets a windowed Phase I: long, not periodic, and no EMG term (its scale
     factors are shared by the whole trial)."""
-    return tr.K > WINDOWED_ABOVE and initial != "periodic" and tr.weights.emg is None
+    return (tr.K > WINDOWED_ABOVE and initial != "periodic" and tr.weights.emg is None
+            and tr.weights.metabolic is None)
 
 
 def _order(model: Any) -> int:

@@ -140,23 +140,14 @@ def test_raw_detection_envelopes_vs_raw():
     assert raw_channels(raw, ["a", "b"], p.sample_rate) == ["a", "b"]
 
 
-def _raw_problem(tmp_path):
+def test_a_problem_cannot_hold_raw_emg():
+    """Raw EMG never reaches a solve from a problem: the problem refuses it, naming the channel and
+    the fix (the OpenSim import with --emg-process; tests/io/test_emg_raw_import.py runs that path)."""
     p = Problem.load(default_trial_path())
     rng = np.random.default_rng(1)
     raw = rng.normal(size=p.emg.data.shape) * (0.05 + p.emg.data)
-    path = tmp_path / "raw.npz"
-    p.replace(emg=EMG(p.emg.channels, raw, p.emg.muscle_map)).save(path)
-    return path
-
-
-def test_tracking_raw_emg_is_refused_without_complete_folder(tmp_path, capsys):
-    path = _raw_problem(tmp_path)
-    out = tmp_path / "out"
-    code = main(["run", str(path), "--emg-weight", "5", "--out", str(out), "--quiet", "--phases", "phase1"])
-    assert code != 0
-    err = capsys.readouterr().err
-    assert "raw EMG" in err and "--emg-process" in err
-    assert not (out / "summary.json").exists()
+    with pytest.raises(PhysinvInputError, match=r"raw EMG .*--emg-process true"):
+        p.replace(emg=EMG(p.emg.channels, raw, p.emg.muscle_map))
 
 
 def test_cli_mapping_table_and_unmapped_channel(tmp_path, capsys):

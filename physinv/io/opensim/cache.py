@@ -29,7 +29,7 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
-FORMAT = 1
+FORMAT = 2  # 2: actuator control bounds kept beside the model (an .osim drops some)
 ENTRY_FILES = ("model.osim", "meta.json")
 _GEOMETRY = (".vtp", ".obj", ".stl", ".ply")
 _REFERENCED = re.compile(r">\s*([^<>\s][^<>]*?\.(?:osim|xml|sto|mot|csv|txt|vtp|obj|stl|ply))\s*<", re.I)

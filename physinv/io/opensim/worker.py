@@ -128,6 +128,12 @@ def _model_for_request(osim, req, info, timings):
         with open(os.path.join(entry, "meta.json")) as f:
             meta = json.load(f)
         model = osim.Model(os.path.join(entry, "model.osim"))
+        # An .osim file does not keep a muscle's control bounds (e.g. MocoInverse's 0.01 minimum
+        # excitation) once they equal the class default on reload: restore them from the entry.
+        acts = model.updActuators()
+        for name, (lo, hi) in meta.get("controls", {}).items():
+            acts.get(name).setMinControl(float(lo))
+            acts.get(name).setMaxControl(float(hi))
         info.update(meta.get("build_info", {}))
         info["cache"] = dict(status="hit", entry=entry)
     else:
@@ -142,9 +148,13 @@ def _model_for_request(osim, req, info, timings):
 
 def _store_in_cache(osim, req, model, meta, info) -> None:
     """Write the cache entry (atomically; a concurrent writer's equal entry wins)."""
+    acts = model.getActuators()
+    controls = {acts.get(i).getName(): [acts.get(i).getMinControl(), acts.get(i).getMaxControl()]
+                for i in range(acts.getSize())}
+
     def fill(tmp):
         model.printToXML(os.path.join(tmp, "model.osim"))
-        _atomic_json(os.path.join(tmp, "meta.json"), meta)
+        _atomic_json(os.path.join(tmp, "meta.json"), {**meta, "controls": controls})
 
     try:
         _, written = cache.write_entry(req["cache_root"], req["cache_key"], fill)
@@ -901,9 +911,13 @@ def main(argv: list[str]) -> int:
                 raise WorkerInputError(str(e)) from None
         elif kind == "body_origins":
             arrays = run_body_origins(req)
+        elif kind == "metabolics":
+            from physinv.io.opensim.metabolics_worker import run_metabolics
+
+            arrays = run_metabolics(req, _build_model, WorkerInputError)
         else:
             raise WorkerInputError(f"unknown request kind {kind!r} (expected 'import', 'joint_reactions', "
-                                   "'inverse_kinematics' or 'body_origins')")
+                                   "'inverse_kinematics', 'body_origins' or 'metabolics')")
         _atomic_savez(req["output"], arrays)
         _atomic_json(status, {"ok": True, "output": req["output"]})
         return 0

@@ -1,0 +1,238 @@
+"""Modified static optimization (MSO), Ackermann & Schiehlen (seed 002, §5): a baseline.
+
+Frame by frame, the classical inverse's instantaneous program (the objective's force, activation
+and actuator terms, see :func:`criterion`; Crowninshield–Brand's Σ(F/Fmax)³ is ``--objective
+stress3``, and the criterion for a metabolic-only objective) with one addition: the excitation that the inverted activation dynamics need to go from the previous
+frame's activation to this frame's must lie in [u_min, u_max]. Because every activation rate
+increases with the excitation, that is a box on this frame's activation,
+
+    step(a_{k−1}, u_min) ≤ a_k ≤ step(a_{k−1}, u_max)
+
+(``physinv.physiology.discretization.step``, the block's scheme, extremes over a grid of
+excitations since He's rate is not monotone in u at small u; rigid tendons make the force
+affine in a_k, so the box bounds the forces through the inverted dynamics, the seed's Fig. 4).
+Frame 0 is plain static optimization (the seed's start). A frame whose box makes the program
+infeasible is reported (time) and solved without the box so the sweep can go on; its excitation
+is then clipped to [0, 1] and the dynamics residual of the result shows the violation.
+
+K small conic programs per block, solved one after the other with Clarabel.
+"""
+from __future__ import annotations
+
+import dataclasses
+import time
+from typing import Any
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from physinv.errors import PhysinvInputError
+from physinv.objective import Objective, ObjectiveData, objective_data
+from physinv.physiology import discretization
+from physinv.solver.phase1 import Phase1Solution
+from physinv.solver.transcription import Transcription
+from physinv.status import PhaseReport, Status
+
+
+def criterion(objective: Objective) -> tuple[Objective, str]:
+    """MSO's instantaneous criterion from the objective: its force, activation, excitation (as
+    activation) and actuator terms; the time-integral metabolic term and EMG tracking dropped, and
+    Crowninshield–Brand's Σ(F/Fmax)³ (the seed's) when no muscle term is left."""
+    if objective.force + objective.activation + objective.excitation == 0:
+        obj = dataclasses.replace(objective, force=1.0, force_power=3, force_scale="max_isometric_force",
+                                  metabolic=0.0, emg_tracking=0.0)
+        return obj, "Crowninshield-Brand sum (F/Fmax)^3 + actuator term (the objective has no instantaneous muscle term)"
+    obj = dataclasses.replace(objective, metabolic=0.0, emg_tracking=0.0)
+    dropped = [n for n, v in (("metabolic", objective.metabolic), ("EMG tracking", objective.emg_tracking)) if v]
+    return obj, "the objective's instantaneous terms" + (f" ({' and '.join(dropped)} left out)" if dropped else "")
+
+
+def _frame_weights(w: ObjectiveData, k: int, J: int, A: int) -> ObjectiveData:
+    """The objective weights of frame k (the cost of one instant)."""
+    cut = lambda x, n: None if x is None else x[k * n:(k + 1) * n]  # noqa: E731
+    return dataclasses.replace(w, force_weight=cut(w.force_weight, J), excitation_weight=cut(w.excitation_weight, J),
+                               activation_weight=cut(w.activation_weight, J), actuator_weight=cut(w.actuator_weight, A),
+                               emg_weight=None, metabolic_weight=None, metabolic=None)
+
+
+def implied_excitation(model: Any, scheme: str, a0: np.ndarray, a1: np.ndarray, u0: np.ndarray,
+                       ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """(u1, feasible): the excitation that takes a0 (excitation u0) to a1 in one step, from the
+    activation model's inversion (clipped to [0, 1]; ``feasible`` False where none in range does it)."""
+    if scheme == "backward_euler":
+        rate = (a1 - a0) / ts
+    else:  # trapezoidal
+        rate = 2.0 * (a1 - a0) / ts - np.asarray(model.rate(a0, u0))
+    return model.invert(a1, rate, return_feasible=True)
+
+
+def monotone_in_excitation(model: Any) -> bool:
+    """True when the activation rate never decreases with u on [0, 1]² (checked on a 41 × 41 grid;
+    He's rate is not monotone below its vertex, DeGrooteFregly's and the linear one are)."""
+    g = np.linspace(0.0, 1.0, 41)
+    A_, U_ = np.meshgrid(g, g)
+    n = model.n_muscles or 1
+    d = np.asarray(model.d_rate_du(A_[..., None] + np.zeros(n), U_[..., None] + np.zeros(n)))
+    return bool(np.all(d >= 0.0))
+
+
+def reachable(model: Any, scheme: str, a0: np.ndarray, u0: np.ndarray, ts: float, umin: np.ndarray,
+              umax: np.ndarray, n_grid: int = 41) -> tuple[np.ndarray, np.ndarray]:
+    """[lo, hi] of the activations one step can reach from a0 with an excitation in [umin, umax].
+
+    The extremes over ``n_grid`` excitations (2 = the ends, exact for rates monotone in u): He's
+    rate is not monotone in u below its vertex, so the lowest activation need not come from
+    u = umin; between grid points the box is conservative.
+    """
+    g = np.linspace(0.0, 1.0, n_grid)[:, None]
+    U = umin + (umax - umin) * g
+    reach = discretization.step(model, scheme, np.broadcast_to(a0, U.shape), np.broadcast_to(u0, U.shape), U, ts)
+    return reach.min(axis=0), reach.max(axis=0)
+
+
+class MSO:
+    """The per-frame program of one block; :meth:`solve` sweeps the frames.
+
+    Each frame is a small conic program handed to Clarabel directly (a QP for Σ(F/C)², power cones
+    t ≥ |F/C|³ for Σ(F/C)³): through cvxpy the ~10 ms of canonicalization per frame made MSO several
+    times slower than the batched classical inverse.
+    """
+
+    def __init__(self, tr: Transcription, activation_model: Any, *, scheme: str = discretization.DEFAULT_SCHEME) -> None:
+        if scheme in discretization.HELD_SCHEMES:
+            raise PhysinvInputError(f"MSO needs a scheme in which a frame's own excitation acts on it (backward_euler or "
+                                    f"trapezoidal), got {scheme!r}")
+        t0 = time.perf_counter()
+        self.tr, self.model, self.scheme = tr, activation_model, scheme
+        K, J, N, A = tr.K, tr.J, tr.N, tr.A
+        obj, self.criterion = criterion(tr.objective)
+        w = _frame_weights(objective_data(obj, tr.problem), min(1, K - 1), J, A)
+        C = np.tile(w.force_scale, K)
+        self.off_n, self.slope_n = tr.contraction.offset.ravel() / C, tr.contraction.slope.ravel() / C
+        self.power = w.force_power if w.force_weight is not None else 2
+        zero = np.zeros(J)
+        self.wF = w.force_weight if w.force_weight is not None else zero
+        self.wAct = (w.activation_weight if w.activation_weight is not None else zero) + (
+            w.excitation_weight if w.excitation_weight is not None else zero)  # u := a within a frame
+        self.wC = w.actuator_weight if (A and w.actuator_weight is not None) else np.zeros(A)
+        self.B = tr.eq_c[:N, :A].toarray() if A else np.zeros((N, 0))  # the same actuation rows every frame
+        lo, hi = tr.bounds()["c"]
+        self.c_lo, self.c_hi = lo[:A], hi[:A]
+        self.settings = clarabel.DefaultSettings()
+        self.settings.verbose = False
+        self.n_grid = 2 if monotone_in_excitation(activation_model) else 41
+        # Per-frame equilibrium blocks (the block diagonal of eq_a) and the constant part of the constraints.
+        self.R_all = (np.asarray(tr.problem.moment_arms) * tr.contraction.slope[:, None, :]
+                      * tr.row_scale[:N][None, :, None])
+        cube = self.power == 3
+        nt = J if cube else 0
+        n = J + A + nt
+        fin_lo, fin_hi = np.flatnonzero(np.isfinite(self.c_lo)), np.flatnonzero(np.isfinite(self.c_hi))
+        rows = N + 2 * J + fin_hi.size + fin_lo.size + 3 * nt
+        M = np.zeros((rows, n))
+        M[:N, J:J + A] = self.B
+        M[N:N + J, :J] = np.eye(J)
+        M[N + J:N + 2 * J, :J] = -np.eye(J)
+        r = N + 2 * J
+        M[r + np.arange(fin_hi.size), J + fin_hi] = 1.0
+        M[r + fin_hi.size + np.arange(fin_lo.size), J + fin_lo] = -1.0
+        self.c_rhs = np.concatenate([self.c_hi[fin_hi], -self.c_lo[fin_lo]])
+        self.pow_row = r + fin_hi.size + fin_lo.size + 3 * np.arange(nt)
+        M[self.pow_row, J + A + np.arange(nt)] = -1.0
+        self.template = M
+        self.cones = [clarabel.ZeroConeT(N), clarabel.NonnegativeConeT(2 * J + fin_hi.size + fin_lo.size)] + (
+            [clarabel.PowerConeT(1.0 / 3.0)] * nt)
+        self.n_constraints = rows
+        self.build_s = time.perf_counter() - t0
+
+    def _frame(self, k: int, lo: np.ndarray, hi: np.ndarray) -> tuple[str, np.ndarray | None, np.ndarray]:
+        """Solve frame k with lo ≤ a ≤ hi: (status, a or None, c)."""
+        tr = self.tr
+        J, N, A = tr.J, tr.N, tr.A
+        rows, cols = slice(k * N, (k + 1) * N), slice(k * J, (k + 1) * J)
+        off, slope = self.off_n[cols], self.slope_n[cols]
+        cube = self.power == 3
+        nt = J if cube else 0
+        # Objective ½ xᵀPx + qᵀx over x = (a, c, t).
+        pa = 2.0 * self.wAct + (0.0 if cube else 2.0 * self.wF * slope**2)
+        qa = np.zeros(J) if cube else 2.0 * self.wF * off * slope
+        P = sp.diags(np.concatenate([pa, 2.0 * self.wC, np.zeros(nt)]), format="csc")
+        q = np.concatenate([qa, np.zeros(A), self.wF if cube else np.zeros(0)])
+        # Constraints A x + s = b, s in the cones: equilibrium (zero), bounds (nonnegative), and for the
+        # cube (t_j, 1, off_j + slope_j a_j) in POW(1/3), i.e. t_j ≥ |off_j + slope_j a_j|³.
+        M = self.template.copy()
+        M[:N, :J] = self.R_all[k]
+        b = [tr.eq_rhs[rows], hi, -lo, self.c_rhs]
+        if cube:
+            M[self.pow_row + 2, np.arange(J)] = -slope
+            bp = np.zeros(3 * J)
+            bp[1::3], bp[2::3] = 1.0, off
+            b.append(bp)
+        Acon, rhs, cones = sp.csc_matrix(M), b, self.cones
+        try:
+            sol = clarabel.DefaultSolver(P, q, Acon, np.concatenate(rhs), cones, self.settings).solve()
+            status = str(sol.status)
+        except Exception as exc:  # the solver refused the data: a status, not a crash
+            return f"solver_error: {exc}", None, np.zeros(A)
+        if status not in ("Solved", "AlmostSolved"):
+            return status, None, np.zeros(A)
+        x = np.asarray(sol.x)
+        return status, np.clip(x[:J], 0.0, 1.0), x[J:J + A]
+
+    def solve(self) -> Phase1Solution:
+        """Sweep the frames; never raises for solver trouble (frames that fail are reported)."""
+        tr, model = self.tr, self.model
+        K, J, A = tr.K, tr.J, tr.A
+        p = tr.problem
+        ts = p.sample_period
+        umin, umax = np.asarray(p.min_excitation, float), np.asarray(p.max_excitation, float)
+        w0, c0 = time.perf_counter(), time.process_time()
+        a = np.full((K, J), np.nan)
+        u = np.full((K, J), np.nan)
+        c = np.zeros((K, A))
+        infeasible, failed = [], []
+        zeros, ones = np.zeros(J), np.ones(J)
+        backward = self.scheme == "backward_euler"
+        for k in range(K):
+            if k == 0:  # steady start u = a: the excitation bounds bound the activation
+                lo, hi = np.clip(umin, 0.0, 1.0), np.clip(umax, 0.0, 1.0)
+            else:
+                lo, hi = reachable(model, self.scheme, a[k - 1], zeros if backward else u[k - 1], ts, umin, umax,
+                                   self.n_grid)
+                lo, hi = np.clip(lo, 0.0, 1.0), np.clip(hi, 0.0, 1.0)
+            _, ak, ck = self._frame(k, lo, hi)
+            if ak is None and k:
+                infeasible.append(float(p.time[k]))
+                _, ak, ck = self._frame(k, zeros, ones)
+            if ak is None:
+                failed.append(float(p.time[k]))
+                break
+            a[k], c[k] = ak, ck
+            # Frame 0 is static optimization started at steady state (u = a); later excitations from the
+            # inverted dynamics (backward Euler: a step does not depend on the previous excitation, so
+            # they are inverted all at once after the sweep).
+            if k == 0 or not backward:
+                u[k] = ak if k == 0 else implied_excitation(model, self.scheme, a[k - 1], ak, u[k - 1], ts)[0]
+        if backward and not failed and K > 1:
+            u[1:] = implied_excitation(model, self.scheme, a[:-1], a[1:], u[:-1], ts)[0]
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+        ok = not failed
+        status = Status.OPTIMAL if ok else Status.INFEASIBLE
+        nan = float("nan")
+        terms: dict[str, float] = {}
+        report = PhaseReport(
+            phase="mso", status=status, solver_status="all frames solved" if ok else f"frame at t={failed[0]} s failed",
+            message="" if not infeasible else f"{len(infeasible)} frame(s) infeasible with the previous-frame bounds",
+            iterations=K, wall_s=wall, cpu_s=cpu, build_s=self.build_s, n_variables=J + A,
+            n_constraints=self.n_constraints,
+            objective=nan, details={"infeasible_frames_s": infeasible, "n_infeasible_frames": len(infeasible),
+                                    "scheme": self.scheme, "criterion": self.criterion})
+        if not ok:
+            return Phase1Solution(np.full(K * J, nan), np.full(K * J, nan), np.full(K * A, nan), report, terms)
+        return Phase1Solution(a.ravel(), u.ravel(), c.ravel(), report, terms)
+
+
+def solve_mso(tr: Transcription, activation_model: Any, *, scheme: str = discretization.DEFAULT_SCHEME) -> Phase1Solution:
+    """Modified static optimization of a block (see the module docstring)."""
+    return MSO(tr, activation_model, scheme=scheme).solve()
