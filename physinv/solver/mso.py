@@ -53,7 +53,7 @@ def _frame_weights(w: ObjectiveData, k: int, J: int, A: int) -> ObjectiveData:
     cut = lambda x, n: None if x is None else x[k * n:(k + 1) * n]  # noqa: E731
     return dataclasses.replace(w, force_weight=cut(w.force_weight, J), excitation_weight=cut(w.excitation_weight, J),
                                activation_weight=cut(w.activation_weight, J), actuator_weight=cut(w.actuator_weight, A),
-                               emg_weight=None, metabolic_weight=None, metabolic=None)
+                               emg=None, metabolic_weight=None, metabolic=None)
 
 
 def implied_excitation(model: Any, scheme: str, a0: np.ndarray, a1: np.ndarray, u0: np.ndarray,
