@@ -132,8 +132,9 @@ def _model_for_request(osim, req, info, timings):
         # excitation) once they equal the class default on reload: restore them from the entry.
         acts = model.updActuators()
         for name, (lo, hi) in meta.get("controls", {}).items():
-            acts.get(name).setMinControl(float(lo))
-            acts.get(name).setMaxControl(float(hi))
+            act = osim.ScalarActuator.safeDownCast(acts.get(name))
+            act.setMinControl(float(lo))
+            act.setMaxControl(float(hi))
         info.update(meta.get("build_info", {}))
         info["cache"] = dict(status="hit", entry=entry)
     else:
@@ -148,9 +149,9 @@ def _model_for_request(osim, req, info, timings):
 
 def _store_in_cache(osim, req, model, meta, info) -> None:
     """Write the cache entry (atomically; a concurrent writer's equal entry wins)."""
-    acts = model.getActuators()
-    controls = {acts.get(i).getName(): [acts.get(i).getMinControl(), acts.get(i).getMaxControl()]
-                for i in range(acts.getSize())}
+    all_acts = model.getActuators()
+    acts = [osim.ScalarActuator.safeDownCast(all_acts.get(i)) for i in range(all_acts.getSize())]
+    controls = {a.getName(): [a.getMinControl(), a.getMaxControl()] for a in acts if a is not None}
 
     def fill(tmp):
         model.printToXML(os.path.join(tmp, "model.osim"))
