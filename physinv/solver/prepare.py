@@ -98,8 +98,12 @@ class PreparedBlock:
         from physinv.solver.windows import phase1_program
 
         s = self.settings
+        # Clarabel's loose default tolerance is measured only for the effort costs: a metabolic Phase II
+        # (nonconvex, indefinite Hessian) from the loose hot start hit 3000 IPOPT iterations where the
+        # tight one needs 870 (synthetic 8-muscle case, umberger2003), so that hot start stays tight.
+        precise = s.precise or s.objective.metabolic > 0
         return self._built(f"phase1-{elastic}", lambda: phase1_program(
-            self.transcription, self.identified()[0], initial=s.initial, elastic=elastic, precise=s.precise))
+            self.transcription, self.identified()[0], initial=s.initial, elastic=elastic, precise=precise))
 
     def phase2(self) -> Any:
         """The Phase II program (IPOPT options, scheme, initial condition and contraction of the settings)."""

@@ -256,7 +256,7 @@ def test_build_only_clear_errors(inp):
 def test_problem_inputs_reach_valid_and_invalid_problems():
     """The strategy above is not vacuous: it produces problems that validate and problems that do not
     (so both branches of test_build_only_clear_errors run)."""
-    quiet = settings(max_examples=300, deadline=None, database=None,
+    quiet = settings(max_examples=2000, deadline=None, database=None, derandomize=True,
                      suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
     assert _validates(find(problem_inputs(), _validates, settings=quiet))
     assert not _validates(find(problem_inputs(), lambda inp: not _validates(inp), settings=quiet))

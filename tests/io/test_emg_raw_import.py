@@ -30,22 +30,18 @@ def test_raw_emg_csv_refused_then_processed(tmp_path, capsys):
               "--t0", "0.48", "--t1", "1.61", "--emg-file", str(csv), "--emg-side", "right",
               "--emg-map", "gastrocnemius=gasmed_r,gaslat_r"]
     raw_problem, processed = tmp_path / "raw.npz", tmp_path / "processed.npz"
-    assert main(["import", *inputs, "--output", str(raw_problem)]) == 0
-    out = tmp_path / "raw_run"
-    code = main(["run", str(raw_problem), "--emg-weight", "5", "--emg-track", "soleus,gastrocnemius",
-                 "--phases", "phase1", "--out", str(out), "--quiet"])
+    # raw EMG never becomes a problem (the problem's plausibility check), so it can never be tracked
+    code = main(["import", *inputs, "--output", str(raw_problem)])
     err = capsys.readouterr().err
     assert code != 0 and "raw EMG" in err and "--emg-process" in err
-    assert not (out / "summary.json").exists()
+    assert not raw_problem.exists()
 
     assert main(["import", *inputs, "--emg-process", "true", "--output", str(processed)]) == 0
     p = Problem.load(processed)
     assert p.emg.muscle_map["soleus"] == ("soleus_r",) and p.emg.muscle_map["gastrocnemius"] == ("gasmed_r", "gaslat_r")
-    truth = Problem.load(raw_problem)  # same grid; compare the processed channel with the original envelope
     for c in ("soleus", "gastrocnemius", "tibialis_anterior"):
         e = np.interp(p.time, env.time, env.data[:, env.columns.index(c)])
         assert np.corrcoef(p.emg.data[:, p.emg.channels.index(c)], e)[0, 1] > 0.9, c
-    assert truth.n_samples == p.n_samples
     ok = tmp_path / "processed_run"
     assert main(["run", str(processed), "--emg-weight", "5", "--emg-track", "soleus,gastrocnemius",
                  "--phases", "phase1,phase2", "--out", str(ok), "--quiet", "--emg-reference", "false"]) == 0

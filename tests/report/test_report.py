@@ -36,7 +36,7 @@ def test_demo_report_is_self_contained_with_all_sections_and_figures(demo_run):
     doc = parse(text)
     assert all(s in doc.ids for s in SECTIONS)
     figure_ids = [i for i in doc.ids if i.startswith("fig-")]
-    assert figure_ids == ["fig-emg", "fig-grf", "fig-classical", "fig-heatmap", "fig-moments", "fig-ident"]
+    assert figure_ids == ["fig-emg", "fig-grf", "fig-classical", "fig-heatmap", "fig-metabolic", "fig-moments", "fig-ident"]
     assert len(doc.images) == len(figure_ids)
     for img in doc.images:
         assert img["src"].startswith("data:image/png;base64,") and img["alt"]

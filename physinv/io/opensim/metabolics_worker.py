@@ -30,7 +30,7 @@ def run_metabolics(req: dict, build_model, input_error) -> dict:
     osim.Logger.setLevelString(req.get("log_level", "error"))
     tic = time.perf_counter()
     info: dict = {}
-    model = build_model(osim, dict(req, extra_coordinate_actuators=[]), info)
+    model = build_model(osim, dict(req, extra_coordinate_actuators=[]), info, [])
     with np.load(req["inputs"], allow_pickle=False) as z:
         q, qdot = np.asarray(z["q"], float), np.asarray(z["qdot"], float)
         act, exc = np.asarray(z["activation"], float), np.asarray(z["excitation"], float)
