@@ -38,13 +38,15 @@ window.addEventListener('load', () => {
 
 def test_report_loads_with_its_figures_in_chromium(demo_run, tmp_path):
     page = tmp_path / "probe.html"
-    page.write_text((demo_run / "report.html").read_text(encoding="utf-8").replace("</body>", PROBE + "</body>"))
+    html = (demo_run / "report.html").read_text(encoding="utf-8")
+    page.write_text(html.replace("</body>", PROBE + "</body>"))
     proc = run_chromium([f"--window-size={WIDTH},2000", "--virtual-time-budget=20000", "--dump-dom",
                          page.as_uri()], tmp_path / "profile")
     m = re.search(r'<pre id="probe">(.*?)</pre>', proc.stdout, re.S)
     assert m, f"the probe did not run (chromium exit {proc.returncode}): {proc.stderr[-2000:]}"
     info = json.loads(m.group(1).replace("&quot;", '"').replace("&amp;", "&"))
-    assert info["images"] == 6 and info["loaded"] == 6
+    figures = html.count("<img")  # every embedded figure (7 on the demo: EMG ... metabolic power ... identification)
+    assert figures >= 7 and info["images"] == figures and info["loaded"] == figures
     assert min(info["widths"]) >= 600 and min(info["shown"]) >= 400
     assert info["sections"][:3] == ["Overview", "EMG agreement", "Gait events"]
     assert info["tables"] >= 10
