@@ -186,7 +186,12 @@ def _write_files(result: Result, out: Path, extra_summary: dict[str, Any] | None
 
 
 def is_complete(out: str | Path) -> bool:
-    """True when ``out`` holds a complete run (its summary.json exists and parses)."""
+    """True when ``out`` holds a complete run (its summary.json exists and parses). A writer's
+    staging or set-aside folder (``.NAME.staging-XXXX``, ``.NAME.old-XXXX``, left by a killed
+    writer) is never a run, whatever it holds."""
+    name = Path(out).name
+    if name.startswith(".") and (".staging-" in name or ".old-" in name):
+        return False
     p = Path(out) / COMPLETE_MARKER
     try:
         json.loads(p.read_text())
