@@ -14,18 +14,22 @@ import os
 import pickle
 import tempfile
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, Callable, Mapping, TypeVar
 
 T = TypeVar("T")
 
 
-def cache_dir() -> Path | None:
-    """The cache folder, or None when caching is switched off."""
-    env = os.environ.get("PHYSINV_CACHE")
-    if env is not None:
-        return None if env.strip().lower() in ("", "off", "0", "none") else Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "physinv"
+def cache_root(env: Mapping[str, str] | None = None) -> Path | None:
+    """physinv's cache folder (identification results here, the OpenSim import cache in
+    :mod:`physinv.io.opensim.cache`), or None when disabled (``PHYSINV_CACHE=off``)."""
+    env = os.environ if env is None else env
+    v = env.get("PHYSINV_CACHE")
+    if v is not None and v.strip().lower() in ("off", "0", "none", "no", "false", ""):
+        return None
+    if v:
+        return Path(v).expanduser()
+    xdg = env.get("XDG_CACHE_HOME")
+    return (Path(xdg).expanduser() if xdg else Path.home() / ".cache") / "physinv"
 
 
 def key_digest(namespace: str, key: dict[str, Any]) -> str:
@@ -36,7 +40,7 @@ def key_digest(namespace: str, key: dict[str, Any]) -> str:
 
 def cached(namespace: str, key: dict[str, Any], compute: Callable[[], T]) -> T:
     """``compute()``, or its stored result for this key."""
-    folder = cache_dir()
+    folder = cache_root()
     if folder is None:
         return compute()
     path = folder / namespace / f"{key_digest(namespace, key)}.pkl"

@@ -29,22 +29,12 @@ import time
 from pathlib import Path
 from typing import Any, Mapping
 
+from physinv.cache import cache_root  # noqa: F401 (the one place that says where the cache is)
+
 FORMAT = 2  # 2: actuator control bounds kept beside the model (an .osim drops some)
 ENTRY_FILES = ("model.osim", "meta.json")
 _GEOMETRY = (".vtp", ".obj", ".stl", ".ply")
 _REFERENCED = re.compile(r">\s*([^<>\s][^<>]*?\.(?:osim|xml|sto|mot|csv|txt|vtp|obj|stl|ply))\s*<", re.I)
-
-
-def cache_root(env: Mapping[str, str] | None = None) -> Path | None:
-    """The cache folder, or None when disabled (``PHYSINV_CACHE=off``)."""
-    env = os.environ if env is None else env
-    v = env.get("PHYSINV_CACHE")
-    if v is not None and v.strip().lower() in ("off", "0", "none", "no", "false", ""):
-        return None
-    if v:
-        return Path(v).expanduser()
-    xdg = env.get("XDG_CACHE_HOME")
-    return (Path(xdg).expanduser() if xdg else Path.home() / ".cache") / "physinv"
 
 
 def sha256_file(path: Path) -> str:
