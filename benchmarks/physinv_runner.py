@@ -3,7 +3,7 @@
     python benchmarks/physinv_runner.py --source bundle --bundle B.npz --out DIR
     python benchmarks/physinv_runner.py --source import --trial 3dwalking --grid grid.npy --shared S --out DIR
 
-``--source bundle``: `Problem.from_bundle` on an exported bundle (arrays OpenSim computed with
+``--source bundle``: `Problem.load` on an exported bundle (arrays OpenSim computed with
 MocoInverse's model processing, on MocoInverse's grid). ``--source import``: the project's own
 importer `physinv.io.opensim.import_trial` (OpenSim in a further clean child process) on the raw
 trial files with the given time grid, timed separately as "import".
