@@ -37,12 +37,14 @@ solved in one block (:func:`coupled_muscles`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
-import scipy.sparse as sp
 
 from physinv.errors import PhysinvInputError
+
+if TYPE_CHECKING:  # scipy is imported where a solve builds the target (keeps `physinv import` light)
+    import scipy.sparse as sp
 
 MODES = ("tracking", "constrained", "hybrid")
 DEFAULT_SCALE_BOUNDS = (0.01, 1.0)
@@ -179,6 +181,8 @@ class EmgTerm:
 
     def target_matrix(self) -> sp.csr_matrix:
         """[P, G] E with E[p, group[p]] = envelope[p], so that the target s·e is E @ s."""
+        import scipy.sparse as sp
+
         P = self.index.size
         return sp.csr_matrix((self.envelope, (np.arange(P), self.group)), shape=(P, self.n_scales))
 

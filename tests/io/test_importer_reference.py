@@ -25,9 +25,10 @@ from tests.conftest import requires_opensim, shared_path  # noqa: E402
 pytestmark = [pytest.mark.opensim, pytest.mark.slow, pytest.mark.shared, requires_opensim]
 
 # max |importer - reference| allowed with assembly="opensim" (MocoInverse's and the reference's
-# assembler). Measured with the same OpenSim build: q_all 3e-16, tau_id 1e-8 N·m (the cached
-# processed model, re-read from its .osim, assembles ~1e-16 differently), moment arms 4e-17 m,
-# lmt 4e-16 m (function-based paths evaluated with numpy), 0 for gait10dof (no constraints).
+# assembler). Measured with the same OpenSim build: q_all 3e-16, tau_id 3.3e-7 N·m (moco3dwalking)
+# and 1.1e-7 N·m (gait10dof): the reference ran InverseDynamicsTool on coordinates written to and
+# re-read from a text .sto, the importer solves inverse dynamics on the assembled numbers in memory;
+# moment arms 4e-17 m, lmt 4e-16 m (function-based paths evaluated with numpy).
 TOL = dict(time=1e-12, q=1e-12, qdot=1e-10, qddot=1e-6, q_all=1e-12, qdot_all=1e-10, qddot_all=1e-6,
            tau_id=1e-6, tau_id_all=1e-6, lmt=1e-12, vmt=1e-12, moment_arm=1e-12, coupler_ddep_dind=1e-12,
            norm_fiber_length=1e-12, norm_fiber_velocity=1e-12, cos_pennation=1e-12, fl_active=1e-12, fv=1e-12,

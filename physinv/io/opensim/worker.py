@@ -25,9 +25,10 @@ The processing reproduces ``shared/reference/scripts/export_bundle.py`` (OpenSim
    its moment arms (`paths`); per grid time: lengths, lengthening speeds and moment arms about the
    spanned coordinates (function-based path polynomials: all frames at once with numpy), and
    DeGrooteFregly2016 fiber quantities at activation 1;
-5. ``InverseDynamicsTool`` on the assembled kinematics with the external loads, actuators
-   excluded, interpolated linearly onto the grid; coupled-coordinate forces folded onto the
-   independent coordinate (``tau[ind] += tau[dep] * d dep / d ind``).
+5. inverse dynamics as ``InverseDynamicsTool`` computes it (``InverseDynamicsSolver`` with the
+   external loads, actuators excluded), in this process, at the grid's q, qdot, qddot;
+   coupled-coordinate forces folded onto the independent coordinate
+   (``tau[ind] += tau[dep] * d dep / d ind``).
 """
 from __future__ import annotations
 
@@ -359,46 +360,11 @@ def run(req: dict) -> dict:
                          min_control=ca.getMinControl(), max_control=ca.getMaxControl(),
                          is_reserve=bool(re.search(r"(^|_)reserve(_|$)", ca.getName()))))
 
-    # ---------------- inverse dynamics (InverseDynamicsTool, actuators excluded)
+    # ---------------- inverse dynamics (InverseDynamicsTool's computation, in this process)
     progress.emit("inverse dynamics")
     tic = time.perf_counter()
-    wd = req["workdir"]
-    id_model = os.path.join(wd, "id_model.osim")
-    model.printToXML(id_model)
-    idk = os.path.join(wd, "id_coordinates.sto")
-    tab = osim.TimeSeriesTable(osim.StdVectorDouble(list(tk)))
-    for j, n in enumerate(all_names):
-        tab.appendColumn(n, osim.Vector(list(qk[:, j])))
-    tab.addTableMetaDataString("inDegrees", "no")
-    osim.STOFileAdapter.write(tab, idk)
-    t0, t1 = float(grid[0]), float(grid[-1])
-    idt = osim.InverseDynamicsTool()
-    idt.setName("physinv_id")
-    idt.setModelFileName(id_model)
-    idt.setCoordinatesFileName(idk)
-    if req.get("external_loads"):
-        idt.setExternalLoadsFileName(req["external_loads"])
-    idt.setLowpassCutoffFrequency(-1)  # a requested filter was applied to the kinematics already
-    idt.setStartTime(max(t0 - 0.05, tk[0]))
-    idt.setEndTime(min(t1 + 0.05, tk[-1]))
-    ex = osim.ArrayStr()
-    ex.append("Actuators")
-    idt.setExcludedForces(ex)
-    idt.setResultsDir(wd)
-    idt.setOutputGenForceFileName("id_tool_generalized_forces.sto")
-    setup = os.path.join(wd, "id_setup.xml")
-    idt.printToXML(setup)
-    if not osim.InverseDynamicsTool(setup).run():
-        raise WorkerInputError("OpenSim InverseDynamicsTool failed (see the log lines above)")
-    idtab = osim.TimeSeriesTable(os.path.join(wd, "id_tool_generalized_forces.sto"))
-    tid, idl, IDX = _table_to_numpy(idtab)
-    TAU_ALL = np.zeros((NT, len(all_names)))
-    for j, n in enumerate(all_names):
-        lab = [lb for lb in idl if lb in (n + "_moment", n + "_force")]
-        if not lab:
-            TAU_ALL[:, j] = np.nan
-            continue
-        TAU_ALL[:, j] = np.interp(grid, tid, IDX[:, idl.index(lab[0])])
+    body_mass = float(model.getTotalMass(state))  # before the system is rebuilt with the external loads
+    TAU_ALL = _net_generalized_forces(osim, model, Q, QD, QDD, grid, req.get("external_loads"))
     TAU = TAU_ALL[:, free].copy()
     for c in couplers:
         TAU[:, coord_names.index(c["independent"])] += TAU_ALL[:, all_names.index(c["dependent"])] * c["ddep_dind"]
@@ -409,11 +375,10 @@ def run(req: dict) -> dict:
         if jnt.getParentFrame().findBaseFrame().getName() == model.getGround().getName():
             roots += [jnt.get_coordinates(i).getName() for i in range(jnt.numCoordinates())]
     info.update(root_coordinates=roots, have_external_loads=bool(req.get("external_loads")), opensim_version=osim.__version__,
-                opensim_build=osim.GetVersionAndDate(), body_mass=float(model.getTotalMass(state)),
+                opensim_build=osim.GetVersionAndDate(), body_mass=body_mass,
                 kinematics_time=[float(tk[0]), float(tk[-1]), int(tk.size)], timings_s=timings,
                 all_coord_types=[mtype[j] for j in range(len(coords_all))], actuators=acts,
-                muscle_classes=sorted({muscles.get(i).getConcreteClassName() for i in range(M)}),
-                id_time_range=[float(idt.getStartTime()), float(idt.getEndTime())])
+                muscle_classes=sorted({muscles.get(i).getConcreteClassName() for i in range(M)}))
     arrays = dict(
         time=grid, coord_names=np.array(coord_names), coord_types=np.array(coord_types),
         q=Q[:, free], qdot=QD[:, free], qddot=QDD[:, free],
@@ -566,6 +531,104 @@ def _with_external_loads(osim, model_or_path, xml):
     return model, state
 
 
+class _FrameInverseDynamics:
+    """OpenSim's ``InverseDynamicsSolver`` frame by frame: the generalized forces (N·m or N, one per
+    coordinate, in the model's coordinate order) that the model's applied forces leave for the given
+    q, qdot (set per coordinate, constraints not enforced, as InverseDynamicsTool) and qddot."""
+
+    def __init__(self, osim, model, state):
+        self.osim, self.state = osim, state
+        self.coords = [model.getCoordinateSet().get(i) for i in range(model.getCoordinateSet().getSize())]
+        self.nu = state.getNU()
+        self.uidx = []
+        for c in self.coords:  # the mobility index of each coordinate
+            state.updU().setToZero()
+            c.setSpeedValue(state, 1.0)
+            u = state.getU().to_numpy()
+            self.uidx.append(int(np.argmax(np.abs(u))) if np.abs(u).max() > 0.5 else -1)
+        state.updU().setToZero()
+        self.solver = osim.InverseDynamicsSolver(model)
+
+    def set_pose(self, t: float, q, qd) -> None:
+        self.state.setTime(float(t))
+        for j, c in enumerate(self.coords):
+            c.setValue(self.state, float(q[j]), False)
+            c.setSpeedValue(self.state, float(qd[j]))
+
+    def solve(self, qdd) -> np.ndarray:
+        """Generalized forces [coordinates] at the pose set last, for accelerations qdd [coordinates]."""
+        udot = self.osim.Vector(self.nu, 0.0)
+        for j, ui in enumerate(self.uidx):
+            if ui >= 0:
+                udot.set(ui, float(qdd[j]))
+        tau = self.solver.solve(self.state, udot).to_numpy()
+        return np.array([tau[ui] if ui >= 0 else 0.0 for ui in self.uidx])
+
+
+def _net_generalized_forces(osim, model, Q, QD, QDD, times, external_loads) -> np.ndarray:
+    """InverseDynamicsTool's result, computed in this process: the net generalized forces
+    [len(times), all coordinates] (N·m or N) with every actuator excluded and the ExternalLoads of
+    ``external_loads`` applied, at q, qdot, qddot [len(times), all coordinates]. The tool would
+    re-read the model from a file (~1 s for 80 muscles) and interpolate its results from the
+    kinematics rows; here the grid is solved directly. The model's system is rebuilt: states made
+    before this call are invalid after it."""
+    acts = model.updActuators()
+    for i in range(acts.getSize()):  # = InverseDynamicsTool's excluded force group "Actuators"
+        acts.get(i).set_appliesForce(False)
+    data = _add_external_forces(osim, model, external_loads, np.asarray(times, dtype=float))  # noqa: F841 (kept alive)
+    state = model.initSystem()
+    frames = _FrameInverseDynamics(osim, model, state)
+    tau = np.zeros((len(times), len(frames.coords)))
+    for i, t in enumerate(times):
+        frames.set_pose(t, Q[i], QD[i])
+        tau[i] = frames.solve(QDD[i])
+    return tau
+
+
+# OpenSim's GCVSpline costs O(rows) per evaluation: a 2 kHz force file of 4778 rows costs 2.4 ms
+# per frame for two feet, 20x the inverse dynamics itself. The ExternalForces only need their data
+# at the solved times, so they get a Storage of fewer rows (see `_add_external_forces`).
+EXTERNAL_LOADS_PAD_S = 0.1
+
+
+def _add_external_forces(osim, model, xml, times):
+    """Add the ExternalForces of the ExternalLoads file ``xml`` to ``model`` for evaluation at
+    ``times`` (s) only. Their data: the rows at ``times`` when every time is a data row (the
+    interpolating cubic spline through them equals the data there, like the spline through all
+    rows); else the rows within ``times`` +- `EXTERNAL_LOADS_PAD_S` (the spline forgets the
+    dropped rows within a few knots). Either way tau_id stays within 1e-8 N·m of
+    InverseDynamicsTool on the whole file (tests/io/test_importer_reference.py). Returns the
+    Storage the forces reference (keep it alive while the model is used); ``None`` without ``xml``."""
+    if not xml:
+        return None
+    xml = os.path.abspath(xml)
+    cwd = os.getcwd()
+    try:  # the data file is resolved relative to the .xml, as OpenSim's tools do
+        os.chdir(os.path.dirname(xml))
+        loads = osim.ExternalLoads(xml, True)
+        data = osim.Storage(os.path.abspath(loads.getDataFileName()))
+    finally:
+        os.chdir(cwd)
+    tdata = np.array([data.getStateVector(i).getTime() for i in range(data.getSize())])
+    rows = np.searchsorted(tdata, times).clip(1, tdata.size - 1)
+    rows -= (times - tdata[rows - 1]) < (tdata[rows] - times)  # the nearest row
+    if tdata.size > 3 and np.all(np.abs(tdata[rows] - times) <= 1e-9) and np.unique(rows).size > 3:
+        kept = osim.Storage()
+        kept.setName(data.getName())
+        kept.setColumnLabels(data.getColumnLabels())
+        for i in np.unique(rows):
+            kept.append(data.getStateVector(int(i)))
+        data = kept
+    else:
+        data.crop(max(tdata[0], float(times[0]) - EXTERNAL_LOADS_PAD_S),
+                  min(tdata[-1], float(times[-1]) + EXTERNAL_LOADS_PAD_S))
+    for i in range(loads.getSize()):
+        force = loads.get(i).clone()
+        force.setDataSource(data)
+        model.addForce(force)
+    return data
+
+
 def _generalized_residuals(osim, model, state, coords_all, Q, QD, QDD, times, method_forces, couplers):
     """For each force set: max |tau| [free coordinates] of the generalized forces that the model's
     actuators with these forces (plus external loads and passive forces) leave unexplained at the
@@ -574,17 +637,9 @@ def _generalized_residuals(osim, model, state, coords_all, Q, QD, QDD, times, me
     acts = model.getActuators()
     sacts = [osim.ScalarActuator.safeDownCast(acts.get(i)) for i in range(acts.getSize())]
     names = [acts.get(i).getName() for i in range(acts.getSize())]
-    nu = state.getNU()
-    uidx = []
-    for c in coords_all:  # the mobility index of each coordinate
-        state.updU().setToZero()
-        c.setSpeedValue(state, 1.0)
-        u = state.getU().to_numpy()
-        uidx.append(int(np.argmax(np.abs(u))) if np.abs(u).max() > 0.5 else -1)
-    state.updU().setToZero()
     all_names = [c.getName() for c in coords_all]
     free = [j for j, c in enumerate(coords_all) if not c.isConstrained(state) and not c.get_locked()]
-    solver = osim.InverseDynamicsSolver(model)
+    frames = _FrameInverseDynamics(osim, model, state)
     for a in sacts:
         if a is not None:
             a.overrideActuation(state, True)
@@ -593,19 +648,11 @@ def _generalized_residuals(osim, model, state, coords_all, Q, QD, QDD, times, me
         rows = [int(np.argmin(np.abs(times - t))) for t in tm]
         R = np.zeros((len(rows), len(free)))
         for k, i in enumerate(rows):
-            state.setTime(float(times[i]))
-            for j, c in enumerate(coords_all):
-                c.setValue(state, float(Q[i, j]), False)
-                c.setSpeedValue(state, float(QD[i, j]))
+            frames.set_pose(times[i], Q[i], QD[i])
             for a, n in zip(sacts, names):
                 if a is not None:
                     a.setOverrideActuation(state, float(F[n][k]) if (F is not None and n in F) else 0.0)
-            udot = osim.Vector(nu, 0.0)
-            for j, ui in enumerate(uidx):
-                if ui >= 0:
-                    udot.set(ui, float(QDD[i, j]))
-            tau = solver.solve(state, udot).to_numpy()
-            tau_all = np.array([tau[ui] if ui >= 0 else 0.0 for ui in uidx])
+            tau_all = frames.solve(QDD[i])
             r = tau_all[free].copy()
             for cpl in couplers:
                 if cpl["independent"] in all_names and cpl["dependent"] in all_names:
