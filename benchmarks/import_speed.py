@@ -7,7 +7,7 @@ Every import runs in its own fresh process, one after the other, measured from o
 
 * ``import_s``: the current importer, empty per-model cache (a fresh cache folder) = a new subject;
 * ``import_cached_s``: the same import again with that cache filled = the next trial of the subject;
-* ``previous_importer_s``: the importer of the branch point (``git merge-base HEAD main``; its
+* ``previous_importer_s``: the importer before issue 11 (`PREVIOUS_IMPORTER_REF`; its
   worker.py, written to a temporary module, run by the current host side, which it understands);
 * ``max_moment_arm_err_m`` / ``max_length_err_m`` / ``max_tau_diff``: max |current - previous| over
   all samples, muscles and coordinates (the previous importer = ``computeMomentArm`` for every
@@ -132,9 +132,15 @@ def build_long_trial(shared: Path, work: Path, cycles: int = 5) -> dict:
                      f"by {dx:.4f} m a cycle")
 
 
+# the importer before issue 11: the parent of af601a1, the commit that brought the per-model cache,
+# spanned coordinates and polynomial paths (computeMomentArm for every coordinate, the assembler)
+PREVIOUS_IMPORTER_REF = "af601a1^"
+
+
 def previous_worker(work: Path) -> tuple[str, str, Path]:
-    """(module name, commit, folder) of the branch point's worker.py, written to a temporary module."""
-    base = subprocess.run(["git", "merge-base", "HEAD", "main"], cwd=REPO, capture_output=True, text=True).stdout.strip()
+    """(module name, commit, folder) of `PREVIOUS_IMPORTER_REF`'s worker.py, written to a temporary module."""
+    base = subprocess.run(["git", "rev-parse", PREVIOUS_IMPORTER_REF], cwd=REPO, capture_output=True, text=True,
+                          check=True).stdout.strip()
     src = subprocess.run(["git", "show", f"{base}:physinv/io/opensim/worker.py"], cwd=REPO, capture_output=True,
                          text=True, check=True).stdout
     folder = work / "previous_worker"

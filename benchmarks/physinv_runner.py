@@ -72,11 +72,13 @@ def main() -> None:
     t_imp = time.perf_counter()
     import numpy as np
 
-    from physinv.objective import Objective
-    from physinv.solver.pipeline import solve
     from physinv.problem import Problem
-    from physinv.settings import Settings
+    from physinv.solver import preload_in_background
 
+    if args.source == "import":  # as `physinv run --model ...`: the solver's imports overlap the OpenSim worker
+        preload_in_background()
+    else:
+        from physinv.solver import pipeline  # noqa: F401
     stats: dict = {"source": args.source, "import_python_modules_s": time.perf_counter() - t_imp}
     t0 = time.perf_counter()
     if args.source == "bundle":
@@ -94,6 +96,12 @@ def main() -> None:
         stats["import_warnings"] = prov.get("warnings", [])
         problem = Problem.from_arrays(arrays, name=f"{args.trial}_imported")
         np.savez_compressed(out / "imported_bundle.npz", **arrays)
+    t_wait = time.perf_counter()
+    from physinv.objective import Objective
+    from physinv.settings import Settings
+    from physinv.solver.pipeline import solve
+
+    stats["solver_modules_wait_s"] = time.perf_counter() - t_wait  # ~0 when they loaded during the import
     settings = Settings(objective=Objective.mocoinverse())
     stats["scheme"] = settings.scheme
     w0, c0 = time.perf_counter(), time.process_time()

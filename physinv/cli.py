@@ -314,6 +314,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise PhysinvError("physinv run needs a problem file, or --model and --coordinates (OpenSim inputs), or "
                            "--model and --c3d (a C3D trial)")
     _check_out(args)
+    if args.model:  # the solver's imports overlap the OpenSim worker process
+        from physinv.solver import preload_in_background
+
+        preload_in_background()
     return _run(_load_problem(args), args)
 
 

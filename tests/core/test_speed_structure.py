@@ -36,6 +36,14 @@ def test_import_and_help_load_no_solver():
     assert _loaded_after(help_code) == []
 
 
+def test_import_command_loads_no_solver_and_preload_loads_it():
+    # `physinv import` imports the run-folder checks; the solver stack is loaded in the background
+    # only by commands that solve, while they wait on the OpenSim worker
+    assert _loaded_after("import physinv.io.run_folder, physinv.solver") == []
+    loaded = _loaded_after("from physinv.solver import preload_in_background\npreload_in_background().join()")
+    assert "cvxpy" in loaded and "casadi" in loaded
+
+
 def test_classical_only_solve_does_not_load_casadi():
     code = ("from physinv.experiments.synthetic import make_problem\nfrom physinv import solve, Settings\n"
             "solve(make_problem(6, 20, 3, 60.0, seed=1).problem, Settings(phases=('classical',), parallel=False))")
