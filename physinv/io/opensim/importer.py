@@ -366,7 +366,7 @@ def import_trial(
         degrees) are harmless; they are reported.
     external_loads : ExternalLoads ``.xml`` (its data file is resolved like OpenSim does; one that does
         not exist, e.g. another machine's absolute path, is taken from beside the XML, warned); used by
-        the InverseDynamicsTool and for ``grf_vertical``. Without it ``tau_id`` has no ground reaction.
+        inverse dynamics and for ``grf_vertical``. Without it ``tau_id`` has no ground reaction.
     ground_forces : what to do with ExternalForces applied to ``ground`` (they act on no body, so
         their load is missing): ``"keep"`` (warn) or ``"nearest_foot"`` (assign each to the foot
         nearest its centre of pressure, reported); see `physinv.io.opensim.external_loads`.
@@ -653,9 +653,10 @@ def import_trial(
                       emg_side=emg_side, welded_joints=info.get("welded_joints", []), assembly=assembly,
                       assembly_method=info.get("assembly"), model_cache=info.get("cache"),
                       muscle_paths=info.get("paths"),
-                      inverse_dynamics="OpenSim InverseDynamicsTool, actuators excluded, no filter on the "
-                                       "(already filtered if lowpass_hz) assembled kinematics, linear "
-                                       "interpolation onto the grid; coupled coordinates folded"),
+                      inverse_dynamics="OpenSim InverseDynamicsSolver as InverseDynamicsTool (external loads, "
+                                       "actuators excluded, no filter on the (already filtered if lowpass_hz) "
+                                       "assembled kinematics), at the grid's spline values; coupled coordinates "
+                                       "folded"),
         emg_muscle_map={c: mapping.get(c, []) for c in emg_names},
         gait_cycle=None if cycle_info is None else dict(  # read by the report's gait timeline
             side=cycle_info["side"][0], start=cycle_info["heel_strike_s"], end=cycle_info["next_heel_strike_s"],
