@@ -259,6 +259,26 @@ def split_break_even(rows: list[dict]) -> dict:
                      "second idle core")
 
 
+def split_import(spec: dict, wd: Path, env: dict) -> dict:
+    """The cached import again, split over two worker processes (PHYSINV_IMPORT_WORKERS=2), side by
+    side with the one-worker cached import of the same run; and how many the automatic rule chose."""
+    cache = str(wd / "cache")
+    print("[split] cached import, one worker ...", flush=True)
+    one = run_import(spec, wd / "split1", dict(env, PHYSINV_IMPORT_WORKERS="1"), cache=cache)
+    print(f"[split]   {one['wall_s']:.2f} s; two workers ...", flush=True)
+    two = run_import(spec, wd / "split2", dict(env, PHYSINV_IMPORT_WORKERS="2"), cache=cache)
+    print(f"[split]   {two['wall_s']:.2f} s; automatic ...", flush=True)
+    auto_env = {k: v for k, v in env.items() if k != "PHYSINV_IMPORT_WORKERS"}
+    auto = run_import(spec, wd / "split_auto", auto_env, cache=cache)
+    return dict(import_cached_one_worker_s=one["wall_s"], import_cached_two_workers_s=two["wall_s"],
+                import_cached_automatic_s=auto["wall_s"],
+                automatic_workers=auto["inside"]["settings"].get("import_workers", {}).get("workers"),
+                two_workers_vs_one=one["wall_s"] / two["wall_s"],
+                max_moment_arm_diff_two_vs_one_m=max_diff(wd / "split1" / "bundle.npz", wd / "split2" / "bundle.npz",
+                                                          "moment_arm"),
+                max_tau_diff_two_vs_one=max_diff(wd / "split1" / "bundle.npz", wd / "split2" / "bundle.npz", "tau_id"))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
@@ -280,7 +300,8 @@ def main() -> None:
     mod, base, folder = previous_worker(work)
     os.environ["PYTHONPATH"] = os.pathsep.join([str(REPO), str(folder)] + [p for p in os.environ.get(
         "PYTHONPATH", "").split(os.pathsep) if p])
-    env = clean_environment()
+    # every row below is a one-worker import (comparable across runs); split_import measures splitting
+    env = dict(clean_environment(), PHYSINV_IMPORT_WORKERS="1")
     t_start = time.perf_counter()
     meta = dict(command="python benchmarks/import_speed.py " + " ".join(sys.argv[1:]), machine=machine_info(),
                 git=git_state(), previous_importer_commit=base, work=str(work), targets=TARGETS)
@@ -300,8 +321,9 @@ def main() -> None:
         return
     rows = [bench_trial(n, s, work, env, (mod, base)) for n, s in specs.items()]
     if not args.quick:
-        rows.append(bench_trial("moco3dwalking_5cycles", build_long_trial(shared, work / "long_trial"), work, env,
-                                None))
+        long_spec = build_long_trial(shared, work / "long_trial")
+        rows.append(bench_trial("moco3dwalking_5cycles", long_spec, work, env, None))
+        rows[-1].update(split_import(long_spec, work / "moco3dwalking_5cycles", env))
     out = dict(trials=rows)
     if not args.quick:
         out["other_models"] = [bench_trial(n, s, work, env, None) for n, s in other_specs(shared).items()]

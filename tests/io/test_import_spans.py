@@ -112,3 +112,36 @@ def test_exact_assembly_option(synthetic, tmp_path):
     # the assembler meets the coupler to its tolerance only
     np.testing.assert_allclose(exact["q_all"], fast["q_all"], rtol=0, atol=1e-7)
     assert json.loads(str(fast["provenance"]))["settings"]["model_cache"]["status"] == "off"
+
+
+def test_split_across_workers_equals_one_worker(synthetic, tmp_path, monkeypatch):
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "1")
+    one = _import(synthetic, cache)  # fills the cache entry and records the per-frame cost
+    (entry,) = list(cache.glob("model-*"))
+    costs = json.loads((entry / "costs.json").read_text())
+    assert costs["per_frame_s"] > 0 and costs["samples"] == one["time"].size
+    monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "3")
+    split = _import(synthetic, cache)
+    settings = json.loads(str(split["provenance"]))["settings"]
+    assert settings["import_workers"]["workers"] == 3 and settings["model_cache"]["status"] == "hit"
+    rows = settings["import_workers"]["rows"]
+    assert rows[0][0] == 0 and rows[-1][1] == one["time"].size and all(a[1] == b[0] for a, b in zip(rows, rows[1:]))
+    for k in ("time", "q", "qdot", "qddot", "q_all", "lmt", "vmt", "moment_arm", "tau_id", "param_max_isometric_force"):
+        np.testing.assert_allclose(split[k], one[k], rtol=0, atol=1e-12, err_msg=k)
+
+
+def test_import_workers_rule(monkeypatch):
+    from physinv.io.opensim import importer
+
+    monkeypatch.delenv("PHYSINV_IMPORT_WORKERS", raising=False)
+    monkeypatch.setattr(importer, "_idle_cores", lambda: 2)
+    assert importer.import_workers(5000, 0.01, cached=False) == 1  # the model analysis must be cached
+    assert importer.import_workers(5000, None, cached=True) == 1  # no measured cost yet
+    assert importer.import_workers(114, 0.001, cached=True) == 1  # 0.11 s of frames < one worker's fixed cost
+    assert importer.import_workers(5000, 0.001, cached=True) == 2  # 5 s of frames, two idle cores
+    monkeypatch.setattr(importer, "_idle_cores", lambda: 1)
+    assert importer.import_workers(5000, 0.01, cached=True) == 1  # a busy machine (a batch): never split
+    monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "x")
+    with pytest.raises(importer.PhysinvInputError, match="PHYSINV_IMPORT_WORKERS"):
+        importer.import_workers(100, 0.01, cached=True)

@@ -19,6 +19,7 @@ complete entry or none.
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -80,6 +81,31 @@ def entry_path(root: Path, key: str) -> Path:
 
 def is_complete(entry: Path) -> bool:
     return all((Path(entry) / f).is_file() for f in ENTRY_FILES)
+
+
+COSTS_FILE = "costs.json"  # measured by the importer after an import; optional (not in ENTRY_FILES)
+
+
+def read_costs(entry: Path) -> dict:
+    """The entry's recorded import costs ({"per_frame_s": ...}), {} when none or unreadable."""
+    try:
+        return dict(json.loads((Path(entry) / COSTS_FILE).read_text()))
+    except (OSError, ValueError, TypeError):
+        return {}
+
+
+def write_costs(entry: Path, costs: Mapping[str, Any]) -> None:
+    """Record import costs in a complete entry (atomic replace; the last writer wins)."""
+    if not is_complete(entry):
+        return
+    fd, tmp = tempfile.mkstemp(prefix=".costs.", suffix=".tmp", dir=str(entry))
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(dict(costs), f)
+        os.replace(tmp, Path(entry) / COSTS_FILE)
+    except OSError:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
 
 
 def write_entry(root: Path, key: str, fill) -> tuple[Path, bool]:

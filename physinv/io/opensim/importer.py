@@ -236,18 +236,20 @@ def _tail(path: Path, n: int = 15) -> str:
 WORKER_MODULE = "physinv.io.opensim.worker"
 
 
-def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, show_log: bool) -> float:
+def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, show_log: bool,
+               show_progress: bool = True) -> float:
     """Run the OpenSim worker on request ``req`` in folder ``wd`` with a clean environment.
 
     Returns the worker's wall time (s). A timeout, a crash or an error the worker reports becomes a
     PhysinvInputError that says what ``task`` failed, with the last lines of the OpenSim log.
+    ``show_progress``: follow the worker's stages on the console (one worker at a time should).
     """
     req_path = wd / "request.json"
     req_path.write_text(json.dumps(req, indent=1))
     log = wd / "worker.log"
     where = log if show_log else "worker.log"
     t_w = _time.perf_counter()
-    progress = WorkerProgress(log, "OpenSim " + task.split(" (")[0])
+    progress = WorkerProgress(log, "OpenSim " + task.split(" (")[0], stream=None if show_progress else _Silent())
     with open(log, "w") as logf:
         proc = subprocess.Popen([sys.executable, "-m", WORKER_MODULE, str(req_path)], env=clean_environment(),
                                 cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT)
@@ -281,6 +283,86 @@ def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, sh
         raise PhysinvInputError(f"OpenSim could not {task}: {err}\n--- last lines of the OpenSim log ({where}):\n"
                                 f"{_tail(log)}")
     return _time.perf_counter() - t_w
+
+
+class _Silent:
+    """A stream that shows nothing (a worker whose progress another one reports)."""
+
+    def write(self, _text: str) -> None:
+        pass
+
+    def flush(self) -> None:
+        pass
+
+
+# Splitting a trial across worker processes. Each worker pays a fixed cost (Python, import opensim,
+# loading the cached model, splining the whole kinematics: SPLIT_FIXED_S, measured by
+# benchmarks/import_speed.py as split_across_workers.fixed_per_worker_s = 0.82 s on a quiet 2-core
+# machine) and then its share of the per-frame work (paths, fiber quantities, inverse dynamics:
+# 1-10 ms a frame by model, recorded in the cache entry after each import). k workers pay when each
+# part's per-frame work exceeds the fixed cost and k cores are idle; only on a cache hit (the model
+# analysis must be the same for every part). PHYSINV_IMPORT_WORKERS=N forces N (1 = never split).
+SPLIT_FIXED_S = 0.82
+MAX_IMPORT_WORKERS = 4
+
+
+def _idle_cores() -> int:
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cores = os.cpu_count() or 1
+    return max(1, int(cores - os.getloadavg()[0] + 0.5))
+
+
+def import_workers(n_samples: int, per_frame_s: float | None, *, cached: bool) -> int:
+    """How many worker processes to split an import of ``n_samples`` grid times over (see above)."""
+    forced = os.environ.get("PHYSINV_IMPORT_WORKERS")
+    if forced:
+        try:
+            return max(1, min(int(forced), n_samples // 2))
+        except ValueError:
+            raise PhysinvInputError(f"PHYSINV_IMPORT_WORKERS must be a whole number, got {forced!r}") from None
+    if not cached or not per_frame_s:
+        return 1
+    k = min(_idle_cores(), MAX_IMPORT_WORKERS, int(n_samples * per_frame_s / SPLIT_FIXED_S))
+    return max(1, k)
+
+
+def _run_parts(req: dict[str, Any], wd: Path, n_parts: int, **kw) -> tuple[dict[str, np.ndarray], float]:
+    """Run ``n_parts`` workers at once, each on a contiguous share of the grid rows, and join their
+    outputs along the time rows. Returns (arrays, wall s)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from physinv.io.opensim.worker import TIME_ROW_KEYS  # numpy-only module; opensim is imported in run()
+
+    n = len(req["grid"])
+    edges = np.linspace(0, n, n_parts + 1).round().astype(int)
+    reqs = []
+    for k in range(n_parts):
+        d = wd / f"part{k}"
+        d.mkdir(parents=True, exist_ok=True)
+        reqs.append((dict(req, rows=[int(edges[k]), int(edges[k + 1])], workdir=str(d),
+                          output=str(d / "worker_out.npz"), status=str(d / "worker_status.json")), d))
+    t0 = _time.perf_counter()
+    with ThreadPoolExecutor(n_parts) as pool:
+        futures = [pool.submit(run_worker, r, d, show_progress=(k == 0), **kw) for k, (r, d) in enumerate(reqs)]
+        walls = [f.result() for f in futures]
+    parts = []
+    for r, _ in reqs:
+        with np.load(r["output"], allow_pickle=False) as z:
+            parts.append({k: z[k] for k in z.files})
+    out = dict(parts[0])
+    for key in TIME_ROW_KEYS:
+        out[key] = np.concatenate([p[key] for p in parts], axis=0)
+    info = json.loads(str(out["worker_info"]))
+    warns = list(info.get("warnings", []))
+    for p in parts[1:]:
+        warns += [w for w in json.loads(str(p["worker_info"])).get("warnings", []) if w not in warns]
+    info["warnings"] = warns
+    info["split"] = dict(workers=n_parts, rows=[list(map(int, e)) for e in zip(edges[:-1], edges[1:])],
+                         worker_wall_s=walls)
+    out["worker_info"] = np.array(json.dumps(info, default=str))
+    return out, _time.perf_counter() - t0
 
 
 def save_bundle(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], *, compressed: bool = True) -> Path:
@@ -570,16 +652,24 @@ def import_trial(
             output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
         )
         req.update(_cache_request(cache, model_p, fbp_p, req))
-        worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd,
-                              task=f"import the trial (model {model_p.name}, coordinates {coords_p.name})")
-        with np.load(req["output"], allow_pickle=False) as z:
-            res = {k: z[k] for k in z.files}
+        task = f"import the trial (model {model_p.name}, coordinates {coords_p.name})"
+        entry = req.get("cache_entry")
+        cached = bool(entry) and model_cache.is_complete(Path(entry))
+        n_workers = import_workers(g.size, model_cache.read_costs(Path(entry)).get("per_frame_s") if cached else None,
+                                   cached=cached)
+        if n_workers > 1:
+            res, worker_s = _run_parts(req, wd, n_workers, timeout_s=timeout_s, show_log=not own_wd, task=task)
+        else:
+            worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd, task=task)
+            with np.load(req["output"], allow_pickle=False) as z:
+                res = {k: z[k] for k in z.files}
     finally:
         if own_wd:
             shutil.rmtree(wd, ignore_errors=True)
     info = json.loads(str(res.pop("worker_info")))
     for w in info.get("warnings", []):
         _warn(msgs, w)
+    _record_costs(info, g.size)
 
     residual_acts = _size_residuals(res, info.get("residuals", []), auto_residuals)
 
@@ -652,6 +742,7 @@ def import_trial(
                       external_loads=prepared.record() if prepared else None, emg_map=dict(emg_map or {}),
                       emg_side=emg_side, welded_joints=info.get("welded_joints", []), assembly=assembly,
                       assembly_method=info.get("assembly"), model_cache=info.get("cache"),
+                      import_workers=info.get("split") or dict(workers=1),
                       muscle_paths=info.get("paths"),
                       inverse_dynamics="OpenSim InverseDynamicsSolver as InverseDynamicsTool (external loads, "
                                        "actuators excluded, no filter on the (already filtered if lowpass_hz) "
@@ -697,6 +788,16 @@ def _cycle_range(side: str, loads_p: Path | None, kin_time: np.ndarray, time_ran
                toe_off_s=c.toe_off, threshold_N=DEFAULT_THRESHOLD_N, grf_file=str(loads_p), window_s=[start, end],
                fraction=min(1.0, (end - start) / c.duration), complete=bool(start == c.start and end >= c.end))
     return (start, end), rec
+def _record_costs(info: dict, n_samples: int) -> None:
+    """Keep the per-frame cost of a one-worker import in the model's cache entry (for `import_workers`)."""
+    entry = (info.get("cache") or {}).get("entry")
+    t = info.get("timings_s") or {}
+    if not entry or "split" in info or n_samples < 1:
+        return
+    per_frame = sum(float(t.get(k, 0.0)) for k in ("muscle_loop", "inverse_dynamics")) / n_samples
+    model_cache.write_costs(Path(entry), dict(per_frame_s=per_frame, samples=int(n_samples)))
+
+
 def _size_residuals(res: dict, residuals: Sequence[dict], auto: bool) -> list[dict]:
     """The residual actuators as used: ``auto`` sets each one's optimal force (in ``res``) to
     `AUTO_RESIDUAL_FACTOR` × the peak |tau_id| of its dof. Returns [{name, coordinate, kind,

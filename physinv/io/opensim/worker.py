@@ -48,6 +48,11 @@ from physinv.io.opensim.constraints import coord_of_label as _coord_of_label
 from physinv.io.opensim.constraints import table_to_numpy as _table_to_numpy
 from physinv.io.opensim import processing
 
+#: output arrays with one row per grid time (a trial split across workers is joined along them)
+TIME_ROW_KEYS = ("time", "q", "qdot", "qddot", "q_all", "qdot_all", "qddot_all", "tau_id", "tau_id_all", "lmt", "vmt",
+                 "moment_arm", "norm_fiber_length", "norm_fiber_velocity", "cos_pennation", "fl_active", "fv",
+                 "f_passive", "fmax_eff", "f_damping", "f_passive_tendon", "coupler_ddep_dind")
+
 PARAMS = ["max_isometric_force", "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal",
           "max_contraction_velocity", "activation_time_constant", "deactivation_time_constant",
           "tendon_strain_at_one_norm_force", "passive_fiber_strain_at_one_norm_force",
@@ -174,6 +179,8 @@ def run(req: dict) -> dict:
     model, state, meta = _model_for_request(osim, req, info, timings)
     warns += info.get("processing_warnings", [])
     grid = np.asarray(req["grid"], dtype=float)
+    if req.get("rows"):  # one part of a trial split across workers: the same kinematics, these grid rows
+        grid = grid[int(req["rows"][0]):int(req["rows"][1])]
     NT = grid.size
 
     # ---------------- kinematics: processed, then made consistent with the constraints
@@ -241,6 +248,9 @@ def run(req: dict) -> dict:
     # ---------------- muscle paths: per model (cached), then per frame
     progress.emit("muscle paths")
     tic = time.perf_counter()
+    if meta is None and req.get("rows"):
+        raise WorkerInputError("a trial split across workers needs the model's cache entry, which is gone; "
+                               "import it again")
     if meta is None:
         # check poses: the model's default pose and two of the trial's frames
         poses = np.vstack([[c.getDefaultValue() for c in coords_all], Q[[NT // 3, (2 * NT) // 3]]])
