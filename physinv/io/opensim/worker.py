@@ -579,9 +579,12 @@ def _net_generalized_forces(osim, model, Q, QD, QDD, times, external_loads) -> n
     """InverseDynamicsTool's result, computed in this process: the net generalized forces
     [len(times), all coordinates] (N·m or N) with every actuator excluded and the ExternalLoads of
     ``external_loads`` applied, at q, qdot, qddot [len(times), all coordinates]. The tool would
-    re-read the model from a file (~1 s for 80 muscles) and interpolate its results from the
-    kinematics rows; here the grid is solved directly. The model's system is rebuilt: states made
-    before this call are invalid after it."""
+    re-read the model from a file (~1 s for 80 muscles) and interpolate its results linearly from
+    the kinematics rows; here the grid is solved directly: the same numbers at grid times that are
+    kinematics rows (within 1e-8 N·m), the inverse dynamics of the grid's own q, qdot, qddot between
+    them (e.g. MocoInverse's Hermite–Simpson grid on moco3dwalking: up to 0.83 N from the
+    interpolated values, at heel strike). The model's system is rebuilt: states made before this
+    call are invalid after it."""
     acts = model.updActuators()
     for i in range(acts.getSize()):  # = InverseDynamicsTool's excluded force group "Actuators"
         acts.get(i).set_appliesForce(False)
