@@ -52,12 +52,31 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
     "acceptable_tol": 1e-5,
     "max_iter": 3000,
     "linear_solver": "mumps",
+    "mumps_mem_percent": 20,
+    "min_refinement_steps": 0,
     "print_level": 0,
     "sb": "yes",
 }
-HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3}
+"""IPOPT's options for Phase II. ``mumps_mem_percent`` 20 (IPOPT's default 1000 makes MUMPS
+allocate and touch 11× its estimated workspace at every factorization: ~23 000 page faults per
+solve; IPOPT doubles it by itself if MUMPS asks for more) and ``min_refinement_steps`` 0 (IPOPT
+still refines a step whose residual ratio exceeds ``residual_ratio_max``) change no iterate beyond
+rounding; measured in the module docstring."""
+HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3, "constr_mult_init_max": 0}
 """From the Phase I optimum a smaller initial barrier parameter saves iterations (walking, right
-leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50)."""
+leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50), and the
+least-squares estimate of the initial constraint multipliers (one extra factorization and symbolic
+analysis of another matrix) is skipped: the multipliers start at zero, same iterations (19/19)."""
+
+
+def _sparse_dm(m: Any) -> Any:
+    """CasADi DM of a scipy sparse matrix, same pattern and values (``ca.DM(csc)`` converts through
+    SWIG element by element: 17 ms for the 570 × 4560 equilibrium matrix of one leg, this 2 ms)."""
+    import scipy.sparse as sp
+
+    m = sp.csc_matrix(m)
+    m.sort_indices()
+    return ca.DM(ca.Sparsity(m.shape[0], m.shape[1], m.indptr.tolist(), m.indices.tolist()), m.data)
 
 
 def _ca_wsum(w: np.ndarray, x: Any, p: int) -> Any:
@@ -92,6 +111,33 @@ def check_ipopt_options(options: dict[str, Any]) -> None:
         raise PhysinvInputError(f"IPOPT rejected option(s) {'; '.join(bad)}: check the names and values against "
                                 "IPOPT's options reference (--ipopt-option KEY=VALUE)")
     _CHECKED_IPOPT_OPTIONS.add(key)
+
+
+_BLAS_SET = False
+
+
+def single_threaded_casadi_blas() -> None:
+    """Run the OpenBLAS bundled with CasADi (MUMPS' BLAS) on one thread, once per process.
+
+    Its default thread pool (one thread per core) buys nothing on Phase II's fronts (at most ~320
+    rows on the walking legs) and its spinning threads cost CPU on a loaded machine: on the default
+    trial 0.306 instead of 0.337 s of IPOPT CPU per leg (median of 7, load 8.6 on 2 cores), wall
+    1.05 instead of 1.14 s. Blocks already run in parallel processes when cores are free. A CasADi
+    build without this library (e.g. a system BLAS) is left as it is.
+    """
+    global _BLAS_SET
+    if _BLAS_SET:
+        return
+    _BLAS_SET = True
+    import ctypes
+
+    path = os.path.join(os.path.dirname(ca.__file__), "libcasadi-tp-openblas.so.0")
+    if not os.path.isfile(path):
+        return
+    try:
+        ctypes.CDLL(path).openblas_set_num_threads(1)
+    except (OSError, AttributeError):  # not loadable here, or not an OpenBLAS: keep its threads
+        pass
 
 
 @contextlib.contextmanager
@@ -191,7 +237,7 @@ class Phase2:
         force_n = ca.DM(off) + ca.DM(slope) * a
         if Jc:
             eq_a, eq_f, rhs, keep, S = _exact_contraction_matrices(tr, self.compliant)
-            force_n = ca.DM(off * keep) + ca.DM(slope * keep) * a + ca.mtimes(ca.DM(S.tocsc()), ft)
+            force_n = ca.DM(off * keep) + ca.DM(slope * keep) * a + ca.mtimes(_sparse_dm(S), ft)
             cols = self.compliant
             ftK, dftK = ca.reshape(ft, Jc, K).T, ca.reshape(dft, Jc, K).T
             p = tr.problem
@@ -199,11 +245,11 @@ class Phase2:
                                               np.asarray(p.lmt)[:, cols], np.asarray(p.vmt)[:, cols])
             g.append(ca.vec(res.T))
             g.append(ca.vec(tendon_force_integration_residual(ftK, dftK, p.sample_period).T))
-        eq = ca.mtimes(ca.DM(eq_a.tocsc()), a) - ca.DM(rhs)
+        eq = ca.mtimes(_sparse_dm(eq_a), a) - ca.DM(rhs)
         if Jc:
-            eq = eq + ca.mtimes(ca.DM(eq_f.tocsc()), ft)
+            eq = eq + ca.mtimes(_sparse_dm(eq_f), ft)
         if A:
-            eq = eq + ca.mtimes(ca.DM(tr.eq_c.tocsc()), c)
+            eq = eq + ca.mtimes(_sparse_dm(tr.eq_c), c)
         g.append(eq)
         if initial == "steady":
             g.append(a[:J] - u[:J])
@@ -216,7 +262,7 @@ class Phase2:
         emg_res = None
         band = np.zeros(0)
         if emg is not None:
-            emg_res = u[emg.index.tolist()] - ca.mtimes(ca.DM(emg.target_matrix().tocsc()), scales)
+            emg_res = u[emg.index.tolist()] - ca.mtimes(_sparse_dm(emg.target_matrix()), scales)
             if emg.band is not None:  # constrained mode: −band ≤ u − s·e ≤ band
                 g.append(emg_res)
                 band = np.full(emg.index.size, emg.band)
@@ -238,6 +284,7 @@ class Phase2:
         check_ipopt_options(ipopt_options or {})
         opts.update(ipopt_options or {})
         self.ipopt_options = opts
+        self._user_options = dict(ipopt_options or {})  # win over HOT_START_OPTIONS too
         self._x = x
         self._nlp = {"x": x, "f": f, "g": gg}
         self._solvers: dict[tuple, Any] = {}
@@ -271,6 +318,7 @@ class Phase2:
     def _solver(self, extra: dict[str, Any]) -> Any:
         key = tuple(sorted(extra.items()))
         if key not in self._solvers:
+            single_threaded_casadi_blas()
             opts = {**self.ipopt_options, **extra}
             self._solvers[key] = ca.nlpsol("phase2", "ipopt", self._nlp,
                                            {"ipopt": opts, "print_time": False, "error_on_fail": False})
@@ -291,7 +339,7 @@ class Phase2:
             emg = tr.weights.emg
             parts.append(emg.start_scales() if s0 is None or not np.all(np.isfinite(s0)) else np.ravel(s0))
         x0 = np.clip(np.concatenate(parts), self.lbx, self.ubx)
-        extra: dict[str, Any] = dict(HOT_START_OPTIONS) if hot else {}
+        extra: dict[str, Any] = {k: v for k, v in HOT_START_OPTIONS.items() if k not in self._user_options} if hot else {}
         if time_limit_s is not None:
             extra["max_wall_time"] = float(time_limit_s)
         if max_iter is not None:
