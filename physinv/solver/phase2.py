@@ -53,20 +53,26 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
     "max_iter": 3000,
     "linear_solver": "mumps",
     "mumps_mem_percent": 20,
-    "min_refinement_steps": 0,
     "print_level": 0,
     "sb": "yes",
 }
-"""IPOPT's options for Phase II. ``mumps_mem_percent`` 20 (IPOPT's default 1000 makes MUMPS
-allocate and touch 11× its estimated workspace at every factorization: ~23 000 page faults per
-solve; IPOPT doubles it by itself if MUMPS asks for more) and ``min_refinement_steps`` 0 (IPOPT
-still refines a step whose residual ratio exceeds ``residual_ratio_max``) change no iterate beyond
-rounding; measured in the module docstring."""
-HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3, "constr_mult_init_max": 0}
+"""IPOPT's options for Phase II. ``mumps_mem_percent`` 20: IPOPT's default 1000 makes MUMPS
+allocate and touch 11× its estimated workspace at every factorization (~23 000 page faults per
+solve of one walking leg); IPOPT doubles it by itself whenever MUMPS asks for more. It changes no
+iterate (same iterations and objectives to the last digit, metabolic costs included)."""
+HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3}
 """From the Phase I optimum a smaller initial barrier parameter saves iterations (walking, right
-leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50), and the
-least-squares estimate of the initial constraint multipliers (one extra factorization and symbolic
-analysis of another matrix) is skipped: the multipliers start at zero, same iterations (19/19)."""
+leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50)."""
+EFFORT_IPOPT_OPTIONS: dict[str, Any] = {"min_refinement_steps": 0}
+"""Added when the cost has no metabolic term: no forced iterative refinement of every step (IPOPT
+still refines a step whose residual ratio exceeds ``residual_ratio_max``). Same iterations and
+objectives to rounding on the walking, MocoInverse-cost and gait10dof problems. Not for metabolic
+costs: their indefinite Phase II wanders for hundreds of iterations and any rounding change moves
+the path (synthetic 8-muscle umberger2003: 3000 iterations, iteration limit, instead of 2229)."""
+EFFORT_HOT_START_OPTIONS: dict[str, Any] = {"constr_mult_init_max": 0}
+"""Added to a hot start when the cost has no metabolic term: the constraint multipliers start at
+zero instead of IPOPT's least-squares estimate (one more factorization, of another matrix, with its
+own symbolic analysis): same iterations and objectives on the problems above."""
 
 
 def _sparse_dm(m: Any) -> Any:
@@ -281,6 +287,9 @@ class Phase2:
         opts = {**DEFAULT_IPOPT_OPTIONS, **IPOPT_TOLERANCES["precise" if precise else "default"]}
         if K * J > METIS_THRESHOLD:
             opts["mumps_pivot_order"] = 5
+        self.effort = w.metabolic is None
+        if self.effort:
+            opts.update(EFFORT_IPOPT_OPTIONS)
         check_ipopt_options(ipopt_options or {})
         opts.update(ipopt_options or {})
         self.ipopt_options = opts
@@ -339,7 +348,8 @@ class Phase2:
             emg = tr.weights.emg
             parts.append(emg.start_scales() if s0 is None or not np.all(np.isfinite(s0)) else np.ravel(s0))
         x0 = np.clip(np.concatenate(parts), self.lbx, self.ubx)
-        extra: dict[str, Any] = {k: v for k, v in HOT_START_OPTIONS.items() if k not in self._user_options} if hot else {}
+        hot_options = {**HOT_START_OPTIONS, **(EFFORT_HOT_START_OPTIONS if self.effort else {})}
+        extra: dict[str, Any] = {k: v for k, v in hot_options.items() if k not in self._user_options} if hot else {}
         if time_limit_s is not None:
             extra["max_wall_time"] = float(time_limit_s)
         if max_iter is not None:
