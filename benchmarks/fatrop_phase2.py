@@ -1,6 +1,6 @@
 """FATROP (CasADi's structure-exploiting OCP solver) against IPOPT+MUMPS on Phase II, same program.
 
-    python benchmarks/fatrop_phase2.py [--repeat 3] [--out benchmarks/results/fatrop_phase2.json]
+    python benchmarks/fatrop_phase2.py [--repeat 3] [--smoke] [--out benchmarks/results/fatrop_phase2.json]
 
 Both legs of the embedded default trial (``physinv demo``'s problem, default settings: stress cost,
 backward Euler, steady start, affine contraction), each from its Phase I optimum. IPOPT is
@@ -117,8 +117,15 @@ def fatrop_version() -> str | None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
-    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "fatrop_phase2.json"))
+    ap.add_argument("--smoke", action="store_true", help="one leg, one repeat")
+    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "fatrop_phase2.json"),
+                    help="JSON file, or a folder to write fatrop_phase2.json in")
     args = ap.parse_args()
+    if args.smoke:
+        args.repeat = 1
+    out_path = Path(args.out)
+    if out_path.is_dir() or not out_path.suffix:
+        out_path = out_path / "fatrop_phase2.json"
     import casadi as ca
 
     from physinv.solver.phase2 import Phase2
@@ -133,7 +140,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="physinv_fatrop_") as tmp:
         os.chdir(tmp)
         try:
-            for blk in prep.blocks:
+            for blk in prep.blocks[:1] if args.smoke else prep.blocks:
                 tr, model = blk.transcription, blk.activation
                 ph1 = blk.phase1().solve()
                 ip, ft = {"cpu": [], "wall": []}, {"cpu": [], "wall": [], "build_cpu": []}
@@ -165,15 +172,17 @@ def main() -> None:
                     "fatrop_solve_cpu_over_ipopt_cpu": float(np.median(ft["cpu"]) / np.median(ip["cpu"])),
                 })
                 r = rows[-1]
-                print(f"{blk.label}: IPOPT {r['ipopt']['cpu_s']:.3f} s CPU ({r['ipopt']['iterations']} it) | FATROP solve "
-                      f"{r['fatrop']['solve_cpu_s']:.3f} s CPU ({r['fatrop']['iterations']} it, build "
-                      f"{r['fatrop']['build_cpu_s']:.2f} s) | objective rel diff {r['rel_objective_diff']:.1e}", flush=True)
+                ip_r, ft_r = r["ipopt"], r["fatrop"]
+                print(f"{blk.label}: IPOPT {ip_r['cpu_s']:.3f} s CPU ({ip_r['iterations']} it) | FATROP solve "
+                      f"{ft_r['solve_cpu_s']:.3f} s CPU ({ft_r['iterations']} it, build {ft_r['build_cpu_s']:.2f} s)"
+                      f" | objective rel diff {r['rel_objective_diff']:.1e}", flush=True)
         finally:
             os.chdir(cwd)
-    out = {"command": f"python benchmarks/fatrop_phase2.py --repeat {args.repeat}", "machine": machine_info(),
+    out = {"command": f"python benchmarks/fatrop_phase2.py --repeat {args.repeat}" + (" --smoke" if args.smoke else ""),
+           "machine": machine_info(),
            "versions": {**python_versions(), "fatrop": fatrop_version()}, "threads": 1,
            "loadavg_at_start": load0, "loadavg_at_end": list(os.getloadavg()), "repeat": args.repeat, "blocks": rows}
-    print(f"wrote {write_json(Path(args.out), out)}")
+    print(f"wrote {write_json(out_path, out)}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,39 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
   ordering (``mumps_pivot_order=5``) only above ``METIS_THRESHOLD`` muscle-samples, where it pays;
 * no IPOPT warm-start mode (it needed 154 iterations); the hot start is the primal point only,
   with a smaller initial barrier parameter (``HOT_START_OPTIONS``).
+
+Where the time goes (issue 13; one walking leg of the default trial: 40 muscles, 114 samples,
+9690 variables, 5130 equality constraints, 19 iterations from Phase I). IPOPT never regularizes the
+Hessian (0 inertia corrections on both legs of the demo, the MocoInverse-cost grid and gait10dof),
+so there is one MUMPS factorization per iteration; nothing to convexify. MUMPS picks AMF: largest
+front 319, 3.9e7 flops per factorization (a sample-interleaved variable and row order: 3.7e7, the
+same time). MUMPS and its BLAS are ~80 % of the solve's CPU (perf), function evaluations ~10 %.
+The ~40-muscle front is the stage coupling itself: all activations of a sample meet in its
+equilibrium rows, the chains of samples meet in the dynamics.
+
+Measured per leg, CPU seconds of Phase II build + solve (``python benchmarks/phase2_options.py
+--repeat 7``: median over 7 × 2 legs, option sets interleaved in one process, load 5–6 on 2 cores,
+benchmarks/results/phase2_options.json): 0.499 with IPOPT's MUMPS defaults → 0.431 with
+``mumps_mem_percent`` 20 → 0.422 with ``min_refinement_steps`` 0 → 0.364 without the least-squares
+multiplier estimate → 0.345 (wall 0.51 instead of 0.75 s) with CasADi's OpenBLAS on one thread;
+19/19 iterations and the objective to 1e-15 relative all along. MocoInverse-cost grid
+(``--problem moco --repeat 3``): 0.685 → 0.477 s, 25/26 iterations, same objective; gait10dof
+(``--problem g10``): 0.099 → 0.093 s, within the noise. Building the program alone: 0.023 → 0.009 s
+(``_sparse_dm``); creating the IPOPT function (CasADi's derivatives): 0.047 s.
+Tried and not kept (earlier interleaved runs of the same kind, load 5–9, against the old
+defaults): MUMPS orderings AMD 0.70, QAMD 0.95, SCOTCH 0.61, PORD 0.60, METIS 0.61 s against the
+automatic choice's 0.53; ``mumps_scaling`` 0/1/7/8 +25–30 %;
+``mumps_permuting_scaling`` 0, ``mumps_pivtol`` 1e-8/1e-4/0: same or slower; ``mu_strategy
+adaptive`` 20/17 iterations, with ``mehrotra_algorithm`` 16/15 but 0.42 instead of 0.39 s
+(two solves per iteration), with the loqo/probing oracles 26/25 and 20/20; ``mu_init`` 1e-2 or
+1e-4 on the hot start 20/20 and 19/18, ``mu_linear_decrease_factor`` 0.1/0.05,
+``mu_superlinear_decrease_power`` 1.8, ``barrier_tol_factor`` 5/20, ``bound_push``/``bound_frac``
+1e-3 (21/20), ``accept_every_trial_step``, ``nlp_scaling_method none``, ``bound_relax_factor``
+0/1e-10, ``fixed_variable_treatment``: 19–21 iterations, no gain;
+``expand`` (SX) 1.4 s to create, 0.375 instead of 0.32 s to solve. FATROP (CasADi's
+structure-exploiting solver, this program restated in its stage form, ``benchmarks/fatrop_phase2.py``):
+20–22 iterations, the same optimum (1.6e-7 relative), but 3.4–4.1 s CPU per leg against IPOPT's
+0.40 (plus 5.3–5.7 s to build the stage-wise MX program).
 """
 from __future__ import annotations
 

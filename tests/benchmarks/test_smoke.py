@@ -39,7 +39,8 @@ def finite(x) -> bool:
 def test_help_of_every_script():
     # the OpenSim runners parse their arguments before importing opensim: --help needs no OpenSim
     for script in ("peers.py", "random_starts.py", "scaling.py", "physiology_comparison.py",
-                   "opensim_runners/run_mocoinverse.py", "opensim_runners/run_so.py", "emg_tracking.py"):
+                   "opensim_runners/run_mocoinverse.py", "opensim_runners/run_so.py", "emg_tracking.py",
+                   "fatrop_phase2.py", "phase2_options.py"):
         r = subprocess.run([sys.executable, str(BENCH / script), "--help"], capture_output=True, text=True,
                            timeout=120, cwd=str(REPO))
         assert r.returncode == 0 and "--out" in r.stdout, script
@@ -89,3 +90,22 @@ def test_emg_tracking_smoke(tmp_path):
     tracked = {m for m, v in d["muscles"].items() if v["tracked"]}
     assert tracked == {"soleus_r", "gasmed_r", "gaslat_r", "tibant_r"}
     assert all(0.01 <= d["muscles"][m]["scale"] <= 1.0 for m in tracked)
+
+
+@pytest.mark.slow
+def test_fatrop_phase2_smoke(tmp_path):
+    pytest.importorskip("casadi")
+    run("fatrop_phase2.py", tmp_path)
+    d = load(tmp_path / "fatrop_phase2.json")
+    (row,) = d["blocks"]
+    assert row["ipopt"]["status"] == "Solve_Succeeded" and row["fatrop"]["success"]
+    assert row["rel_objective_diff"] < 1e-5  # the same program: both reach the same optimum
+
+
+@pytest.mark.slow
+def test_phase2_options_smoke(tmp_path):
+    run("phase2_options.py", tmp_path)
+    d = load(tmp_path / "phase2_options.json")
+    first, last = d["configs"]
+    assert first["iterations"] == last["iterations"]  # the kept options change no iterate ...
+    assert last["rel_objective_diff_vs_first"] < 1e-12  # ... nor the optimum beyond rounding

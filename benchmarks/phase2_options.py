@@ -1,0 +1,129 @@
+"""Phase II option sets side by side: CPU per block, iterations and objective, interleaved in one process.
+
+    python benchmarks/phase2_options.py [--problem demo|moco|g10|FILE.npz] [--repeat 7] [--configs JSON]
+                                        [--smoke] [--out benchmarks/results/phase2_options.json]
+
+Every block of the problem is solved by Phase I once; then, ``--repeat`` times, every option set in
+turn builds ``Phase2`` anew and solves it from that Phase I optimum (so the sets share the
+machine's load). ``--configs`` is a JSON object ``{label: {"ipopt": {...}, "hot": {...}, "blas": n}}``:
+``ipopt`` = IPOPT options (they win over the module's defaults and hot-start options), ``hot`` =
+replaces ``HOT_START_OPTIONS``, ``blas`` = threads of CasADi's OpenBLAS. The default sets walk from
+IPOPT's MUMPS defaults to today's (``physinv.solver.phase2``'s docstring quotes a run). Problems:
+``demo`` the embedded default trial (stress cost), ``moco`` ../shared 3dwalking_mocogrid with the
+MocoInverse cost, ``g10`` ../shared gait10dof_dt0.01. CPU = ``time.process_time`` of build + solve,
+per block; no timing is asserted.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+from benchmarks.common import DEFAULT_SHARED, machine_info, python_versions, write_json  # noqa: E402
+
+from physinv.datasets import default_trial_path  # noqa: E402
+from physinv.objective import Objective  # noqa: E402
+from physinv.problem import Problem  # noqa: E402
+from physinv.settings import Settings  # noqa: E402
+from physinv.solver.prepare import prepare  # noqa: E402
+
+OLD = {"mumps_mem_percent": 1000, "min_refinement_steps": 1, "constr_mult_init_max": 1000}
+DEFAULT_CONFIGS = {
+    "IPOPT's MUMPS defaults": {"blas": 2, "ipopt": OLD},
+    "+ mumps_mem_percent 20": {"blas": 2, "ipopt": {"min_refinement_steps": 1, "constr_mult_init_max": 1000}},
+    "+ min_refinement_steps 0": {"blas": 2, "ipopt": {"constr_mult_init_max": 1000}},
+    "+ no multiplier estimate": {"blas": 2},
+    "+ one BLAS thread (today)": {"blas": 1},
+}
+
+
+def problem_and_settings(which: str, shared: Path) -> tuple[Problem, Settings]:
+    export = shared / "reference" / "export"
+    if which == "demo":
+        return Problem.load(default_trial_path()), Settings()
+    if which == "moco":
+        return Problem.load(export / "3dwalking_mocogrid" / "bundle.npz", name="3dwalking_mocogrid"), \
+            Settings(objective=Objective.mocoinverse())
+    if which == "g10":
+        return Problem.load(export / "gait10dof_dt0.01" / "bundle.npz", name="gait10dof_dt0.01"), Settings()
+    return Problem.load(which), Settings()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--problem", default="demo")
+    ap.add_argument("--shared", default=str(DEFAULT_SHARED))
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--configs", default=None, help="JSON object of option sets (module docstring)")
+    ap.add_argument("--smoke", action="store_true", help="one repeat, two option sets")
+    ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "phase2_options.json"),
+                    help="JSON file, or a folder to write phase2_options.json in")
+    args = ap.parse_args()
+    import casadi as ca
+
+    from physinv.solver import phase2 as P2
+
+    configs = json.loads(args.configs) if args.configs else DEFAULT_CONFIGS
+    if args.smoke:
+        args.repeat = 1
+        configs = dict(list(configs.items())[:1] + list(configs.items())[-1:])
+    out_path = Path(args.out)
+    if out_path.is_dir() or not out_path.suffix:
+        out_path = out_path / "phase2_options.json"
+    blas_path = os.path.join(os.path.dirname(ca.__file__), "libcasadi-tp-openblas.so.0")
+    blas = ctypes.CDLL(blas_path) if os.path.isfile(blas_path) else None
+    load0 = list(os.getloadavg())
+    problem, settings = problem_and_settings(args.problem, Path(args.shared))
+    hots = [(b, b.phase1().solve()) for b in prepare(problem, settings).blocks]
+    hot_default = dict(P2.HOT_START_OPTIONS)
+    rows = {k: {"cpu_s": [], "wall_s": [], "iterations": None, "objective": None} for k in configs}
+    try:
+        for _ in range(args.repeat):
+            for label, cfg in configs.items():
+                P2.HOT_START_OPTIONS.clear()
+                P2.HOT_START_OPTIONS.update(cfg.get("hot", hot_default))
+                P2.single_threaded_casadi_blas()  # once per process; then the set's own count
+                if blas is not None and "blas" in cfg:
+                    blas.openblas_set_num_threads(int(cfg["blas"]))
+                its, objs = [], []
+                for b, ph1 in hots:
+                    w, q = time.perf_counter(), time.process_time()
+                    sol = P2.Phase2(b.transcription, b.activation, scheme=settings.scheme, initial=settings.initial,
+                                    ipopt_options=cfg.get("ipopt", {})).solve(ph1.a, ph1.u, ph1.c, s0=ph1.s)
+                    rows[label]["cpu_s"].append(time.process_time() - q)
+                    rows[label]["wall_s"].append(time.perf_counter() - w)
+                    its.append(sol.report.iterations)
+                    objs.append(sol.report.objective)
+                rows[label]["iterations"], rows[label]["objective"] = its, float(np.sum(objs))
+    finally:
+        P2.HOT_START_OPTIONS.clear()
+        P2.HOT_START_OPTIONS.update(hot_default)
+    ref = rows[next(iter(configs))]["objective"]
+    table = []
+    for label, r in rows.items():
+        row = {"config": label, "options": configs[label], "cpu_s_per_block_median": float(np.median(r["cpu_s"])),
+               "cpu_s_per_block_range": [min(r["cpu_s"]), max(r["cpu_s"])],
+               "wall_s_per_block_median": float(np.median(r["wall_s"])), "iterations": r["iterations"],
+               "objective": r["objective"], "rel_objective_diff_vs_first": abs(r["objective"] - ref) / abs(ref)}
+        table.append(row)
+        print(f"{label:30s} CPU/block {row['cpu_s_per_block_median']:.3f} s [{row['cpu_s_per_block_range'][0]:.3f}–"
+              f"{row['cpu_s_per_block_range'][1]:.3f}]  wall {row['wall_s_per_block_median']:.3f} s"
+              f"  it {r['iterations']}"
+              f"  objective {r['objective']:.10f} ({row['rel_objective_diff_vs_first']:.1e})", flush=True)
+    out = {"command": "python benchmarks/phase2_options.py " + " ".join(sys.argv[1:]), "problem": args.problem,
+           "blocks": [b.label for b, _ in hots], "repeat": args.repeat, "machine": machine_info(),
+           "versions": python_versions(), "loadavg_at_start": load0, "loadavg_at_end": list(os.getloadavg()),
+           "configs": table}
+    print(f"wrote {write_json(out_path, out)}")
+
+
+if __name__ == "__main__":
+    main()
