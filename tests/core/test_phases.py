@@ -150,6 +150,22 @@ def test_invalid_ipopt_option_is_refused_when_phase2_is_built(redundant):
         prepare(redundant.problem, HE.replace(ipopt_options={"tol_typo": 1e-6}))
 
 
+def test_hot_start_options_yield_to_user_ipopt_options(redundant, monkeypatch):
+    """The hot start's IPOPT options (and the effort-cost shortcuts) never override the user's."""
+    blk = PreparedBlock.whole(redundant.problem, HE)
+    ph1 = blk.phase1().solve()
+    seen = []
+    for user in ({}, {"mu_init": 0.1, "constr_mult_init_max": 1000.0}):
+        ph2 = Phase2(blk.transcription, blk.activation, ipopt_options=user)
+        real = ph2._solver
+        monkeypatch.setattr(ph2, "_solver", lambda extra, real=real: seen.append(extra) or real(extra))
+        sol = ph2.solve(ph1.a, ph1.u, ph1.c, hot=True)
+        assert sol.report.success
+        assert ph2.ipopt_options["min_refinement_steps"] == 0  # an effort cost
+    assert seen[0] == {"mu_init": 1e-3, "constr_mult_init_max": 0}
+    assert seen[1] == {}  # the user's mu_init and multiplier estimate apply
+
+
 def test_solver_exception_becomes_error_status(redundant, monkeypatch):
     blk = PreparedBlock.whole(redundant.problem, HE)
     ph2 = blk.phase2()
