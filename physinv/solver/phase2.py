@@ -160,9 +160,10 @@ def single_threaded_casadi_blas() -> None:
 
     Its default thread pool (one thread per core) buys nothing on Phase II's fronts (at most ~320
     rows on the walking legs) and its spinning threads cost CPU on a loaded machine: on the default
-    trial 0.306 instead of 0.337 s of IPOPT CPU per leg (median of 7, load 8.6 on 2 cores), wall
-    1.05 instead of 1.14 s. Blocks already run in parallel processes when cores are free. A CasADi
-    build without this library (e.g. a system BLAS) is left as it is.
+    trial 0.345 instead of 0.364 s of Phase II CPU per leg, wall 0.51 instead of 0.58 s
+    (``python benchmarks/phase2_options.py --repeat 7``, load 5–6 on 2 cores). Blocks already run
+    in parallel processes when cores are free. A CasADi build without this library (e.g. a system
+    BLAS) is left as it is.
     """
     global _BLAS_SET
     if _BLAS_SET:
