@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import linalg
 
 from ._checks import SignalInput, as_signal_pairs, check_gain, check_orders, check_ts
 from ._parametrization import dc_gain_row, theta_to_model
@@ -94,6 +93,8 @@ def constrained_lstsq(
                 f"(least-squares residual {np.linalg.norm(a @ theta_p - b):.3g}). Remove the "
                 "conflicting rows (note dc_gain adds one row)."
             )
+        from scipy import linalg
+
         basis = linalg.null_space(a)
     if basis.shape[1] == 0:
         return theta_p, 0

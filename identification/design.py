@@ -16,7 +16,6 @@ from typing import Literal, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import signal
 
 from ._checks import as_array, check_ts
 from .errors import IdentificationError
@@ -186,6 +185,8 @@ def from_envelopes(
         raise IdentificationError(f"normalize must be 'minmax', 'max' or 'none'; got {normalize!r}.")
     t_in = x.shape[-1]
     if antialias and ts_out > ts_in:
+        from scipy import signal  # here: importing scipy.signal costs ~0.5 s
+
         sos = signal.butter(4, 0.8 * ts_in / ts_out, output="sos")
         x = signal.sosfiltfilt(sos, x, axis=-1, padlen=min(3 * (2 * len(sos) + 1), t_in - 1))
     n_out = int(np.floor((t_in - 1) * ts_in / ts_out + 1e-9)) + 1

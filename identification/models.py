@@ -25,7 +25,6 @@ from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy import signal
 
 from ._checks import as_array, check_ts
 from .errors import IdentificationError
@@ -196,6 +195,8 @@ class LinearModel:
             )
         if self.order == 0:
             return b[0] * u_arr
+        from scipy import signal  # here: importing scipy.signal costs ~0.5 s (it loads scipy.stats)
+
         if u_rest is None:
             return signal.lfilter(b, a, u_arr, axis=-1)
         if np.sum(self.denominator) == 0.0:

@@ -17,7 +17,6 @@ import warnings
 from typing import Literal
 
 import numpy as np
-from scipy import optimize, signal
 
 from ._batch import group_by_length
 from ._checks import SignalInput, as_signal_pairs, check_gain, check_orders, check_ts
@@ -67,6 +66,8 @@ def _simulate_with_jacobian(
     ``yhat = dc * u_r + G(q) (u - u_r)`` with zero initial state, so the sensitivities follow from
     filtering by ``1 / C``: ``d/dc_k = -q^-k z / C`` and ``d/dd_j = q^-(d+j) w / C``.
     """
+    from scipy import signal  # here: importing scipy.signal costs ~0.5 s (it loads scipy.stats)
+
     a = np.concatenate([[1.0], theta[:n]])
     b = np.concatenate([np.zeros(n - m), theta[n:]])
     c1 = a.sum()
@@ -214,6 +215,8 @@ class OutputError:
                 f"y holds {n_total} samples in total, fewer than the {x0.size} free parameters; "
                 "pass more data or a lower order."
             )
+        from scipy import optimize
+
         result = optimize.least_squares(
             residuals,
             x0,
