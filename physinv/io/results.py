@@ -69,12 +69,46 @@ def write_json(path: Path, obj: Any) -> Path:
     return atomic_write(Path(path), lambda f: f.write(text.encode("utf-8")))
 
 
-def _csv(path: Path, time: np.ndarray, columns: list[str], data: np.ndarray) -> Path:
-    import pandas as pd
+def _csv_text(header: list[str], data: np.ndarray, fmt: str, labels: list[str] | None = None) -> str | None:
+    """The text pandas' ``to_csv(float_format=fmt)`` writes for a float table (header row, then one
+    row per line; ``labels`` a first text column; NaN empty), without importing pandas (0.3 s).
+    None when ``data`` is not a 2-D float array (the caller then uses pandas)."""
+    import csv
+    import io
 
-    df = pd.DataFrame(np.asarray(data), columns=columns)
-    df.insert(0, "time", np.asarray(time))
-    text = df.to_csv(index=False, float_format="%.10g")
+    X = np.asarray(data)
+    if X.ndim != 2 or not np.issubdtype(X.dtype, np.floating) or X.shape[1] + (labels is not None) != len(header):
+        return None
+
+    def row_text(cells: list[str]) -> str:  # csv's minimal quoting, as pandas writes text cells
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(cells)
+        return buf.getvalue()
+
+    line = ",".join([fmt] * X.shape[1])
+    nan_rows = np.isnan(X).any(axis=1)
+    out = [row_text(header)]
+    for i, row in enumerate(X.astype(np.float64).tolist()):
+        text = ",".join("" if v != v else fmt % v for v in row) if nan_rows[i] else line % tuple(row)
+        if labels is not None:
+            label = row_text([labels[i]])[:-1]
+            text = f"{label},{text}" if row else label
+        out.append(text + "\n")
+    return "".join(out)
+
+
+def _csv(path: Path, time: np.ndarray, columns: list[str], data: np.ndarray) -> Path:
+    X = np.asarray(data)
+    t = np.asarray(time)
+    text = None
+    if X.ndim == 2 and np.issubdtype(X.dtype, np.floating) and np.issubdtype(t.dtype, np.floating):
+        text = _csv_text(["time", *map(str, columns)], np.column_stack([t, X]), "%.10g")
+    if text is None:
+        import pandas as pd
+
+        df = pd.DataFrame(X, columns=columns)
+        df.insert(0, "time", t)
+        text = df.to_csv(index=False, float_format="%.10g")
     return atomic_write(path, lambda f: f.write(text.encode("utf-8")))
 
 
@@ -86,10 +120,10 @@ def _table(out: Path, stem: str, time: np.ndarray, columns: list[str], data: np.
 
 
 def _moment_arm_csv(path: Path, muscles: list[str], dofs: list[str], R: np.ndarray) -> Path:
-    import pandas as pd
-
-    df = pd.DataFrame(np.asarray(R, float), index=pd.Index(muscles, name="muscle"), columns=dofs)
-    text = df.to_csv(float_format="%.6g")
+    text = _csv_text(["muscle", *map(str, dofs)], np.asarray(R, float), "%.6g", labels=[str(m) for m in muscles])
+    if text is None:
+        raise PhysinvInputError(f"{path}: mean moment arms have shape {np.shape(R)}, expected "
+                                f"({len(muscles)} muscles, {len(dofs)} dofs)")
     return atomic_write(path, lambda f: f.write(text.encode("utf-8")))
 
 
