@@ -54,10 +54,19 @@ CLARABEL_BASE_OPTIONS: dict[str, Any] = {"direct_solve_method": "qdldl"}
 3.5× faster at 453 (walking right leg, 15 iterations: faer 8.9 s, QDLDL 2.5 s)."""
 
 
+CLARABEL_FAST_OPTIONS: dict[str, Any] = {"iterative_refinement_enable": False}
+"""Added at the default (loose) tolerance: no iterative refinement of the KKT solves. Phase I CPU
+−10–20 % at the same iteration counts, the Phase I objective within 2e-8 relative (both legs of the
+default trial, of the 3-D walking trial on MocoInverse's grid and of gait10dof; the precise solves
+keep Clarabel's refinement)."""
+
+
 def clarabel_options(precise: bool = False) -> dict[str, Any]:
-    """Clarabel settings of a Phase I solve (``precise``: its default tolerances 1e-8)."""
+    """Clarabel settings of a Phase I solve (``precise``: its default tolerances 1e-8 and iterative
+    refinement; else the loose tolerance without refinement, ``CLARABEL_FAST_OPTIONS``)."""
     tol = CLARABEL_TOLERANCES["precise" if precise else "default"]
-    return {**CLARABEL_BASE_OPTIONS, "tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol}
+    fast = {} if precise else CLARABEL_FAST_OPTIONS
+    return {**CLARABEL_BASE_OPTIONS, **fast, "tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol}
 
 
 def shift(rows: int, cols: int, offset: int) -> sp.csr_matrix:
@@ -142,17 +151,22 @@ class _Program:
         K, J, A = tr.K, tr.J, tr.A
         b = tr.bounds()
         self.a = cp.Variable(K * J, name="a")
-        self.u = cp.Variable(K * J, name="u")
+        # Without dynamics u = a: one variable (no K·J equality rows and no second set of bounds).
+        self.u = cp.Variable(K * J, name="u") if dynamics else self.a
         self.c = cp.Variable(K * A, name="c") if A else None
         self.rhs = cp.Parameter(K * tr.N, name="tau", value=tr.eq_rhs)
         self.slack = cp.Variable(K * tr.N, name="slack") if slack else None
         eq_lhs = tr.eq_a @ self.a + (tr.eq_c @ self.c if A else 0) + (self.slack if slack else 0)
-        cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1]]
-        if dynamics and _bounds_implied(model):
+        if not dynamics:
+            cons = [eq_lhs == self.rhs, self.a >= np.maximum(b["a"][0], b["u"][0]),
+                    self.a <= np.minimum(b["a"][1], b["u"][1])]
+        elif _bounds_implied(model):
             # a(i+1) is a convex combination of a(i), u(i+1), u(i): u's bounds bound a after a(0).
-            cons += [self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
+            cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1],
+                    self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
         else:
-            cons += [self.a >= b["a"][0], self.a <= b["a"][1]]
+            cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1],
+                    self.a >= b["a"][0], self.a <= b["a"][1]]
         if A:
             for bound, sign in ((b["c"][0], 1.0), (b["c"][1], -1.0)):
                 f = np.isfinite(bound)
@@ -170,8 +184,6 @@ class _Program:
                 cons.append(self.a[:J] == self.u[:J])
             elif initial == "periodic":
                 cons.append(self.a[:J] == self.a[(K - 1) * J:])
-        else:
-            cons.append(self.a == self.u)
         self.constraints = cons
 
 
