@@ -13,8 +13,8 @@ anywhere. Phase I is the program ``solve`` runs (``phase1_program``), Phase II t
 
 Whole processes, measured from outside (``benchmarks.common.run_child``, median of ``--repeat``):
 ``demo_command_s`` = ``physinv demo --json --out DIR`` (imports, identification, both legs' Phase I
-and II, the classical inverse, files) with a warm identification cache (one run first fills a
-private cache folder: ``demo_command_cold_cache_s``), and ``import_physinv_s`` = the
+and II, the classical inverse, files) with a warm identification cache and Python's bytecode cache
+(one run first fills a private cache folder and writes the bytecode: ``demo_command_cold_cache_s``), and ``import_physinv_s`` = the
 ``import physinv`` statement timed inside a fresh interpreter.
 """
 from __future__ import annotations
@@ -95,6 +95,9 @@ def time_blocks(problem: Problem, settings: Settings, repeat: int) -> list[dict]
 def process_times(repeat: int, work: Path) -> dict:
     """Whole `physinv demo` processes and the `import physinv` statement, measured from outside."""
     env = {**os.environ, "PHYSINV_CACHE": str(work / "cache"), "PYTHONPATH": str(HERE.parent)}
+    # Python's bytecode cache on, as in an installed package (pip compiles it); the first (cold) run
+    # writes it. Without it every run recompiles physinv's ~70 imported modules (0.15–0.4 s CPU).
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     demo = [PYTHON, "-m", "physinv", "demo", "--json", "--quiet"]
     cold = run_child(demo + ["--out", work / "demo_cold"], log=work / "demo_cold.log", env=env)
     runs = [run_child(demo + ["--out", work / f"demo{i}"], log=work / f"demo{i}.log", env=env) for i in range(repeat)]
