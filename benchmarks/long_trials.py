@@ -20,6 +20,7 @@ average is recorded), so CPU times are the steadier figure.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -105,6 +106,7 @@ def main() -> None:
     ap.add_argument("--no-whole", action="store_true", help="skip the whole-trial Phase I of windowed sizes")
     ap.add_argument("--smoke", action="store_true", help="two small sizes per series")
     args = ap.parse_args()
+    machine = machine_info()  # the load average before the runs
     p0 = Problem.load(default_trial_path())
     rates, cycles = ([100.0, 200.0], [1, 2]) if args.smoke else ([100.0, 200.0, 400.0, 1000.0], [1, 2, 5, 10])
     series = {"resampled": [(f"{r:g} Hz", lambda r=r: p0 if r == 100.0 else p0.resample(r)) for r in rates],
@@ -152,7 +154,8 @@ def main() -> None:
         "per_series": per_series,
         "windows": {"window_samples": WINDOW_SAMPLES, "overlap": WINDOW_OVERLAP, "windowed_above": WINDOWED_ABOVE},
         "runs": runs,
-        "machine": machine_info(), "versions": python_versions(), "git": git_state(),
+        "machine": machine, "versions": python_versions(), "git": git_state(),
+        "loadavg_at_end": list(os.getloadavg()),
         "notes": "wall and CPU seconds of this process; the machine is shared with other jobs (loadavg_at_start)",
     }
     print(f"exponents (wall): Phase I {out['exponent_phase1']:.2f}, Phase II {out['exponent_phase2']:.2f}; "

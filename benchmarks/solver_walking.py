@@ -121,6 +121,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=str(HERE / "results" / "solver_walking.json"))
     args = ap.parse_args()
+    machine = machine_info()  # the load average before the runs
     shared = Path(args.shared)
     export = shared / "reference" / "export"
     if not export.exists():
@@ -166,7 +167,7 @@ def main() -> None:
           f"min {moco['min_activation_corr']:.3f}; {wall:.2f} s for both legs")
     out = {
         "command": "python benchmarks/solver_walking.py --repeat %d" % args.repeat,
-        "machine": machine_info(),
+        "machine": machine,
         "versions": res.versions, "repeat": args.repeat, **procs, "blocks": rows, "mocoinverse_cost": moco,
         "loadavg_at_end": list(os.getloadavg()),
     }
