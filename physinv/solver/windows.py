@@ -12,8 +12,9 @@ feasible Phase I point of the whole block. Its cost is within ±5e-5 of the whol
 whole block (from either start to the same objective, to 1e-15, in the same iterations).
 
 Windows are used above ``WINDOWED_ABOVE`` samples (a block that fits in two windows is solved at
-once: 0.4–0.7 s CPU at 228 samples), not for periodic initial conditions (they tie the last sample
-to the first) and not with an EMG term (its scale factors are shared by the whole trial).
+once: 0.35–0.47 s CPU at 227–228 samples in benchmarks/results/long_trials.json), not for periodic
+initial conditions (they tie the last sample to the first) and not with an EMG term (its scale
+factors are shared by the whole trial).
 """
 from __future__ import annotations
 
