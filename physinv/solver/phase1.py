@@ -57,8 +57,9 @@ CLARABEL_BASE_OPTIONS: dict[str, Any] = {"direct_solve_method": "qdldl"}
 CLARABEL_FAST_OPTIONS: dict[str, Any] = {"iterative_refinement_enable": False}
 """Added at the default (loose) tolerance: no iterative refinement of the KKT solves. Phase I CPU
 −10–20 % at the same iteration counts, the Phase I objective within 2e-8 relative (both legs of the
-default trial, of the 3-D walking trial on MocoInverse's grid and of gait10dof; the precise solves
-keep Clarabel's refinement)."""
+default trial, of the 3-D walking trial on MocoInverse's grid and of gait10dof; on the default trial
+with the stress3, excitation and EMG-tracking costs the same Phase I iterations and the same Phase II
+objective to the last digit; the precise solves keep Clarabel's refinement)."""
 
 
 def clarabel_options(precise: bool = False) -> dict[str, Any]:
