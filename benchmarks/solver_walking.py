@@ -13,8 +13,8 @@ anywhere. Phase I is the program ``solve`` runs (``phase1_program``), Phase II t
 
 Whole processes, measured from outside (``benchmarks.common.run_child``, median of ``--repeat``):
 ``demo_command_s`` = ``physinv demo --json --out DIR`` (imports, identification, both legs' Phase I
-and II, the classical inverse, files) with a warm identification cache (one run first fills a
-private cache folder: ``demo_command_cold_cache_s``), and ``import_physinv_s`` = the
+and II, the classical inverse, files) with a warm identification cache and Python's bytecode cache
+(one run first fills a private cache folder and writes the bytecode: ``demo_command_cold_cache_s``), and ``import_physinv_s`` = the
 ``import physinv`` statement timed inside a fresh interpreter.
 """
 from __future__ import annotations
@@ -95,6 +95,9 @@ def time_blocks(problem: Problem, settings: Settings, repeat: int) -> list[dict]
 def process_times(repeat: int, work: Path) -> dict:
     """Whole `physinv demo` processes and the `import physinv` statement, measured from outside."""
     env = {**os.environ, "PHYSINV_CACHE": str(work / "cache"), "PYTHONPATH": str(HERE.parent)}
+    # Python's bytecode cache on, as in an installed package (pip compiles it); the first (cold) run
+    # writes it. Without it every run recompiles physinv's ~70 imported modules (0.15–0.4 s CPU).
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     demo = [PYTHON, "-m", "physinv", "demo", "--json", "--quiet"]
     cold = run_child(demo + ["--out", work / "demo_cold"], log=work / "demo_cold.log", env=env)
     runs = [run_child(demo + ["--out", work / f"demo{i}"], log=work / f"demo{i}.log", env=env) for i in range(repeat)]
@@ -118,6 +121,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=str(HERE / "results" / "solver_walking.json"))
     args = ap.parse_args()
+    machine = machine_info()  # the load average before the runs
     shared = Path(args.shared)
     export = shared / "reference" / "export"
     if not export.exists():
@@ -163,7 +167,7 @@ def main() -> None:
           f"min {moco['min_activation_corr']:.3f}; {wall:.2f} s for both legs")
     out = {
         "command": "python benchmarks/solver_walking.py --repeat %d" % args.repeat,
-        "machine": machine_info(),
+        "machine": machine,
         "versions": res.versions, "repeat": args.repeat, **procs, "blocks": rows, "mocoinverse_cost": moco,
         "loadavg_at_end": list(os.getloadavg()),
     }
