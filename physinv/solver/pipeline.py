@@ -8,7 +8,6 @@ in N·m, discretized dynamics, bounds) with the same equations the solvers used.
 """
 from __future__ import annotations
 
-import os
 import platform
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -18,6 +17,7 @@ from typing import Any, Callable
 import numpy as np
 
 from physinv.analysis.metabolics import result_metabolics
+from physinv.cores import cores_available, free_cores
 from physinv.emg_tracking import emg_active, scales_of
 from physinv.objective import objective_data
 from physinv.physiology import discretization
@@ -39,18 +39,7 @@ strict Phase I is infeasible (slack in units of each dof's peak moment)."""
 
 PARALLEL_MIN_MUSCLE_SAMPLES = 6000
 """'auto' parallelism: blocks run in processes when two or more have at least this many J·K and at
-least two cores are free (``free_cores``)."""
-
-
-def free_cores() -> int:
-    """Cores not taken by other work: CPU count minus the 1-minute load average, counting this
-    process as free (it is the one that would fork), at least 1."""
-    cpus = os.cpu_count() or 1
-    try:
-        load = os.getloadavg()[0]
-    except (OSError, AttributeError):  # no load average on this platform: assume the cores are free
-        return cpus
-    return max(1, min(cpus, int(cpus - load + 1 + 0.5)))
+least two cores are free (`physinv.cores.free_cores`)."""
 
 
 @dataclass
@@ -218,8 +207,11 @@ def solve(problem: Problem, settings: Settings | None = None, *,
     blocks = prepared.blocks
     t_dec = time.perf_counter() - t_start
     big = sum(b.problem.n_muscles * b.problem.n_samples >= PARALLEL_MIN_MUSCLE_SAMPLES for b in blocks)
-    cpus = (os.cpu_count() or 1) if settings.parallel is True else free_cores()
-    parallel = settings.parallel is True or (settings.parallel == "auto" and big >= 2 and cpus > 1)
+    if settings.parallel is True:
+        cpus = cores_available()
+    else:  # sampling the free cores takes 50 ms: only where the answer matters
+        cpus = free_cores() if settings.parallel == "auto" and big >= 2 and len(blocks) > 1 else 1
+    parallel = settings.parallel is True or cpus > 1
     t_solve = time.perf_counter()
     outcomes: list[BlockOutcome] = []
     if parallel and len(blocks) > 1:

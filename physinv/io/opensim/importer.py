@@ -307,11 +307,9 @@ MAX_IMPORT_WORKERS = 4
 
 
 def _idle_cores() -> int:
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        cores = os.cpu_count() or 1
-    return max(1, int(cores - os.getloadavg()[0] + 0.5))
+    from physinv.cores import free_cores
+
+    return free_cores()
 
 
 def import_workers(n_samples: int, per_frame_s: float | None, *, cached: bool) -> int:
