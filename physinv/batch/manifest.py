@@ -4,7 +4,11 @@ Columns (CSV header, or YAML keys):
 
 * ``id`` (required, unique): letters, digits, ``_``, ``-``, ``.``; names the trial's output folder.
 * inputs, one of: ``problem`` (a problem file ``.npz``), or ``model`` + ``coordinates`` with optional
-  ``external_loads``, ``emg`` and ``function_based_paths`` (OpenSim inputs, imported in the worker).
+  ``external_loads``, ``emg`` and ``function_based_paths`` (OpenSim inputs, imported in the worker),
+  or ``model`` + ``c3d`` (a lab's C3D trial, as ``physinv import --c3d``: markers -> OpenSim IK,
+  force plates -> external loads, analog EMG) with optional ``ik_tasks`` (IKTaskSet .xml),
+  ``coordinates`` (a given IK .mot instead of solving IK), ``emg`` and ``function_based_paths``; no
+  ``external_loads`` then.
   Relative paths are relative to the manifest's folder.
 * ``output`` (optional): the trial's output folder, relative to the batch's ``--out`` folder
   (default ``trials/<id>-<key>``).
@@ -29,7 +33,7 @@ from physinv.batch.options import build_settings, parse_options
 from physinv.errors import PhysinvInputError
 from physinv.options import MANIFEST_KEYS as OPTIONS
 
-INPUT_COLUMNS = ("problem", "model", "coordinates", "external_loads", "emg", "function_based_paths")
+INPUT_COLUMNS = ("problem", "model", "coordinates", "external_loads", "emg", "function_based_paths", "c3d", "ik_tasks")
 COLUMNS = ("id",) + INPUT_COLUMNS + ("output",) + tuple(OPTIONS)
 _ID = re.compile(r"^[A-Za-z0-9_.-]{1,100}$")
 
@@ -46,6 +50,8 @@ class TrialSpec:
     external_loads: Path | None = None
     emg: Path | None = None
     function_based_paths: Path | None = None
+    c3d: Path | None = None
+    ik_tasks: Path | None = None
     output: Path | None = None
     options: Mapping[str, Any] = field(default_factory=dict)
 
@@ -55,7 +61,8 @@ class TrialSpec:
         return "problem" if self.problem is not None else "opensim"
 
     def inputs(self) -> dict[str, Path]:
-        """The input files by role (problem | model, coordinates, external_loads, emg, function_based_paths)."""
+        """The input files by role (problem | model, coordinates, external_loads, emg, function_based_paths | model,
+        c3d, ik_tasks, coordinates, emg)."""
         return {k: getattr(self, k) for k in INPUT_COLUMNS if getattr(self, k) is not None}
 
 
@@ -189,8 +196,17 @@ def _spec(p: Path, where: str, raw: Mapping[str, Any]) -> TrialSpec:
         extra = [k for k in INPUT_COLUMNS[1:] if files[k] is not None]
         if extra:
             raise PhysinvInputError(f"{where}: give either 'problem' or OpenSim inputs, not both (also has {extra})")
+    elif files["c3d"] is not None:
+        if files["model"] is None:
+            raise PhysinvInputError(f"{where}: column 'c3d' needs the 'model' (.osim) too")
+        if files["external_loads"] is not None:
+            raise PhysinvInputError(f"{where}: a C3D trial's external loads come from its force plates; leave "
+                                    "'external_loads' empty (or give 'coordinates' + 'external_loads' without 'c3d')")
+    elif files["ik_tasks"] is not None:
+        raise PhysinvInputError(f"{where}: column 'ik_tasks' (IK marker weights) applies to a 'c3d' trial only")
     elif files["model"] is None or files["coordinates"] is None:
-        raise PhysinvInputError(f"{where}: needs 'problem' (a problem file .npz) or both 'model' and 'coordinates'")
+        raise PhysinvInputError(f"{where}: needs 'problem' (a problem file .npz), both 'model' and 'coordinates', "
+                                "or 'model' and 'c3d' (a C3D trial)")
     out = raw.get("output")
     output = None
     if out is not None and not (isinstance(out, str) and not out.strip()):

@@ -165,13 +165,17 @@ def attempts_started(log: str | Path, run_token: str) -> int:
 
 
 def load_problem(job: TrialJob, deadline: float | None = None, folder: Path | None = None) -> Any:
-    """The trial's problem: the problem file or the OpenSim import (kept as ``folder/problem.npz``), windowed."""
+    """The trial's problem: the problem file or the OpenSim import (kept as ``folder/problem.npz``), windowed.
+
+    A ``c3d`` trial keeps the files derived from its C3D (TRC, IK .mot, external loads) in
+    ``folder/c3d_inputs/``, as ``physinv run --c3d --out DIR`` does in ``DIR/c3d_inputs/``."""
     from physinv.io.load import load_problem as load
 
     timeout = max(30.0, deadline - time.perf_counter()) if deadline else 1800.0
     save = Path(folder or job.out_dir) / "problem.npz" if job.kind != "problem" else None
+    c3d_files = Path(folder or job.out_dir) / "c3d_inputs" if job.inputs.get("c3d") else None
     return load(job.inputs, {**job.transforms, **job.import_options}, name=job.id, save_import_to=save,
-                timeout_s=timeout)
+                timeout_s=timeout, c3d_files=c3d_files)
 
 
 def failure_text(result: Any) -> str:

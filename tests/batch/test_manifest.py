@@ -62,7 +62,11 @@ trials:
     ("problem\np.npz\n", r"the 'id' column is required"),
     ("id,problem\na b,p.npz\n", r"line 2: id 'a b' must be 1-100 letters"),
     ("id,problem,model,coordinates\na,p.npz,m.osim,q.sto\n", r"either 'problem' or OpenSim inputs, not both"),
-    ("id,model\na,m.osim\n", r"needs 'problem' .* or both 'model' and 'coordinates'"),
+    ("id,model\na,m.osim\n", r"needs 'problem' .*, both 'model' and 'coordinates', or 'model' and 'c3d'"),
+    ("id,c3d\na,t.c3d\n", r"line 2 \(id 'a'\): column 'c3d' needs the 'model'"),
+    ("id,model,c3d,external_loads\na,m.osim,t.c3d,grf.xml\n", r"external loads come from its force plates"),
+    ("id,model,coordinates,ik_tasks\na,m.osim,q.mot,tasks.xml\n", r"'ik_tasks' .* applies to a 'c3d' trial only"),
+    ("id,problem,c3d\na,p.npz,t.c3d\n", r"either 'problem' or OpenSim inputs, not both \(also has \['c3d'\]\)"),
     ("id,problem,activation\na,p.npz,foo\n", r"line 2 \(id 'a'\), column 'activation': expected one of degroote_fregly, he, linear, got 'foo'"),
     ("id,problem,t0,t1\na,p.npz,0.5,0.1\n", r"t0 = 0.5 s must be before t1 = 0.1 s"),
     ("id,problem,reserves\na,p.npz,-1\n", r"column 'reserves': expected a number in \(0, 10000\], got '-1'"),
@@ -112,6 +116,20 @@ def test_key_follows_contents_and_settings_not_paths_or_limits(tmp_path, pfile):
     assert "time_limit_s" not in record["settings"] and "parallel" not in record["settings"]
     make_problem(6, 12, 3, 60.0, seed=1).problem.save(pfile)  # new contents, same path
     assert trial_key(a, build_settings(a.options))[0] != key["a"]
+
+
+def test_c3d_rows_read_their_files_and_key_on_their_contents(tmp_path):
+    for name in ("m.osim", "t.c3d", "tasks.xml", "u.c3d"):
+        write(tmp_path / name, name)
+    m = write(tmp_path / "m.csv", "id,model,c3d,ik_tasks,lowpass\na,m.osim,t.c3d,tasks.xml,6\nb,m.osim,u.c3d,,\n")
+    a, b = read_manifest(m)
+    assert a.kind == "opensim" and a.options == {"lowpass": 6.0}
+    assert a.inputs() == {"model": (tmp_path / "m.osim").resolve(), "c3d": (tmp_path / "t.c3d").resolve(),
+                          "ik_tasks": (tmp_path / "tasks.xml").resolve()}
+    key, record = trial_key(b, build_settings(b.options))
+    assert set(record["inputs"]) == {"model", "c3d"}
+    write(tmp_path / "u.c3d", "another trial")
+    assert trial_key(b, build_settings(b.options))[0] != key  # the C3D's bytes enter the key
 
 
 def test_missing_input_file_is_named(tmp_path):
