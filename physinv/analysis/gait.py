@@ -306,8 +306,34 @@ class GaitTimeline:
         return self.cycle is not None
 
     @property
+    def coverage(self) -> tuple[float, float] | None:
+        """(first, last) % of the cycle the samples cover (clipped to 0–100), None on a time axis."""
+        if not self.is_cycle or self.x.size == 0:
+            return None
+        return float(np.clip(self.x.min(), 0.0, 100.0)), float(np.clip(self.x.max(), 0.0, 100.0))
+
+    @property
+    def covered_percent(self) -> float | None:
+        """How much of the cycle (%) the samples cover, None on a time axis."""
+        c = self.coverage
+        return None if c is None else c[1] - c[0]
+
+    @property
+    def is_partial(self) -> bool:
+        """A cycle axis whose samples miss more than one sample step of the cycle (e.g. kinematics that
+        end before the closing heel strike the GRF shows): curves stop where the data stop."""
+        if not self.is_cycle or self.x.size < 2:
+            return False
+        step = float(np.median(np.abs(np.diff(self.x))))
+        return 100.0 - self.covered_percent > step + 1e-9
+
+    @property
     def xlabel(self) -> str:
-        return f"% of gait cycle ({self.side_label})" if self.is_cycle else "time (s)"
+        if not self.is_cycle:
+            return "time (s)"
+        if self.is_partial:
+            return f"% of the {self.side_label} gait cycle ({self.covered_percent:.0f} % covered)"
+        return f"% of gait cycle ({self.side_label})"
 
     @property
     def side_label(self) -> str:
@@ -414,4 +440,10 @@ class GaitTimeline:
         mask = (x >= -1e-9) & (x <= 100 + 1e-9)
         note = (f"{name} gait cycle {cycle + 1} of {len(cycles)}: heel strike {c.start:.3f} s to {c.end:.3f} s "
                 f"(0–100 %); shaded = {name} stance" + (f" (toe off at {c.stance_percent:.1f} %)" if c.toe_off else ""))
-        return GaitTimeline(t, x, mask, side, events, c, note)
+        tl = GaitTimeline(t, x, mask, side, events, c, note)
+        if tl.is_partial:  # the cycle (from the GRF) reaches past the solved samples: say how far the curves go
+            lo, hi = tl.coverage
+            note += (f"; the solved trial ({t[0]:.3f}–{t[-1]:.3f} s) covers {lo:.0f}–{hi:.0f} % of this cycle "
+                     f"({tl.covered_percent:.0f} %), so the curves stop there")
+            tl = GaitTimeline(t, x, mask, side, events, c, note)
+        return tl

@@ -106,7 +106,8 @@ def overview(ctx: ReportContext) -> str:
         facts.append(("reserves (≤ 5 % of peak moment)",
                       f"{'pass' if a.reserves_pass else 'FAIL'} — worst {100 * w.ratio:.2g} % ({w.dof})"))
     facts.append(("warnings", str(len(a.warnings))))
-    facts.append(("x-axis of gait plots", "% of gait cycle" if a.timeline.is_cycle else "time (partial cycle)"))
+    facts.append(("x-axis of gait plots", a.timeline.xlabel if a.timeline.is_partial else
+                  "% of gait cycle" if a.timeline.is_cycle else "time (partial cycle)"))
     boxes = "".join(f"<div>{esc(k)}<b>{esc(v)}</b></div>" for k, v in facts)
     warn = ("<ul class='warnings'>" + "".join(f"<li>{esc(x)}</li>" for x in a.warnings) + "</ul>") if a.warnings \
         else "<p>No warnings: every block solved to optimality, no muscle reaches full activation, reserves are " \

@@ -63,6 +63,31 @@ def test_timeline_percent_of_cycle_and_partial_cycle_fallback():
         GaitTimeline.build(t, events, "x")
 
 
+def test_a_cycle_the_data_cover_partly_keeps_the_cycle_axis_and_says_how_much():
+    """--cycle on kinematics that end before the closing heel strike (shared Gait2354: 80 % of the right
+    cycle): the axis stays % of the GRF's cycle, labelled with the covered share; curves stop there."""
+    from physinv.analysis.gait import GaitCycle
+
+    t_all = np.arange(0.0, 2.2, 0.01)
+    grf = np.stack([foot_force(t_all, FIRST_HS_S), foot_force(t_all, FIRST_HS_S + CYCLE_S / 2)], axis=1)
+    full = GaitTimeline.build(t_all, events_from_grf(t_all, grf, ["calcn_r", "calcn_l"]), "r")
+    c = full.cycle
+    assert not full.is_partial and full.covered_percent == pytest.approx(100.0)
+    t = c.start + np.arange(0.0, 0.8 * c.duration + 1e-9, 0.01)  # the import's grid starts at the heel strike
+    g = np.stack([np.interp(t, t_all, grf[:, j]) for j in range(2)], axis=1)
+    known = GaitCycle("r", c.start, c.end, c.toe_off)
+    tl = GaitTimeline.build(t, events_from_grf(t, g, ["calcn_r", "calcn_l"]), "r", known=known)
+    assert tl.is_cycle and tl.is_partial and tl.xlim == (0.0, 100.0)
+    assert tl.covered_percent == pytest.approx(80.0, abs=1.0)
+    assert tl.xlabel == "% of the right gait cycle (80 % covered)"
+    assert "covers 0–80 % of this cycle (80 %)" in tl.note
+    x, v = tl.resample(t[:, None], 101)
+    assert np.isfinite(v[:80]).all() and np.isnan(v[83:]).all()  # held one step past the data, NaN beyond
+    # a cycle cut a fraction of a sample short is complete (event detection tolerates the edge frames)
+    near = GaitTimeline.build(t_all, full.events, "r", known=GaitCycle("r", c.start, c.end + 0.004, c.toe_off))
+    assert not near.is_partial and near.xlabel == "% of gait cycle (right)"
+
+
 def test_embedded_trial_events():
     b = load_default_bundle()
     events = events_from_grf(b["time"], b["grf_vertical"], [str(s) for s in b["grf_body_names"]])
