@@ -44,4 +44,14 @@ def test_gait2354_cycle_report_then_the_printed_fix(tmp_path, capsys):
     s = json.loads((tmp_path / "fixed" / "summary.json").read_text())
     assert rc == 0 and s["status"] == "optimal", second
     assert "cannot meet" not in second and "reserve actuators dominate" not in second
-    assert (tmp_path / "fixed" / "report.html").is_file()
+    html = (tmp_path / "fixed" / "report.html").read_text()
+    # the kinematics hold ~80 % of the right cycle the GRF shows: the axis is % of that cycle, saying how much
+    cov = re.search(r"% of the right gait cycle \((\d+) % covered\)", html)
+    assert cov and 70 <= int(cov.group(1)) <= 90, re.findall(r"x-axis of gait plots<b>[^<]*", html)
+    # Fig. 4 (classical vs physiological forces): one muscle per function, at least four
+    from physinv.analysis.trial import gait_timeline
+    from physinv.io.results import read_result
+    from physinv.report.plots import default_fig4_muscles
+
+    res = read_result(tmp_path / "fixed")
+    assert len(default_fig4_muscles(res, gait_timeline(res).side)) >= 4
