@@ -25,6 +25,20 @@ example`` multiplies the EMG by the example's fixed 0.77/0.87/0.37 (as the store
 ``--emg-scales fitted`` lets Moco fit one scale factor per tracked control in [0.01, 1]
 (``addScaleFactor``); the fitted values go to stats.json ("emg_scales").
 
+Processed-model mode (the objective-gap study, ``benchmarks/objective_gap.py``)::
+
+    python run_mocoinverse.py --processed-model M.osim [--controls meta.json] --kinematics Q.mot
+        [--external-loads L.xml] --t0 T0 --t1 T1 [--lowpass HZ] --shared S --out DIR
+
+takes physinv's processed model (the per-model cache entry of an import: residuals, reserves,
+coordinate actuators and converted muscles already in it) and does NO model processing of its own
+except ``ModOpAddExternalLoads``; ``--controls`` restores the actuators' control bounds the .osim
+file loses (the entry's meta.json ``controls``); joints whose coordinates are all locked at 0 (GC5's
+subtalar and mtp joints; Moco refuses locked coordinates, physinv holds them at their value) become
+WeldJoints, which is the same model. The kinematics get ``TabOpUseAbsoluteStateNames``
+when their labels are coordinate names (IK .mot), ``TabOpLowPassFilter(HZ)`` with ``--lowpass``;
+MocoInverse converts degrees itself.
+
 Writes into DIR: stats.json (objective, iterations, status, timings, own CPU time and peak RSS,
 versions), controls_excitations.csv (all controls), activations.csv, muscle_forces.csv
 (tendon forces), solution.sto. IPOPT's own log goes to stdout.
@@ -39,6 +53,13 @@ from _osimutil import TRIALS, Timer, dump_json, table_to_csv, table_to_numpy, us
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--trial", choices=TRIALS, default="3dwalking")
+ap.add_argument("--processed-model", help="an already processed .osim (objective-gap study); --trial is then ignored")
+ap.add_argument("--controls", help="JSON with {'controls': {actuator: [min, max]}} (physinv's cache meta.json)")
+ap.add_argument("--kinematics", help="--processed-model: the kinematics file")
+ap.add_argument("--external-loads", help="--processed-model: the ExternalLoads .xml")
+ap.add_argument("--t0", type=float, help="--processed-model: start time, s")
+ap.add_argument("--t1", type=float, help="--processed-model: end time, s")
+ap.add_argument("--lowpass", type=float, default=None, help="--processed-model: low-pass the kinematics (Hz)")
 ap.add_argument("--shared", required=True, help="the shared/ folder (data/opensim/...)")
 ap.add_argument("--out", required=True, help="output folder")
 ap.add_argument("--mesh", type=float, default=0.02, help="mesh interval, s (default 0.02)")
@@ -55,7 +76,7 @@ ap.add_argument("--emg-scales", choices=("example", "fitted"), default="fitted",
 args = ap.parse_args()
 EMG_TRACKED = [("/forceset/soleus_r", "soleus", 0.77), ("/forceset/gasmed_r", "gastrocnemius", 0.87),
                ("/forceset/gaslat_r", "gastrocnemius", 0.87), ("/forceset/tibant_r", "tibialis_anterior", 0.37)]
-if args.emg_weight and args.trial != "3dwalking":
+if args.emg_weight and (args.trial != "3dwalking" or args.processed_model):
     sys.exit("--emg-weight: EMG tracking is defined for the 3dwalking trial only")
 
 t_import = time.perf_counter()
@@ -72,7 +93,55 @@ info = dict(trial=args.trial, mesh_interval=args.mesh, versions=versions(osim), 
 
 inverse = osim.MocoInverse()
 inverse.setName("mocoinverse_" + args.trial)
-if args.trial == "3dwalking":
+kin_proc = None
+if args.processed_model:
+    import json
+
+    if args.kinematics is None or args.t0 is None or args.t1 is None:
+        sys.exit("--processed-model needs --kinematics, --t0 and --t1")
+    info.update(processed_model=os.path.abspath(args.processed_model), trial="processed_model")
+    inverse.setName("mocoinverse_processed")
+    m0 = osim.Model(args.processed_model)
+    if args.controls:
+        with open(args.controls) as f:
+            bounds = json.load(f).get("controls", {})
+        acts = m0.updActuators()
+        for name, (lo, hi) in bounds.items():
+            act = osim.ScalarActuator.safeDownCast(acts.get(name))
+            act.setMinControl(float(lo))
+            act.setMaxControl(float(hi))
+        info["controls_restored"] = len(bounds)
+    m0.finalizeConnections()
+    mp = osim.ModelProcessor(m0)
+    # Moco refuses locked coordinates; physinv keeps them at their locked value (not a dof): a joint
+    # whose coordinates are all locked at 0 is the same as a WeldJoint in its default frames.
+    st0 = m0.initSystem()
+    locked = []
+    for jnt in m0.getJointSet():
+        cs = [jnt.get_coordinates(i) for i in range(jnt.numCoordinates())]
+        if cs and all(c.get_locked() for c in cs):
+            bad = [c.getName() for c in cs if abs(c.getValue(st0)) > 1e-12]
+            if bad:
+                sys.exit(f"locked coordinate(s) {bad} of joint {jnt.getName()} are not at 0: a weld would move them")
+            locked.append(jnt.getName())
+    if locked:
+        welds = osim.StdVectorString()
+        for name in locked:
+            welds.append(name)
+        mp.append(osim.ModOpReplaceJointsWithWelds(welds))
+    info["welded_locked_joints"] = locked
+    if args.external_loads:
+        mp.append(osim.ModOpAddExternalLoads(os.path.abspath(args.external_loads)))
+    kin = os.path.abspath(args.kinematics)
+    labels = list(osim.TimeSeriesTable(kin).getColumnLabels())
+    kin_proc = osim.TableProcessor(kin)
+    if not all(lab.startswith("/") for lab in labels):
+        kin_proc.append(osim.TabOpUseAbsoluteStateNames())
+    if args.lowpass:
+        kin_proc.append(osim.TabOpLowPassFilter(args.lowpass))
+    info["kinematics"], info["lowpass_hz"] = kin, args.lowpass
+    t0, t1 = args.t0, args.t1
+elif args.trial == "3dwalking":
     D = os.path.join(DATA, "moco3dwalking")
     mp = osim.ModelProcessor(os.path.join(D, "subject_walk_scaled.osim"))
     mp.append(osim.ModOpAddExternalLoads(os.path.join(D, "grf_walk.xml")))
@@ -113,7 +182,7 @@ else:
     kin = os.path.join(D, "subject_adjusted_Kinematics_q_dedup.sto")
     t0, t1 = 0.6, 1.9
 inverse.setModel(mp)
-inverse.setKinematics(osim.TableProcessor(kin))
+inverse.setKinematics(kin_proc if kin_proc is not None else osim.TableProcessor(kin))
 inverse.set_initial_time(t0)
 inverse.set_final_time(t1)
 inverse.set_mesh_interval(args.mesh)
