@@ -48,7 +48,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))  # the repository first, before the scripts folder
-from benchmarks.common import DEFAULT_SHARED, PYTHON, git_state, jsonable, machine_info, run_child, write_json  # noqa: E402
+from benchmarks.common import DEFAULT_SHARED, PYTHON, git_state, jsonable, machine_info, run_child, write_json  # noqa: E402,I001
 from benchmarks.peers import cost, read_csv  # noqa: E402
 
 HERE = REPO / "benchmarks"
@@ -87,7 +87,15 @@ def model_specs(shared: Path) -> dict[str, dict[str, Any]]:
             lowpass=6.0,
             setup="MocoInverse processing + CoordinateActuators on lumbar_extension/bending/rotation (100 N·m, ±1: "
                   "its 6 trunk muscles cannot carry the lumbar moments), residuals 100 N·m / 200 N (±1; ≥ 2× "
-                  "the peak ID force/moment of every pelvis dof), IK kinematics low-passed at 6 Hz in both"),
+                  "the peak ID force/moment of every pelvis dof), IK kinematics low-passed at 6 Hz in both",
+            note="Why these settings: unfiltered, the IK accelerations need up to 415.6 N on pelvis_tx (physinv run "
+                 "--cycle right, default options: 'pelvis_tx … needs 415.6 N, its residual gives at most 50 N'), so "
+                 "the trial is filtered at 6 Hz as gait labs do. With residuals auto (1.2 × physinv's peak ID force, "
+                 "e.g. pelvis_ty 94.9 N for a peak of 79.1 N) on the filtered trial, MocoInverse (tol 1e-4) entered "
+                 "IPOPT restoration at iteration 3 and its primal infeasibility stayed at 78.1 through restoration "
+                 "iteration 14, when the run was stopped: a convergence failure rather than an infeasible problem, "
+                 "since with the stronger residuals MocoInverse's peak residual forces equal physinv's peak ID "
+                 "forces to < 0.01 N (residual_peaks)."),
         "gc5": dict(
             model=gc5 / "GC5.osim", coordinates=ss1 / "PS_ngait_og_ss1_kinematics.mot", t=(0.05, 1.05),
             external_loads=ss1 / "PS_ngait_og_ss1_External_Forces.xml",
@@ -162,6 +170,21 @@ def residual_peaks(prov: dict, moco_dir: Path, phys_dir: Path) -> dict[str, Any]
     return out
 
 
+def study(wd: Path, moco_dir: Path, ph: dict, moco_obj: float, reuse: bool) -> dict[str, Any]:
+    """`benchmarks.peers.gap_study` on this model: MocoInverse's solution in physinv's discretization
+    and in a Hermite–Simpson transcription of physinv's arrays, that program's optimum, physinv with
+    the trapezoidal scheme, other grids and IPOPT tol 1e-3 (cached in wd/gap_study.json)."""
+    from benchmarks.peers import gap_study, load_moco
+
+    path = wd / "gap_study.json"
+    if reuse and path.is_file():
+        return json.loads(path.read_text())
+    moco = load_moco(moco_dir, ph["muscle_names"], ph["actuator_names"])
+    out = gap_study(wd / "bundle.npz", moco, ph["objective"], moco_obj, ph["muscle_names"], ph["actuator_names"], None)
+    write_json(path, jsonable(out))
+    return out
+
+
 def reused_moco(out: Path, tol: float) -> dict[str, Any]:
     """A MocoInverse run of an earlier invocation (``--reuse``), as `run_moco` returns it (times None)."""
     st = json.loads((out / "stats.json").read_text())
@@ -209,6 +232,28 @@ def explain(name: str, row: dict, spec: dict) -> str:
          f"{m['muscles']:.5g}, actuators {m['actuators']:.5g}); at MocoInverse's default 1e-3: "
          f"{row['mocoinverse_objective_tol1e-3']:.5g} ({100 * row['rel_diff_vs_tol1e-3']:+.2f} %).")
     s += f" |rel_diff| = {100 * abs(row['rel_diff']):.2f} % " + ("≤ 2 %." if abs(row["rel_diff"]) <= TARGET else "> 2 %.")
+    g = row.get("gap_study")
+    if g:
+        v = g["physinv_variants"]
+        trap = next((x for k, x in v.items() if k.startswith("trapezoidal")), None)
+        fine = next((x for k, x in v.items() if k.startswith("finer grid")), None)
+        s += (f" Why (objective-gap study): MocoInverse's solution satisfies a Hermite–Simpson transcription of "
+              f"physinv's arrays to {max(b['hermite_simpson'].get('start_defect_max', float('nan')) for b in g['blocks']):.1g} "
+              f"and physinv's equilibrium to {max(b['moco_equilibrium_residual_max_Nm'] for b in g['blocks']):.2g} N·m "
+              "(same arrays); that Hermite–Simpson program's optimum is "
+              f"{g['hermite_simpson_optimum_total']:.5g} ({100 * g['hermite_simpson_rel_diff_vs_moco']:+.2f} % vs "
+              "MocoInverse), so the gap is physinv's discretization, not the model or the solver")
+        if trap:
+            s += (f": with the trapezoidal scheme (--scheme trapezoidal) physinv reaches {trap['objective']:.5g} "
+                  f"({100 * trap['rel_diff_vs_moco']:+.2f} %)")
+        if fine:
+            s += (f", and backward Euler on a 200 Hz grid {fine['objective']:.5g} ({100 * fine['rel_diff_vs_moco']:+.2f} %): "
+                  "backward Euler's first-order lag of the activation dynamics (physinv's default, chosen for unique, "
+                  "smooth excitations: physinv/physiology/discretization.py) makes the muscles follow a little "
+                  "slower")
+        dm, da = p["muscles"] - m["muscles"], p["actuators"] - m["actuators"]
+        s += (f". Of physinv's {p['muscles'] + p['actuators'] - m['total']:+.4g} above MocoInverse's solution costed "
+              f"the same way, {da:+.4g} is actuators (reserves, residuals) and {dm:+.4g} muscles.")
     return s + (" " + spec["note"] if spec.get("note") else "")
 
 
@@ -218,6 +263,7 @@ def main() -> None:
     ap.add_argument("--only", nargs="*", help="these models only (merged into an existing JSON)")
     ap.add_argument("--moco-tol", type=float, default=1e-4, help="MocoInverse's matched tolerance (default 1e-4)")
     ap.add_argument("--no-default-tol", action="store_true", help="skip the MocoInverse run at its default 1e-3")
+    ap.add_argument("--no-study", action="store_true", help="no objective-gap study where |rel_diff| > 2 %%")
     ap.add_argument("--reuse", action="store_true",
                     help="reuse the import, MocoInverse and physinv outputs already in --work (re-evaluate only)")
     ap.add_argument("--work", default=None, help="work folder (default: a new temporary folder, kept)")
@@ -305,12 +351,15 @@ def main() -> None:
         else:
             row["mocoinverse_objective_tol1e-3"] = float("nan")
             row["rel_diff_vs_tol1e-3"] = float("nan")
+        if abs(row["rel_diff"]) > TARGET and not args.no_study:
+            print(f"[{name}] |rel_diff| > 2 %: objective-gap study ...", flush=True)
+            row["gap_study"] = study(wd, Path(main_run["dir"]), ph, main_run["objective"], args.reuse)
         row["explanation"] = explain(name, row, spec)
         rows.append(row)
         print(f"[{name}] rel_diff {100 * row['rel_diff']:+.2f} %", flush=True)
     path = Path(args.out) / "objective_gap.json"
     meta = {"command": " ".join(sys.argv), "machine": machine_info(), "git": git_state(), "work": str(work),
-            "moco_tolerance": args.moco_tol, "mesh_interval_s": MESH, "target_abs_rel_diff": TARGET,
+            "reused_work_outputs": bool(args.reuse), "moco_tolerance": args.moco_tol, "mesh_interval_s": MESH, "target_abs_rel_diff": TARGET,
             "total_wall_s": time.perf_counter() - t_start, "loadavg_at_end": list(os.getloadavg())}
     if args.only and path.is_file():
         out = json.loads(path.read_text())
