@@ -230,10 +230,20 @@ def explain(name: str, row: dict, spec: dict) -> str:
          f"MocoInverse {row['mocoinverse_objective']:.5g} at tolerance {row['mocoinverse_tolerance']:g} "
          f"(Hermite–Simpson, Simpson; its solution costs {m['total']:.5g} with physinv's trapezoidal rule: muscles "
          f"{m['muscles']:.5g}, actuators {m['actuators']:.5g}); at MocoInverse's default 1e-3: "
-         f"{row['mocoinverse_objective_tol1e-3']:.5g} ({100 * row['rel_diff_vs_tol1e-3']:+.2f} %).")
+         + (f"{row['mocoinverse_objective_tol1e-3']:.5g} (physinv {100 * row['rel_diff_vs_tol1e-3']:+.2f} %)."
+            if math.isfinite(row["mocoinverse_objective_tol1e-3"]) else "not run or not solved."))
+    m3 = row.get("mocoinverse_objective_tol1e-3")
+    if m3 is not None and math.isfinite(m3):
+        s += (f" MocoInverse's objective changes by {100 * (row['mocoinverse_objective'] - m3) / m3:+.2f} % from its "
+              f"default tolerance 1e-3 to {row['mocoinverse_tolerance']:g} (at 1e-3 it stops early; physinv solves to "
+              "IPOPT 1e-8), hence the comparison at the tighter tolerance.")
     s += f" |rel_diff| = {100 * abs(row['rel_diff']):.2f} % " + ("≤ 2 %." if abs(row["rel_diff"]) <= TARGET else "> 2 %.")
     g = row.get("gap_study")
-    if g:
+    if g and abs(row["rel_diff"]) <= TARGET:
+        s += (f" Check (objective-gap study): the Hermite–Simpson program on physinv's arrays solved to IPOPT 1e-8 "
+              f"gives {g['hermite_simpson_optimum_total']:.5g} ({100 * g['hermite_simpson_rel_diff_vs_moco']:+.2f} % "
+              f"vs MocoInverse at {row['mocoinverse_tolerance']:g}).")
+    elif g:
         v = g["physinv_variants"]
         trap = next((x for k, x in v.items() if k.startswith("trapezoidal")), None)
         fine = next((x for k, x in v.items() if k.startswith("finer grid")), None)
@@ -264,6 +274,7 @@ def main() -> None:
     ap.add_argument("--moco-tol", type=float, default=1e-4, help="MocoInverse's matched tolerance (default 1e-4)")
     ap.add_argument("--no-default-tol", action="store_true", help="skip the MocoInverse run at its default 1e-3")
     ap.add_argument("--no-study", action="store_true", help="no objective-gap study where |rel_diff| > 2 %%")
+    ap.add_argument("--study-all", action="store_true", help="the objective-gap study on every model")
     ap.add_argument("--reuse", action="store_true",
                     help="reuse the import, MocoInverse and physinv outputs already in --work (re-evaluate only)")
     ap.add_argument("--work", default=None, help="work folder (default: a new temporary folder, kept)")
@@ -351,7 +362,7 @@ def main() -> None:
         else:
             row["mocoinverse_objective_tol1e-3"] = float("nan")
             row["rel_diff_vs_tol1e-3"] = float("nan")
-        if abs(row["rel_diff"]) > TARGET and not args.no_study:
+        if (abs(row["rel_diff"]) > TARGET and not args.no_study) or args.study_all:
             print(f"[{name}] |rel_diff| > 2 %: objective-gap study ...", flush=True)
             row["gap_study"] = study(wd, Path(main_run["dir"]), ph, main_run["objective"], args.reuse)
         row["explanation"] = explain(name, row, spec)
