@@ -137,7 +137,8 @@ def run_moco(spec: dict, entry: Path, loads: Path | None, out: Path, tol: float,
     st = json.loads((out / "stats.json").read_text()) if (out / "stats.json").is_file() else {}
     return {"returncode": r.returncode, "wall_s": r.wall_s, "cpu_s": r.cpu_s, "log": r.log,
             "tolerance": tol, "status": st.get("status"), "success": st.get("success"),
-            "objective": st.get("objective"), "iterations": st.get("iterations"), "dir": str(out)}
+            "objective": st.get("objective"), "iterations": st.get("iterations"), "dir": str(out),
+            "welded_locked_joints": st.get("welded_locked_joints"), "solve_s": (st.get("timings_s") or {}).get("solve_total")}
 
 
 def moco_costs(d: Path, muscles: list[str], actuators: list[str]) -> dict[str, Any]:
@@ -190,7 +191,8 @@ def reused_moco(out: Path, tol: float) -> dict[str, Any]:
     st = json.loads((out / "stats.json").read_text())
     return {"returncode": 0, "wall_s": None, "cpu_s": st.get("cpu_s"), "log": str(out.parent / (out.name + ".log")),
             "tolerance": tol, "status": st.get("status"), "success": st.get("success"),
-            "objective": st.get("objective"), "iterations": st.get("iterations"), "dir": str(out), "reused": True}
+            "objective": st.get("objective"), "iterations": st.get("iterations"), "dir": str(out), "reused": True,
+            "welded_locked_joints": st.get("welded_locked_joints"), "solve_s": (st.get("timings_s") or {}).get("solve_total")}
 
 
 def reused_physinv(out: Path) -> dict[str, Any]:
@@ -224,7 +226,11 @@ def explain(name: str, row: dict, spec: dict) -> str:
     if row.get("rel_diff") is None:
         return row["explanation"]
     p, m = row["physinv_terms"], row["mocoinverse_terms_trapezoidal"]
-    s = (f"{spec['setup']}. Same processed model (physinv's cache entry), same {row['samples']}-point grid "
+    welded = next((r.get("welded_locked_joints") for r in row["mocoinverse_runs"] if r.get("welded_locked_joints")), None)
+    same = ("Same processed model (physinv's cache entry" +
+            (f"; in MocoInverse the joints {', '.join(welded)}, whose coordinates are locked at 0 (physinv holds them "
+             "there), are WeldJoints, as Moco refuses locked coordinates" if welded else "") + ")")
+    s = (f"{spec['setup']}. {same}, same {row['samples']}-point grid "
          f"(max |Δt| {row['grid_max_abs_dt_s']:.1e} s), cost ∫Σu² incl. actuators. physinv {row['physinv_objective']:.5g} "
          f"(muscles {p['muscles']:.5g}, actuators {p['actuators']:.5g}; backward Euler, trapezoidal, IPOPT 1e-8) vs "
          f"MocoInverse {row['mocoinverse_objective']:.5g} at tolerance {row['mocoinverse_tolerance']:g} "
@@ -277,6 +283,8 @@ def main() -> None:
     ap.add_argument("--study-all", action="store_true", help="the objective-gap study on every model")
     ap.add_argument("--reuse", action="store_true",
                     help="reuse the import, MocoInverse and physinv outputs already in --work (re-evaluate only)")
+    ap.add_argument("--skip-missing", action="store_true",
+                    help="with --reuse: a MocoInverse run not in --work is recorded as not run instead of run")
     ap.add_argument("--work", default=None, help="work folder (default: a new temporary folder, kept)")
     ap.add_argument("--out", default=str(HERE / "results"))
     args = ap.parse_args()
@@ -315,8 +323,13 @@ def main() -> None:
         for tol in tols:
             print(f"[{name}] MocoInverse tol {tol:g} ...", flush=True)
             d = wd / f"moco_tol{tol:g}"
-            runs[tol] = (reused_moco(d, tol) if args.reuse and (d / "stats.json").is_file()
-                         else run_moco(spec, entry, loads, d, tol, env))
+            if args.reuse and (d / "stats.json").is_file():
+                runs[tol] = reused_moco(d, tol)
+            elif args.reuse and args.skip_missing:
+                runs[tol] = {"returncode": None, "tolerance": tol, "status": "not run (--skip-missing)", "success": False,
+                             "objective": None, "iterations": None, "wall_s": None, "dir": str(d)}
+            else:
+                runs[tol] = run_moco(spec, entry, loads, d, tol, env)
             print(f"    {runs[tol]['status']} objective {runs[tol]['objective']} iterations {runs[tol]['iterations']} "
                   f"({runs[tol]['wall_s'] or float('nan'):.0f} s)", flush=True)
         row["mocoinverse_runs"] = list(runs.values())
@@ -340,7 +353,7 @@ def main() -> None:
         if args.moco_tol not in good:
             row["explanation"] = (f"{spec['setup']}. MocoInverse did not solve the processed model at tolerance "
                                   f"{args.moco_tol:g}: status {main_run['status']!r} after {main_run['iterations']} "
-                                  f"iterations (exit {main_run['returncode']}; log {main_run['log']}).")
+                                  f"iterations (exit {main_run['returncode']}; log {main_run.get('log')}).")
             rows.append(row)
             continue
         mc = moco_costs(Path(main_run["dir"]), ph["muscle_names"], ph["actuator_names"])
