@@ -512,7 +512,8 @@ _OPTIONS: tuple[Option, ...] = (
     Option("cycle", "transform", Choice(("right", "left")), None,
            "solve one gait cycle of that foot: heel strike to the next heel strike, at the 20 N upward crossings of "
            "its vertical GRF (OpenSim inputs: from the external loads; when the kinematics hold no full cycle, the "
-           "part of the GRF's cycle they cover, with a warning; a problem file: from its own GRF); within t0..t1 "
+           "part of the GRF's cycle they cover most, with a warning, and the report's axis says it: '% of the right "
+           "gait cycle (80 % covered)'; a problem file: from its own GRF); within t0..t1 "
            "if given; none = the whole time window", commands=("run", "import"), nullable=True),
     # --- OpenSim import
     Option("lowpass", "import", Interval(0, math.inf, closed="neither", unit="Hz"), None,
