@@ -100,8 +100,10 @@ def model_specs(shared: Path) -> dict[str, dict[str, Any]]:
             model=gc5 / "GC5.osim", coordinates=ss1 / "PS_ngait_og_ss1_kinematics.mot", t=(0.05, 1.05),
             external_loads=ss1 / "PS_ngait_og_ss1_External_Forces.xml",
             import_kw=dict(ground_forces="nearest_foot", residuals="auto", lowpass_hz=6.0), lowpass=6.0,
-            setup="MocoInverse processing, plates on 'ground' assigned to the nearest foot, residuals auto, "
-                  "IK kinematics low-passed at 6 Hz in both"),
+            setup="MocoInverse processing (mtp welded); the model's own unbounded CoordinateActuators kept (pelvis "
+                  "100 N·m / 100 N, lumbar 10 N·m, leg joints 1–10 N·m), so residuals auto adds none and only the "
+                  "dofs without an actuator get 1 N·m reserves; force plates 2 and 3 (on 'ground' in the source) "
+                  "assigned to the nearest foot; IK kinematics low-passed at 6 Hz in both"),
     }
 
 
