@@ -138,9 +138,27 @@ def run_moco(spec: dict, entry: Path, loads: Path | None, out: Path, tol: float,
     r = run_child(cmd, log=out.parent / (out.name + ".log"), env=env, timeout_s=5400)
     st = json.loads((out / "stats.json").read_text()) if (out / "stats.json").is_file() else {}
     return {"returncode": r.returncode, "wall_s": r.wall_s, "cpu_s": r.cpu_s, "log": r.log,
+            "last_iterate": last_iterate(r.log),
             "tolerance": tol, "status": st.get("status"), "success": st.get("success"),
             "objective": st.get("objective"), "iterations": st.get("iterations"), "dir": str(out),
             "welded_locked_joints": st.get("welded_locked_joints"), "solve_s": (st.get("timings_s") or {}).get("solve_total")}
+
+
+def last_iterate(log: str | Path) -> dict[str, Any] | None:
+    """The last IPOPT iteration line of a MocoInverse log: iteration (r = restoration), objective,
+    primal and dual infeasibility; None when the log has none."""
+    try:
+        lines = Path(log).read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    for ln in reversed(lines):
+        f = ln.split()
+        if len(f) >= 4 and f[0].rstrip("r").isdigit():
+            try:
+                return {"iteration": f[0], "objective": float(f[1]), "inf_pr": float(f[2]), "inf_du": float(f[3])}
+            except ValueError:
+                continue
+    return None
 
 
 def moco_costs(d: Path, muscles: list[str], actuators: list[str]) -> dict[str, Any]:
@@ -328,8 +346,11 @@ def main() -> None:
             if args.reuse and (d / "stats.json").is_file():
                 runs[tol] = reused_moco(d, tol)
             elif args.reuse and args.skip_missing:
-                runs[tol] = {"returncode": None, "tolerance": tol, "status": "not run (--skip-missing)", "success": False,
-                             "objective": None, "iterations": None, "wall_s": None, "dir": str(d)}
+                log = d.parent / (d.name + ".log")
+                runs[tol] = {"returncode": None, "tolerance": tol, "success": False, "objective": None,
+                             "status": "no result in the work folder (not run, or stopped)" if log.is_file() else "not run",
+                             "iterations": None, "wall_s": None, "dir": str(d), "log": str(log),
+                             "last_iterate": last_iterate(log)}
             else:
                 runs[tol] = run_moco(spec, entry, loads, d, tol, env)
             print(f"    {runs[tol]['status']} objective {runs[tol]['objective']} iterations {runs[tol]['iterations']} "
@@ -355,7 +376,10 @@ def main() -> None:
         if args.moco_tol not in good:
             row["explanation"] = (f"{spec['setup']}. MocoInverse did not solve the processed model at tolerance "
                                   f"{args.moco_tol:g}: status {main_run['status']!r} after {main_run['iterations']} "
-                                  f"iterations (exit {main_run['returncode']}; log {main_run.get('log')}).")
+                                  f"iterations (exit {main_run['returncode']}; log {main_run.get('log')})"
+                                  + (f"; its last IPOPT iterate: iteration {li['iteration']}, objective {li['objective']:.6g}, "
+                                     f"primal infeasibility {li['inf_pr']:.2g}, dual {li['inf_du']:.2g}"
+                                     if (li := main_run.get("last_iterate")) else "") + ". " + spec.get("moco_note", ""))
             rows.append(row)
             continue
         mc = moco_costs(Path(main_run["dir"]), ph["muscle_names"], ph["actuator_names"])
