@@ -3,7 +3,7 @@ processed model and time grid with the same cost.
 
     python benchmarks/objective_gap.py [--only gait2354 ...] [--moco-tol 1e-4] [--out benchmarks/results]
 
-Per model, one after the other (never two solves at once):
+Per model, one after the other:
 
 1. ``physinv.io.opensim.import_trial`` (OpenSim in its clean worker process) on the trial files with a
    fresh per-model cache folder, on MocoInverse's grid: mesh interval 0.02 s, Hermite–Simpson =
@@ -26,8 +26,20 @@ MocoInverse's own value (Simpson quadrature of its Hermite–Simpson mesh) at th
 also recorded: its solution costed with physinv's trapezoidal rule on the same grid, the split
 into muscles / actuators of both, and the 1e-3 run. ``rel_diff`` = (physinv − MocoInverse) /
 MocoInverse. Matched tolerance: physinv solves to IPOPT tol 1e-8; MocoInverse's default 1e-3 stops
-early on these problems (benchmarks/results/peers_3dwalking.json's gap study), so the comparison
-uses MocoInverse at ``--moco-tol``, with the 1e-3 number beside it.
+early on these problems (3dwalking: 4.8 % above its 1e-4 value), so the comparison uses MocoInverse
+at ``--moco-tol``, with the 1e-3 number beside it; the Hermite–Simpson check of the objective-gap
+study (below) says how far that is from MocoInverse's converged optimum.
+
+Where |rel_diff| > 2 % (every model with ``--study-all``) the objective-gap study of
+``benchmarks/peers.py`` runs on the model's arrays: MocoInverse's solution checked in physinv's
+discretization and in a Hermite–Simpson transcription of physinv's arrays, that program's optimum
+(IPOPT 1e-8), physinv with the trapezoidal scheme, every other sample, a 200 Hz grid and IPOPT 1e-3.
+
+The committed ``results/objective_gap.json`` was assembled with ``--reuse --skip-missing --study-all``
+from one work folder filled by several invocations of this script on 2026-12-18 (some of them
+overlapping on a shared 2-core machine: the recorded times are inflated and not results; the
+objectives are); MocoInverse at 1e-3 was not run for gait2354 and stopped for gc5, whose 1e-4 run
+took 45 min.
 
 Output: DIR/objective_gap.json (``models``: one row per model with the fields the issue names, plus
 the details) and the work files under --work (default a temporary folder, kept).
@@ -402,7 +414,7 @@ def main() -> None:
             row["mocoinverse_objective_tol1e-3"] = float("nan")
             row["rel_diff_vs_tol1e-3"] = float("nan")
         if (abs(row["rel_diff"]) > TARGET and not args.no_study) or args.study_all:
-            print(f"[{name}] |rel_diff| > 2 %: objective-gap study ...", flush=True)
+            print(f"[{name}] objective-gap study ...", flush=True)
             row["gap_study"] = study(wd, Path(main_run["dir"]), ph, main_run["objective"], args.reuse)
         row["explanation"] = explain(name, row, spec)
         rows.append(row)
@@ -421,7 +433,8 @@ def main() -> None:
                 out["models"].append(r)
         out.setdefault("remeasured", []).append(meta)
     else:
-        out = {"benchmark": "objective_gap", "definition": __doc__.split("\n\n")[2], "meta": meta, "models": rows}
+        cost = next(p for p in __doc__.split("\n\n") if p.startswith("The cost is"))
+        out = {"benchmark": "objective_gap", "definition": " ".join(cost.split()), "meta": meta, "models": rows}
     write_json(path, jsonable(out))
     for r in out["models"]:
         print(f"{r['model']:16s} muscles {r['muscles']}  physinv {r['physinv_objective']}  "
