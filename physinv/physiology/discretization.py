@@ -39,7 +39,11 @@ Backward Euler is first order (tests: observed order 1; trapezoidal 2) and L-sta
 overshoots or leaves [0, 1] (at 60 Hz Ts/tau_act ~ 1.5, where explicit Euler jumps from 0 to 1.5
 on a unit step). Its error is a slight extra lag, which the identified linear model absorbs since
 identification uses the same scheme. With MocoInverse's cost on MocoInverse's grid it gives an
-objective 3.7 % below MocoInverse's (trapezoidal: 4.7 %) and median activation correlation 0.991.
+objective 3.7 % below MocoInverse's at MocoInverse's default tolerance 1e-3 (trapezoidal: 4.7 %) and
+median activation correlation 0.991; against MocoInverse converged (tolerance 1e-4, within 0.03 % of
+its Hermite–Simpson optimum) the lag costs +1.2 to +1.4 % on moco3dwalking and gait10dof18musc and
++3.2 % on gait2354, where the trapezoidal rule gives +0.15 %, +0.24 % and +0.09 %
+(benchmarks/results/objective_gap.json).
 The other schemes stay available (``Settings(scheme=...)``, ``--scheme``), and every part of
 physinv uses the one chosen.
 
