@@ -38,6 +38,7 @@ import json
 import os
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -74,8 +75,8 @@ def methods() -> dict[str, Any]:
         "physinv_classical": _settings(Objective(), ("classical",)),
         "phase2_effort": _settings(Objective(), ("phase1", "phase2")),
         "EID": _settings(Objective.preset("metabolic"), ("phase1", "phase2")),
-        "EID_matched": _settings(Objective(**{**Objective.mocoinverse().to_dict(), "metabolic": MOCO_METABOLIC_WEIGHT,
-                                              "metabolic_model": "bhargava"}), ("phase1", "phase2")),
+        "EID_matched": _settings(replace(Objective.mocoinverse(), metabolic=MOCO_METABOLIC_WEIGHT,
+                                         metabolic_model="bhargava"), ("phase1", "phase2")),
     }
 
 
