@@ -49,7 +49,7 @@ from physinv.physiology.backend import is_symbolic, match_params, ops
 from physinv.physiology.contraction import MuscleParameters, rigid_tendon_force_model
 
 __all__ = ["MODELS", "MetabolicParameters", "FiberData", "Smoothing", "MetabolicRate", "fiber_data",
-           "metabolic_rate", "basal_rate", "muscle_mass", "SPECIFIC_TENSION", "DENSITY", "BASAL_COEFFICIENT"]
+           "metabolic_rate", "concave_part", "basal_rate", "muscle_mass", "SPECIFIC_TENSION", "DENSITY", "BASAL_COEFFICIENT"]
 
 MODELS = ("umberger", "bhargava")
 Model = Literal["umberger", "bhargava"]
@@ -175,6 +175,22 @@ def _pow06(m: Any, A: Any, eps: float | None) -> Any:
     if not eps:
         return m.fmax(A, 0.0 * A) ** 0.6
     return (m.fmax(A, 0.0 * A) + eps) ** 0.6 - eps**0.6
+
+
+def concave_part(model: Model, x: Any, smoothing: Smoothing | None = Smoothing()) -> tuple[Any, Any]:
+    """(value, slope) of each model's one concave one-dimensional part φ at ``x`` ∈ [0, 1] (numpy
+    or CasADi): Umberger's ``A^0.6`` (smoothed ``(A + ε)^0.6 − ε^0.6`` as in :func:`metabolic_rate`),
+    Bhargava's ``sin(πu/2)``. Its tangent lines lie above it (Phase I's majorize–minimize)."""
+    m = ops(x)
+    if model == "umberger":
+        eps = smoothing.epsilon if smoothing else 0.0
+        xp = m.fmax(x, 0.0 * x)
+        # Without smoothing the slope at 0 is infinite: numpy gets the smallest positive float's.
+        base = xp + eps if eps or is_symbolic(x) else np.maximum(xp, np.finfo(float).tiny)
+        return _pow06(m, x, eps), 0.6 * base**-0.4
+    if model == "bhargava":
+        return m.sin(0.5 * math.pi * x), 0.5 * math.pi * m.cos(0.5 * math.pi * x)
+    raise PhysinvInputError(f"metabolic model must be one of {MODELS}, got {model!r}")
 
 
 def _piecewise_linear(m: Any, x: Any, xs: tuple, ys: tuple) -> Any:

@@ -21,6 +21,7 @@ the exact rate at any point, e.g. the Phase II optimum): :func:`surrogate_rate`.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any
 
@@ -29,7 +30,7 @@ import numpy as np
 
 from identification import fit_lines
 from physinv.objective import MetabolicTerm
-from physinv.physiology.metabolic import MIN_HEAT_RATE
+from physinv.physiology.metabolic import MIN_HEAT_RATE, concave_part
 
 GRID = np.linspace(0.0, 1.0, 101)
 """Abscissae of the global least-squares fits over [0, 1]."""
@@ -56,21 +57,83 @@ def fits() -> dict[str, dict[str, Any]]:
     }
 
 
-def surrogate_program(term: MetabolicTerm, u: cp.Expression, a: cp.Expression) -> tuple[cp.Expression, list]:
-    """(flat [K*J] surrogate metabolic power, constraints) for Phase I.
+CONCAVE_PART = {"umberger": "A^0.6", "bhargava": "sin(pi u/2)"}
+"""The one nonconvex (concave) one-dimensional part of each model, replaced by a line."""
+
+
+@dataclass
+class SurrogateProgram:
+    """Phase I's surrogate metabolic power, with the line that replaces the concave part φ.
+
+    ``intercept``/``slope`` [K*J]: per entry, the line replacing φ(x) (x = A or u), first the
+    global least-squares fit over [0, 1] (:func:`fits`); :meth:`tangent_at` sets them to φ's
+    tangents at a point. Tangents of a concave function lie above it, so each solve with tangents
+    minimizes an upper bound of the surrogate with the exact φ that touches it at that point
+    (majorize–minimize): the sequence of optima is feasible and monotone in that objective.
+    ``constraints``: Umberger's A ≥ u, A ≥ (u + a)/2. The lines are numbers, not cvxpy
+    Parameters: with parameters cvxpy extracts a quadratic objective's coefficients densely
+    (1.9 s on the 40-muscle walking block against 0.1 s for the whole program without them), so
+    each round builds its program anew.
+    """
+
+    term: MetabolicTerm
+    constraints: list
+    intercept: np.ndarray
+    slope: np.ndarray
+    u: Any
+    a: Any
+    A: Any = None
+
+    def rate(self) -> Any:
+        """Flat [K*J] surrogate power (W, cvxpy) with the current lines."""
+        return surrogate_rate(self.term, self.u, self.a, self.A, line=(self.intercept, self.slope))
+
+    def argument(self) -> np.ndarray:
+        """[K*J] current value of φ's argument (Umberger's A, Bhargava's u)."""
+        x = self.A if self.A is not None else self.u
+        return np.clip(np.asarray(x.value, float), 0.0, 1.0)
+
+    def tangent_at(self, x: np.ndarray) -> None:
+        """Replace φ by its tangent lines at ``x`` [K*J]."""
+        value, slope = concave_part(self.term.options["model"], x)
+        self.slope, self.intercept = slope, value - slope * x
+
+    def global_fit(self) -> None:
+        """Replace φ by its global least-squares line over [0, 1] (the first round)."""
+        v, w = fits()[CONCAVE_PART[self.term.options["model"]]]["coefficients"]
+        self.intercept, self.slope = np.full(self.intercept.size, v), np.full(self.slope.size, w)
+
+
+def surrogate_program(term: MetabolicTerm, u: cp.Expression, a: cp.Expression) -> SurrogateProgram:
+    """The surrogate metabolic power for Phase I (see :class:`SurrogateProgram`), global fit first.
 
     Umberger's A = max(u, (u + a)/2) becomes a variable with A ≥ u, A ≥ (u + a)/2 (the cost
     increases with A, so A takes the max at the optimum): the program stays a QP.
     """
+    n = int(np.prod(u.shape))
     if term.options["model"] != "umberger":
-        return surrogate_rate(term, u, a), []
-    A = cp.Variable(u.shape[0], name="metabolic_A")
-    return surrogate_rate(term, u, a, A), [A >= u, A >= 0.5 * (u + a)]
+        prog = SurrogateProgram(term, [], np.zeros(n), np.zeros(n), u, a)
+    else:
+        A = cp.Variable(n, name="metabolic_A")
+        prog = SurrogateProgram(term, [A >= u, A >= 0.5 * (u + a)], np.zeros(n), np.zeros(n), u, a, A)
+    prog.global_fit()
+    return prog
 
 
-def surrogate_rate(term: MetabolicTerm, u: Any, a: Any, A: Any = None) -> Any:
+def _umberger_line_weight(term: MetabolicTerm) -> np.ndarray:
+    """[K*J] Umberger's activation–maintenance heat per unit of A^0.6 (W): S h_AM (length-scaled) · mass."""
+    fd, p = term.fiber, term.params
+    K, J = fd.fmax.shape
+    flat = lambda x: np.ravel(np.broadcast_to(x, (K, J)))  # noqa: E731
+    r, fl = flat(p.slow_twitch_ratio), flat(fd.active_fl)
+    return flat(p.mass) * 1.5 * (128.0 * (1.0 - r) + 25.0) * np.where(flat(fd.norm_length) > 1.0, 0.4 + 0.6 * fl, 1.0)
+
+
+def surrogate_rate(term: MetabolicTerm, u: Any, a: Any, A: Any = None, line: tuple[Any, Any] | None = None) -> Any:
     """Flat [K*J] surrogate metabolic power (W) of flat sample-major u, a (cvxpy or numpy); ``A``
-    (cvxpy) replaces Umberger's max(u, (u + a)/2), see :func:`surrogate_program`."""
+    (cvxpy) replaces Umberger's max(u, (u + a)/2), see :func:`surrogate_program`; ``line`` =
+    (intercept, slope) of the line replacing the concave part (scalars or [K*J] arrays or cvxpy
+    Parameters; default the global fit of :func:`fits`)."""
     lib = _CVX if isinstance(u, cp.Expression) or isinstance(a, cp.Expression) else _NP
     if lib is _NP:
         u, a = np.ravel(u), np.ravel(a)
@@ -86,8 +149,8 @@ def surrogate_rate(term: MetabolicTerm, u: Any, a: Any, A: Any = None) -> Any:
         S, version = 1.5, opts["version"]
         vn = v / lopt
         longer = nfl > 1.0
-        h = S * (128.0 * (1.0 - r) + 25.0) * np.where(longer, 0.4 + 0.6 * fl, 1.0)
-        g0, g1 = F["A^0.6"]["coefficients"]
+        h = _umberger_line_weight(term) / mass
+        g0, g1 = line if line is not None else F["A^0.6"]["coefficients"]
         sh = np.maximum(-vn, 0.0)
         alpha_st, alpha_ft = 100.0 / (vmax / 2.5), 153.0 / vmax
         len_s = np.where(longer, fl, 1.0)
@@ -95,7 +158,7 @@ def surrogate_rate(term: MetabolicTerm, u: Any, a: Any, A: Any = None) -> Any:
         ecc = S * (4.0 if version == 2003 else 0.3) * alpha_st * np.maximum(vn, 0.0) * len_s
         if A is None:
             A = lib.maximum(u, 0.5 * (u + a))
-        heat = h * g0 + lib.mul(h * g1 + ecc, A) + lib.mul(conc, lib.square(A))  # W/kg
+        heat = lib.mul(h, g0) + lib.mul(lib.mul(h, g1) + ecc, A) + lib.mul(conc, lib.square(A))  # W/kg
         if version == 2003:
             work = lib.mul(-f_iso * v / mass, a)
             heat = lib.maximum(heat, -work)  # total power >= 0 (shortening heat raised)
@@ -103,14 +166,15 @@ def surrogate_rate(term: MetabolicTerm, u: Any, a: Any, A: Any = None) -> Any:
             work = lib.mul(f_iso * np.maximum(-v, 0.0) / mass, a)
         # The 1 W/kg floor of the heat rate is inactive in the surrogate: the fitted line of A^0.6
         # has intercept g0 ≈ 0.19, so heat ≥ 1.5·25·0.4·g0 ≈ 2.8 W/kg everywhere (kept out: it
-        # would turn the QP into a second-order cone program).
+        # would turn the QP into a second-order cone program; with tangent lines it binds only
+        # below A ≈ 3e-4).
         return lib.mul(mass, heat + work)
-    s0, s1 = F["sin(pi u/2)"]["coefficients"]
+    s0, s1 = line if line is not None else F["sin(pi u/2)"]["coefficients"]
     c0, c1, c2 = F["1-cos(pi u/2)"]["coefficients"]
     L = np.interp(nfl, (0.0, 0.5, 1.0, 1.5, 10.0), (0.5, 0.5, 1.0, 0.0, 0.0))
     cs, cf = mass * r * (40.0 + 74.0 * L), mass * (1.0 - r) * (133.0 + 111.0 * L)
     shorten = np.maximum(-v, 0.0)
-    heat = cs * s0 + cf * c0 + lib.mul(cs * s1 + cf * c1, u) + lib.mul(cf * c2, lib.square(u))
+    heat = lib.mul(cs, s0) + cf * c0 + lib.mul(lib.mul(cs, s1) + cf * c1, u) + lib.mul(cf * c2, lib.square(u))
     heat = heat + 0.25 * (lib.mul(f_iso * shorten, a) + flat(fd.passive_force) * shorten)
     work = lib.mul(-f_iso * v, a)
     heat = lib.maximum(heat, -work)  # forbid negative total power
@@ -123,3 +187,56 @@ def surrogate_r2(term: MetabolicTerm, u: np.ndarray, a: np.ndarray) -> float:
     K, J = term.fiber.fmax.shape
     exact = np.ravel(term.rate(np.reshape(u, (K, J)), np.reshape(a, (K, J))))
     return _r2(exact, surrogate_rate(term, u, a))
+
+
+MM_MAX_ROUNDS = 2
+"""Majorize–minimize rounds of Phase I after the global-fit round (see :func:`majorize_minimize`).
+Measured (Phase II iterations from the Phase I point, IPOPT hot start; walking right/left leg,
+gait10dof18musc right/left, Umberger 2010): global fit only 248/149/91/77; 2 rounds 166/81/43/36;
+until the objective gains < 0.1 % (4–5 rounds) 162/85/44/36."""
+MM_TOL = 1e-3
+"""Stop when a round lowers the objective by less than this fraction."""
+_OK = ("optimal", "optimal_inaccurate")
+
+
+def majorize_minimize(prog: SurrogateProgram, solve: Any, *, max_rounds: int = MM_MAX_ROUNDS,
+                      tol: float = MM_TOL) -> tuple[str, dict[str, Any]]:
+    """Phase I by majorize–minimize on the concave part; ``solve()`` builds the program from
+    ``prog``'s current lines, solves it and returns the ``cp.Problem``.
+
+    Round 0 uses the global fit of φ; each next round replaces φ by its tangents at the previous
+    optimum (an upper bound touching the surrogate with the exact φ there, so the objective with
+    the exact φ decreases monotonically) until a round gains less than ``tol`` (relative) or after
+    ``max_rounds``. A failed round is undone (variables restored) and ends the loop. Returns (cvxpy
+    status of the kept round, details: per round objective and solver iterations, and the
+    ``problem`` kept).
+    """
+    prog.global_fit()
+    problem = solve()
+    status = problem.status
+    its = [_iterations(problem)]
+    objs = [float(problem.value) if status in _OK else float("nan")]
+    stop = "converged"
+    for _ in range(max_rounds if status in _OK else 0):
+        saved = [(v, v.value) for v in problem.variables()]
+        kept = problem
+        prog.tangent_at(prog.argument())
+        problem = solve()
+        its.append(_iterations(problem))
+        if problem.status not in _OK:
+            for v, val in saved:
+                v.value = val
+            stop = f"round {len(its) - 1} {problem.status}: kept round {len(its) - 2}"
+            problem = kept
+            break
+        objs.append(float(problem.value))
+        if objs[-2] - objs[-1] <= tol * abs(objs[-1]):
+            break
+    else:
+        stop = "max_rounds" if status in _OK else "first round failed"
+    return status, {"rounds": len(objs), "objectives": objs, "iterations": its, "stop": stop, "problem": problem}
+
+
+def _iterations(problem: cp.Problem) -> int:
+    st = problem.solver_stats
+    return int(getattr(st, "num_iters", 0) or 0) if st else 0

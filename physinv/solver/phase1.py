@@ -34,7 +34,7 @@ import scipy.sparse as sp
 from identification import LinearModel
 from physinv.errors import PhysinvInputError
 from physinv.objective import objective_terms
-from physinv.solver.metabolic_surrogate import surrogate_program
+from physinv.solver.metabolic_surrogate import majorize_minimize, surrogate_program
 from physinv.solver.transcription import INITIAL_CONDITIONS, InitialCondition, Transcription
 from physinv.status import PhaseReport, from_cvxpy
 from physinv.problem import moment_sum
@@ -233,19 +233,36 @@ class Phase1:
         w = tr.weights
         self.s, emg_res, emg_cons = emg_pieces(w.emg, self.u)
         prog.constraints += emg_cons
-        met = None
-        if w.metabolic is not None:
-            met, met_cons = surrogate_program(w.metabolic, self.u, self.a)
-            prog.constraints += met_cons
+        met, self.metabolic = None, None
+        if w.metabolic is not None:  # convex surrogate, refined by majorize–minimize in solve()
+            self.metabolic = surrogate_program(w.metabolic, self.u, self.a)
+            met = self.metabolic.rate()
+            prog.constraints += self.metabolic.constraints
         self.terms = objective_terms(
             w, force_normalized=off + cp.multiply(slope, self.a), activation=self.a, excitation=self.u,
             actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum, metabolic_rate=met,
         )
+        self._elastic, self._constraints = elastic, prog.constraints
+        self.problem = self._program()
+        self.build_s = time.perf_counter() - t0
+
+    def _program(self) -> cp.Problem:
+        """The cvxpy program of the current terms (the metabolic one from the surrogate's lines)."""
+        if self.metabolic is not None:
+            self.terms["metabolic"] = _cvx_wsum(self.tr.weights.metabolic_weight, self.metabolic.rate(), 1)
         cost = sum(self.terms.values())
         if self.slack is not None:
-            cost = cost + float(elastic) * cp.sum_squares(self.slack)
-        self.problem = cp.Problem(cp.Minimize(cost), prog.constraints)
-        self.build_s = time.perf_counter() - t0
+            cost = cost + float(self._elastic) * cp.sum_squares(self.slack)
+        return cp.Problem(cp.Minimize(cost), self._constraints)
+
+    def _solve_mm(self, opts: dict[str, Any], verbose: bool) -> Any:
+        def once() -> cp.Problem:
+            self.problem = self._program()
+            self.problem.solve(solver=cp.CLARABEL, verbose=verbose, **opts)
+            return self.problem
+        raw, mm = majorize_minimize(self.metabolic, once)
+        self.problem = mm.pop("problem")
+        return raw, mm
 
     def solve(self, *, joint_moments: np.ndarray | None = None, time_limit_s: float | None = None,
               verbose: bool = False) -> Phase1Solution:
@@ -261,10 +278,13 @@ class Phase1:
         if time_limit_s is not None:
             opts["time_limit"] = float(time_limit_s)
         w0, c0 = time.perf_counter(), time.process_time()
-        message = ""
+        message, mm = "", None
         try:
-            self.problem.solve(solver=cp.CLARABEL, verbose=verbose, **opts)
-            raw = self.problem.status
+            if self.metabolic is None:
+                self.problem.solve(solver=cp.CLARABEL, verbose=verbose, **opts)
+                raw = self.problem.status
+            else:
+                raw, mm = self._solve_mm(opts, verbose)
         except cp.error.SolverError as exc:  # solver crashed: a status, not an exception
             raw, message = "solver_error", str(exc)
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
@@ -275,7 +295,7 @@ class Phase1:
         n_cons = sum(int(np.prod(c.shape)) for c in self.problem.constraints)
         report = PhaseReport(
             phase="phase1", status=status, solver_status=str(raw), message=message,
-            iterations=int(getattr(stats, "num_iters", 0) or 0) if stats else 0,
+            iterations=sum(mm["iterations"]) if mm else int(getattr(stats, "num_iters", 0) or 0) if stats else 0,
             wall_s=wall, cpu_s=cpu, build_s=self.build_s,
             n_variables=int(sum(v.size for v in self.problem.variables())), n_constraints=n_cons,
             objective=float(self.problem.value) if status.success else float("nan"),
@@ -284,6 +304,8 @@ class Phase1:
                      "model": _model_dict(self.model),
                      "initial": self.initial, "dynamics": self.dynamics, "precise": self.precise},
         )
+        if mm:
+            report.details["metabolic_majorize_minimize"] = mm
         K, J, A = tr.K, tr.J, tr.A
         ok = status.success and self.a.value is not None
         a = np.asarray(self.a.value) if ok else np.full(K * J, np.nan)

@@ -43,13 +43,27 @@ def test_surrogate_same_in_numpy_and_cvxpy(problem):
     sol = ph1.solve()
     term = blk.transcription.weights.metabolic
     w = blk.transcription.weights.metabolic_weight
-    numeric = float(w @ surrogate_rate(term, sol.u, sol.a))
+    sur = ph1.metabolic  # the lines of the last majorize–minimize round (tangents)
+    numeric = float(w @ surrogate_rate(term, sol.u, sol.a, line=(sur.intercept, sur.slope)))
     assert numeric == pytest.approx(sol.terms["metabolic"], rel=1e-5)
     # R² against the exact rate (low here: at small activations the fitted lines' intercepts dominate)
     exact = np.ravel(term.rate(sol.u.reshape(30, 8), sol.a.reshape(30, 8)))
     sur = surrogate_rate(term, sol.u, sol.a)
     r2 = 1 - np.sum((exact - sur) ** 2) / np.sum((exact - exact.mean()) ** 2)
     assert surrogate_r2(term, sol.u, sol.a) == pytest.approx(r2, rel=1e-12)
+
+
+@pytest.mark.parametrize("model", ["umberger", "umberger2003", "bhargava"])
+def test_majorize_minimize_rounds_descend(problem, model):
+    blk = prepare(problem, Settings(objective=Objective.preset(f"metabolic:{model}"))).blocks[0]
+    sol = blk.phase1().solve()
+    mm = sol.report.details["metabolic_majorize_minimize"]
+    assert sol.report.success and mm["rounds"] >= 2 and mm["stop"] in ("converged", "max_rounds")
+    objs = np.array(mm["objectives"])
+    # Round 0 is the global fit (not an upper bound); from round 1 on each round's optimum is an
+    # upper bound touching the next round's program, so the objective cannot rise.
+    assert np.all(np.diff(objs[1:]) <= 1e-6 * abs(objs[1:]).max())
+    assert sol.report.iterations == sum(mm["iterations"])
 
 
 def test_fits_are_global_least_squares():

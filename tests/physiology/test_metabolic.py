@@ -113,3 +113,24 @@ def test_inputs_checked():
         fiber_data(compliant, *_kinematics(None))
     assert basal_rate(70.0) == pytest.approx(84.0)
     assert muscle_mass(PARAMS).shape == (J,)
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_concave_part_tangents_majorize_and_match_casadi(model):
+    import casadi as ca
+
+    from physinv.physiology.metabolic import concave_part
+
+    x = np.linspace(0.0, 1.0, 201)
+    value, slope = concave_part(model, x)
+    X = ca.SX.sym("x")
+    v_sym, s_sym = concave_part(model, X)
+    f = ca.Function("f", [X], [v_sym, s_sym, ca.jacobian(v_sym, X)])
+    for xi, vi, si in zip(x[::20], value[::20], slope[::20]):
+        v_ca, s_ca, d_ca = (float(z) for z in f(xi))
+        assert v_ca == pytest.approx(vi, abs=1e-12) and s_ca == pytest.approx(si, rel=1e-12)
+        if xi > 0:  # (at 0 CasADi differentiates max(x, 0) as 1/2)
+            assert s_ca == pytest.approx(d_ca, rel=1e-12)  # the slope is the value's derivative
+    # Concave: every tangent lies on or above the curve over [0, 1].
+    for x0, v0, s0 in zip(x[::25], value[::25], slope[::25]):
+        assert np.all(v0 + s0 * (x - x0) >= value - 1e-12)
