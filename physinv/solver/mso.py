@@ -15,7 +15,8 @@ Frame 0 is plain static optimization (the seed's start). A frame whose box makes
 infeasible is reported (time) and solved without the box so the sweep can go on; its excitation
 is then clipped to [0, 1] and the dynamics residual of the result shows the violation.
 
-K small conic programs per block, solved one after the other with Clarabel.
+K small conic programs per block, solved one after the other with Clarabel (one solver set up
+once, each frame updating its data).
 """
 from __future__ import annotations
 
@@ -144,6 +145,16 @@ class MSO:
         self.cones = [clarabel.ZeroConeT(N), clarabel.NonnegativeConeT(2 * J + fin_hi.size + fin_lo.size)] + (
             [clarabel.PowerConeT(1.0 / 3.0)] * nt)
         self.n_constraints = rows
+        # One sparsity pattern for every frame (the template, every frame's moment arms, the cube's
+        # rows), so one Clarabel solver is set up once and each frame only updates its numbers.
+        mask = M != 0.0
+        mask[:N, :J] |= np.any(self.R_all != 0.0, axis=0)
+        if cube:
+            mask[self.pow_row + 2, np.arange(J)] = True
+        self._cols, self._rows = np.nonzero(mask.T)  # column-major = CSC order
+        self._indptr = np.concatenate([[0], np.cumsum(mask.sum(axis=0))])
+        self.settings.presolve_enable = False  # data updates need the problem as given
+        self._solver: Any = None
         self.build_s = time.perf_counter() - t0
 
     def _frame(self, k: int, lo: np.ndarray, hi: np.ndarray) -> tuple[str, np.ndarray | None, np.ndarray]:
@@ -157,7 +168,9 @@ class MSO:
         # Objective ½ xᵀPx + qᵀx over x = (a, c, t).
         pa = 2.0 * self.wAct + (0.0 if cube else 2.0 * self.wF * slope**2)
         qa = np.zeros(J) if cube else 2.0 * self.wF * off * slope
-        P = sp.diags(np.concatenate([pa, 2.0 * self.wC, np.zeros(nt)]), format="csc")
+        n = J + A + nt
+        P = sp.csc_matrix((np.concatenate([pa, 2.0 * self.wC, np.zeros(nt)]), np.arange(n), np.arange(n + 1)),
+                          shape=(n, n))  # the whole diagonal stored (one pattern for every frame)
         q = np.concatenate([qa, np.zeros(A), self.wF if cube else np.zeros(0)])
         # Constraints A x + s = b, s in the cones: equilibrium (zero), bounds (nonnegative), and for the
         # cube (t_j, 1, off_j + slope_j a_j) in POW(1/3), i.e. t_j ≥ |off_j + slope_j a_j|³.
@@ -169,9 +182,14 @@ class MSO:
             bp = np.zeros(3 * J)
             bp[1::3], bp[2::3] = 1.0, off
             b.append(bp)
-        Acon, rhs, cones = sp.csc_matrix(M), b, self.cones
+        Acon = sp.csc_matrix((M[self._rows, self._cols], self._rows, self._indptr), shape=M.shape)
+        rhs = np.concatenate(b)
         try:
-            sol = clarabel.DefaultSolver(P, q, Acon, np.concatenate(rhs), cones, self.settings).solve()
+            if self._solver is None:
+                self._solver = clarabel.DefaultSolver(P, q, Acon, rhs, self.cones, self.settings)
+            else:
+                self._solver.update(P=P, q=q, A=Acon, b=rhs)
+            sol = self._solver.solve()
             status = str(sol.status)
         except Exception as exc:  # the solver refused the data: a status, not a crash
             return f"solver_error: {exc}", None, np.zeros(A)
