@@ -14,6 +14,12 @@ sample and muscle, a function of (u, a) alone built from
   ``sin(πu/2)`` by a line in u and ``1 − cos(πu/2)`` by a quadratic in u (convex). Bhargava's
   recruitment in ``umberger2003`` is replaced by the fixed slow-twitch ratio.
 
+Phase I then refines the surrogate by majorize–minimize (:func:`majorize_minimize`): the concave
+part's line becomes its tangent at the previous round's optimum, an upper bound that touches it
+there, so the Phase I optimum moves to a stationary point of the surrogate with the exact concave
+part and hot-starts Phase II closer to its optimum (Phase II iterations halved on
+gait10dof18musc, −30 % on the 80-muscle walking trial; see ``MM_MAX_ROUNDS``).
+
 Umberger's surrogate is a QP in (u, a, A) (:func:`surrogate_program`); Bhargava's and
 ``umberger2003``'s keep maxima of quadratics (second-order cones). The same expression is written
 once for cvxpy (Phase I) and numpy (R² of the surrogate against
