@@ -37,9 +37,11 @@ ELASTIC_PENALTY = 1e4
 """Weight of the squared equilibrium slack of the elastic Phase I used as a hot start when the
 strict Phase I is infeasible (slack in units of each dof's peak moment)."""
 
-PARALLEL_MIN_MUSCLE_SAMPLES = 6000
+PARALLEL_MIN_MUSCLE_SAMPLES = 4000
 """'auto' parallelism: blocks run in processes when two or more have at least this many J·K and at
-least two cores are free (`physinv.cores.free_cores`)."""
+least two cores are free (`physinv.cores.free_cores`). The demo's legs (40 muscles × 114 samples =
+4560) pay: ``physinv demo --parallel true`` 2.18 s wall (median of 5, 3.2 s CPU) against
+``--parallel false`` 2.51 s (2.8 s CPU), alternating on an idle 2-core machine."""
 
 
 @dataclass
