@@ -9,8 +9,10 @@ import importlib
 import threading
 
 
-PRELOADED = ("physinv.solver.pipeline", "physinv.solver.phase2")
-"""What `preload_in_background` imports: the pipeline with Phase I (cvxpy) and Phase II (CasADi)."""
+PRELOADED = ("physinv.solver.pipeline", "physinv.solver.phase2", "scipy.signal", "scipy.optimize")
+"""What `preload_in_background` imports: the pipeline with Phase I (cvxpy) and Phase II (CasADi),
+and what an identification that is not cached yet imports (``identification`` loads scipy.signal
+and scipy.optimize only when it runs: ~0.5 s that a cached identification never pays)."""
 
 
 def _import_all(modules: tuple[str, ...]) -> None:
