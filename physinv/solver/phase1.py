@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Literal, Sequence
+from typing import Any, Sequence
 
 import cvxpy as cp
 import numpy as np
@@ -158,16 +158,16 @@ class _Program:
         self.rhs = cp.Parameter(K * tr.N, name="tau", value=tr.eq_rhs)
         self.slack = cp.Variable(K * tr.N, name="slack") if slack else None
         eq_lhs = tr.eq_a @ self.a + (tr.eq_c @ self.c if A else 0) + (self.slack if slack else 0)
-        if not dynamics:
-            cons = [eq_lhs == self.rhs, self.a >= np.maximum(b["a"][0], b["u"][0]),
-                    self.a <= np.minimum(b["a"][1], b["u"][1])]
-        elif _bounds_implied(model):
-            # a(i+1) is a convex combination of a(i), u(i+1), u(i): u's bounds bound a after a(0).
-            cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1],
-                    self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
+        cons = [eq_lhs == self.rhs]
+        if not dynamics:  # u = a: one set of bounds, the tighter of both
+            cons += [self.a >= np.maximum(b["a"][0], b["u"][0]), self.a <= np.minimum(b["a"][1], b["u"][1])]
         else:
-            cons = [eq_lhs == self.rhs, self.u >= b["u"][0], self.u <= b["u"][1],
-                    self.a >= b["a"][0], self.a <= b["a"][1]]
+            cons += [self.u >= b["u"][0], self.u <= b["u"][1]]
+            if _bounds_implied(model):
+                # a(i+1) is a convex combination of a(i), u(i+1), u(i): u's bounds bound a after a(0).
+                cons += [self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
+            else:
+                cons += [self.a >= b["a"][0], self.a <= b["a"][1]]
         if A:
             for bound, sign in ((b["c"][0], 1.0), (b["c"][1], -1.0)):
                 f = np.isfinite(bound)

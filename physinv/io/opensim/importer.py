@@ -38,6 +38,7 @@ from physinv.hints import hint
 from physinv.io.emg import EmgData, map_channels, read_emg, resample_emg
 from physinv.io.grf import read_external_loads, vertical_grf
 from physinv.atomic import atomic_write
+from physinv.cores import free_cores
 from physinv.io.opensim.external_loads import GROUND_FORCES, prepare_external_loads
 from physinv.io.sto import (
     PhysinvDataWarning,
@@ -307,8 +308,6 @@ MAX_IMPORT_WORKERS = 4
 
 
 def _idle_cores() -> int:
-    from physinv.cores import free_cores
-
     return free_cores()
 
 

@@ -526,19 +526,13 @@ def _splined(osim, paths, tk, qk, times):
     return Q, QD, QDD
 
 
-def _with_external_loads(osim, model_or_path, xml):
-    """A model (from a Model or an .osim path) with the ExternalLoads of ``xml`` and its initialized
-    state; the data file is resolved relative to the .xml, as OpenSim's tools do."""
+def _with_external_loads(osim, model_or_path, xml, times):
+    """(model, state, data): a model (from a Model or an .osim path) with the ExternalForces of
+    ``xml`` for evaluation at ``times`` (`_add_external_forces`; keep ``data`` alive while the
+    model is used) and its initialized state."""
     model = osim.Model(model_or_path) if isinstance(model_or_path, str) else model_or_path
-    cwd = os.getcwd()
-    try:
-        if xml:
-            os.chdir(os.path.dirname(os.path.abspath(xml)))
-            model.addModelComponent(osim.ExternalLoads(os.path.abspath(xml), True))
-        state = model.initSystem()
-    finally:
-        os.chdir(cwd)
-    return model, state
+    data = _add_external_forces(osim, model, xml, np.asarray(times, dtype=float))
+    return model, model.initSystem(), data
 
 
 class _FrameInverseDynamics:
@@ -588,8 +582,7 @@ def _net_generalized_forces(osim, model, Q, QD, QDD, times, external_loads) -> n
     acts = model.updActuators()
     for i in range(acts.getSize()):  # = InverseDynamicsTool's excluded force group "Actuators"
         acts.get(i).set_appliesForce(False)
-    data = _add_external_forces(osim, model, external_loads, np.asarray(times, dtype=float))  # noqa: F841 (kept alive)
-    state = model.initSystem()
+    model, state, data = _with_external_loads(osim, model, external_loads, times)  # noqa: F841 (data: kept alive)
     frames = _FrameInverseDynamics(osim, model, state)
     tau = np.zeros((len(times), len(frames.coords)))
     for i, t in enumerate(times):
@@ -883,7 +876,7 @@ def run_joint_reactions(req: dict) -> dict:
     # ---- check: the generalized forces these forces leave unexplained (0 = they reproduce the motion)
     tic = time.perf_counter()
     couplers = _couplers(osim, model)
-    chk_model, chk_state = _with_external_loads(osim, model_file, req.get("external_loads"))
+    chk_model, chk_state, chk_data = _with_external_loads(osim, model_file, req.get("external_loads"), times)  # noqa: F841
     forces_plus_id = dict(method_forces, __id__=(times, None))
     free_names, resid = _generalized_residuals(osim, chk_model, chk_state, coords_all=[
         chk_model.getCoordinateSet().get(i) for i in range(chk_model.getCoordinateSet().getSize())],
@@ -895,7 +888,7 @@ def run_joint_reactions(req: dict) -> dict:
     if req.get("function_based_paths"):
         fbp_model = _build_model(osim, req, {}, [])
         _add_missing_actuators(osim, fbp_model, req.get("additional_actuators") or [], req["model"])
-        fbp_model, fbp_state = _with_external_loads(osim, fbp_model, req.get("external_loads"))
+        fbp_model, fbp_state, fbp_data = _with_external_loads(osim, fbp_model, req.get("external_loads"), times)  # noqa: F841
         _, resid_f = _generalized_residuals(osim, fbp_model, fbp_state, coords_all=[
             fbp_model.getCoordinateSet().get(i) for i in range(fbp_model.getCoordinateSet().getSize())],
             Q=Q, QD=QD, QDD=QDD, times=times, method_forces=method_forces, couplers=_couplers(osim, fbp_model))
