@@ -2,7 +2,7 @@
 
     python benchmarks/import_runner.py --spec SPEC.json --out DIR [--cache DIR|off] [--previous-worker MODULE]
 
-SPEC.json: ``{"model", "coordinates", "external_loads", "function_based_paths", "time_range",
+SPEC.json: ``{"model", "coordinates", "external_loads", "function_based_paths", "muscle_paths", "time_range",
 "extra_coordinate_actuators"}`` (paths absolute). ``--previous-worker``: run that worker module
 instead of the current one (it must be importable through PYTHONPATH). Writes DIR/bundle.npz
 (uncompressed) and DIR/stats.json (import wall time inside this process, the importer's timings,
@@ -46,7 +46,8 @@ def main() -> None:
         warnings.simplefilter("ignore")
         res = importer.import_trial(
             spec["model"], spec["coordinates"], external_loads=spec.get("external_loads"),
-            function_based_paths=spec.get("function_based_paths"), time_range=tuple(spec["time_range"]),
+            function_based_paths=spec.get("function_based_paths"), muscle_paths=spec.get("muscle_paths", "auto"),
+            time_range=tuple(spec["time_range"]),
             extra_coordinate_actuators=spec.get("extra_coordinate_actuators"),
             kinematics_padding=spec.get("kinematics_padding", 0.5), **kw)
     wall = time.perf_counter() - t0

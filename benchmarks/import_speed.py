@@ -14,9 +14,12 @@ Every import runs in its own fresh process, one after the other, measured from o
   coordinate, the assembler for coupled coordinates); ``max_tau_diff_exact_assembly``: the same
   for tau_id with ``assembly="opensim"`` (MocoInverse's assembler, bit-compatible).
 
-Trials: moco3dwalking (80 muscles, FunctionBasedPaths as MocoInverse, 0.48-1.61 s = 114 samples),
-the same with the model's GeometryPaths (moco3dwalking_geometric: ``physinv import`` without
-``--function-based-paths``, the case measured in the issue), gait10dof18musc (18 muscles, geometric paths, 0.6-1.9 s = 131 samples) and a 5-cycle walk: the
+Trials: moco3dwalking (80 muscles, 0.48-1.61 s = 114 samples; ``physinv import`` finds the
+FunctionBasedPathSet shipped beside the model, as MocoInverse uses it), the same with the model's
+GeometryPaths (moco3dwalking_geometric, ``--muscle-paths geometric``: what the previous importer
+did for the same command, the case measured in the issue; so the moco3dwalking row's
+``speedup_vs_previous_same_command`` = that row's previous importer over this row's import, and
+``speedup_vs_previous`` compares both importers on the polynomial paths), gait10dof18musc (18 muscles, geometric paths, 0.6-1.9 s = 131 samples) and a 5-cycle walk: the
 moco3dwalking gait cycle (0.48-1.61 s) repeated five times, pelvis_tx and the centres of pressure
 advanced by one cycle's displacement each time (the other coordinates jump slightly at the
 seams; good enough for timing, not for biomechanics). The previous importer is not run on the
@@ -61,14 +64,17 @@ def trial_specs(shared: Path) -> dict[str, dict]:
     d = shared / "data" / "opensim"
     w, g = d / "moco3dwalking", d / "gait10dof18musc"
     return {
+        # `physinv import --model ... --coordinates ... --external-loads ...`: the FunctionBasedPathSet
+        # shipped beside the model is found (muscle_paths auto), as exampleMocoInverse uses it
         "moco3dwalking": dict(model=w / "subject_walk_scaled.osim", coordinates=w / "coordinates.sto",
-                              external_loads=w / "grf_walk.xml",
-                              function_based_paths=w / "subject_walk_scaled_FunctionBasedPathSet.xml",
-                              time_range=[0.48, 1.61]),
-        # the same trial as a new user imports it without --function-based-paths (the issue's 42 s / 2.9 GB)
+                              external_loads=w / "grf_walk.xml", time_range=[0.48, 1.61],
+                              note="the FunctionBasedPathSet shipped beside the model, found by muscle_paths='auto'"),
+        # the model's GeometryPaths (--muscle-paths geometric), which the importer before issue 11 used
+        # for this command: the issue's 42 s / 2.9 GB
         "moco3dwalking_geometric": dict(model=w / "subject_walk_scaled.osim", coordinates=w / "coordinates.sto",
                                         external_loads=w / "grf_walk.xml", time_range=[0.48, 1.61],
-                                        note="the .osim's GeometryPaths (no FunctionBasedPathSet)"),
+                                        muscle_paths="geometric",
+                                        note="the .osim's GeometryPaths (muscle_paths='geometric')"),
         "gait10dof18musc": dict(model=g / "subject01.osim", coordinates=g / "subject_adjusted_Kinematics_q_dedup.sto",
                                 external_loads=g / "subject01_walk_grf.xml", time_range=[0.6, 1.9],
                                 extra_coordinate_actuators=[["lumbar_extension", 100.0, -1.0, 1.0, "lumbar_ext"]],
@@ -213,6 +219,20 @@ def bench_trial(name: str, spec: dict, work: Path, env: dict, prev: tuple | None
     return row
 
 
+def same_command(row: dict, geometric: dict | None) -> None:
+    """The user's command on moco3dwalking, before and now: the previous importer read the shipped
+    FunctionBasedPathSet only when named, so without it (the issue's command) it evaluated the
+    geometric paths, measured in this run as the moco3dwalking_geometric row's previous importer.
+    ``speedup_vs_previous`` (both with the polynomial paths) stays beside it."""
+    if not geometric or not geometric.get("previous_importer_s") or row["muscle_paths"].get("source") != "shipped":
+        return
+    prev = geometric["previous_importer_s"]
+    row.update(previous_importer_same_command_s=prev, speedup_vs_previous_same_command=prev / row["import_s"],
+               speedup_cached_vs_previous_same_command=prev / row["import_cached_s"],
+               same_command_note="previous importer: geometric paths (it used a FunctionBasedPathSet only when "
+                                 "given); current: the set shipped beside the model, found by muscle_paths='auto'")
+
+
 def end_to_end(shared: Path, work: Path, env: dict) -> dict:
     from benchmarks.peers import read_csv, run_moco, run_physinv
 
@@ -336,10 +356,12 @@ def main() -> None:
     else:
         out.update(end_to_end_vs_mocoinverse=None, mocoinverse_whole_process_s=None, physinv_whole_process_s=None)
     w = rows[0]  # moco3dwalking
+    same_command(w, next((r for r in rows if r["trial"] == "moco3dwalking_geometric"), None))
     out["targets_met"] = dict(
         import_s=w["import_s"] <= TARGETS["import_s"], import_cached_s=w["import_cached_s"] <= TARGETS["import_cached_s"],
         peak_rss_mb=w["peak_rss_mb"] <= TARGETS["peak_rss_mb"],
-        speedup_vs_previous=(w.get("speedup_vs_previous") or 0) >= TARGETS["speedup_vs_previous"],
+        speedup_vs_previous=(w.get("speedup_vs_previous_same_command") or 0) >= TARGETS["speedup_vs_previous"],
+        speedup_vs_previous_same_paths=(w.get("speedup_vs_previous") or 0) >= TARGETS["speedup_vs_previous"],
         end_to_end_vs_mocoinverse=None if out["end_to_end_vs_mocoinverse"] is None else
         out["end_to_end_vs_mocoinverse"] >= TARGETS["end_to_end_vs_mocoinverse"])
     meta["loadavg_at_end"] = list(os.getloadavg())

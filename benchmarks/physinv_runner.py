@@ -73,10 +73,14 @@ def main() -> None:
     import numpy as np
 
     from physinv.problem import Problem
-    from physinv.solver import preload_in_background
+    from physinv.io.opensim.progress import on_worker_facts
+    from physinv.objective import Objective
+    from physinv.settings import Settings
+    from physinv.solver import identify_in_background, preload_in_background
 
-    if args.source == "import":  # as `physinv run --model ...`: the solver's imports overlap the OpenSim worker
-        preload_in_background()
+    settings = Settings(objective=Objective.mocoinverse())
+    if args.source == "import":  # as `physinv run --model ...`: the solver's imports and its identification
+        preload_in_background()  # overlap the OpenSim worker
     else:
         from physinv.solver import pipeline  # noqa: F401
     stats: dict = {"source": args.source, "import_python_modules_s": time.perf_counter() - t_imp}
@@ -88,7 +92,8 @@ def main() -> None:
     else:
         grid = np.load(args.grid)
         c0 = time.process_time()
-        arrays = import_problem(args.trial, Path(args.shared), grid)
+        with on_worker_facts(identify_in_background(settings)):
+            arrays = import_problem(args.trial, Path(args.shared), grid)
         stats["import_s"] = time.perf_counter() - t0
         stats["import_cpu_s_parent"] = time.process_time() - c0
         prov = json.loads(str(arrays["provenance"]))
@@ -97,12 +102,9 @@ def main() -> None:
         problem = Problem.from_arrays(arrays, name=f"{args.trial}_imported")
         np.savez_compressed(out / "imported_bundle.npz", **arrays)
     t_wait = time.perf_counter()
-    from physinv.objective import Objective
-    from physinv.settings import Settings
     from physinv.solver.pipeline import solve
 
     stats["solver_modules_wait_s"] = time.perf_counter() - t_wait  # ~0 when they loaded during the import
-    settings = Settings(objective=Objective.mocoinverse())
     stats["scheme"] = settings.scheme
     w0, c0 = time.perf_counter(), time.process_time()
     res = solve(problem, settings)

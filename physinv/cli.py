@@ -144,6 +144,14 @@ def _say_window_choices(prov: dict, args: argparse.Namespace) -> None:
         say("residuals auto (1.2 × peak inverse dynamics): " + ", ".join(
             f"{r['coordinate']} {r['optimal_force']:.4g} {'N' if r['kind'] == 'translational' else 'N·m'}"
             for r in settings.get("residual_actuators") or []))
+    paths = settings.get("muscle_paths") or {}
+    if paths.get("source") == "shipped":
+        fit = paths.get("fit_vs_geometric") or {}
+        say(f"muscle paths: the polynomials shipped beside the model ({Path(paths['function_based_paths']).name}), as "
+            "exampleMocoInverse" + (f"; fit vs the geometric paths at {fit['poses']} poses: length max "
+                                    f"{1e3 * fit['max_length_m']:.1f} mm (rms {1e3 * fit['rms_length_m']:.1f}), moment arm "
+                                    f"max {1e3 * fit['max_moment_arm_m']:.1f} mm" if fit else "")
+            + "; --muscle-paths geometric for the model's own paths")
     c = settings.get("cycle")
     if c and getattr(args, "cycle", None):
         say(f"{c['side']} gait cycle: heel strike {c['heel_strike_s']:.3f} s to {c['next_heel_strike_s']:.3f} s"
@@ -314,11 +322,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise PhysinvError("physinv run needs a problem file, or --model and --coordinates (OpenSim inputs), or "
                            "--model and --c3d (a C3D trial)")
     _check_out(args)
-    if args.model:  # the solver's imports overlap the OpenSim worker process
-        from physinv.solver import preload_in_background
+    if not args.model:
+        return _run(_load_problem(args), args)
+    # the solver's imports, then its activation identification, overlap the OpenSim worker process
+    from physinv.io.opensim.progress import on_worker_facts
+    from physinv.solver import identify_in_background, preload_in_background
 
-        preload_in_background()
-    return _run(_load_problem(args), args)
+    preload_in_background()
+    with on_worker_facts(identify_in_background(_settings(args))):
+        problem = _load_problem(args)
+    return _run(problem, args)
 
 
 def cmd_import(args: argparse.Namespace) -> int:

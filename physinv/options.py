@@ -37,6 +37,7 @@ PHASES = ("phase1", "phase2", "classical", "mso")
 CONTRACTIONS = ("affine", "exact")
 MODEL_PROCESSING = ("mocoinverse", "none")
 ASSEMBLY_MODES = ("auto", "couplers", "opensim")
+MUSCLE_PATHS = ("auto", "geometric")
 
 
 # ----------------------------------------------------------------------------- value constraints
@@ -548,6 +549,11 @@ _OPTIONS: tuple[Option, ...] = (
            "the trial's maximum", commands=("run", "import"), repeatable=True),
     Option("coordinate_actuators", "import", CoordinateActuators(), (), "add a CoordinateActuator (e.g. lumbar_extension:100:-1:1 for a model without lumbar muscles)",
            flag="--coordinate-actuator", commands=("run", "import"), repeatable=True),
+    Option("muscle_paths", "import", Choice(MUSCLE_PATHS), "auto",
+           "auto: with model_processing mocoinverse, the FunctionBasedPathSet given, else the one shipped beside the "
+           "model as <model>_FunctionBasedPathSet.xml (as exampleMocoInverse; its fit error is reported), else the "
+           "geometric paths; geometric: the model's own paths even when a set ships",
+           commands=("run", "import")),
     Option("assembly", "import", Choice(ASSEMBLY_MODES), "auto",
            "coupled coordinates: auto = from the coupler functions when the model's only constraints are "
            "couplers (exact), else OpenSim's assembler; opensim = always the assembler, as MocoInverse "

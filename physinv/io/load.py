@@ -40,7 +40,7 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
     t0, t1 = options.get("t0"), options.get("t1")
     kw = dict(
         emg_map=options.get("emg_map") or None, emg_side=SIDES[options.get("emg_side")],
-        function_based_paths=inputs.get("function_based_paths"),
+        function_based_paths=inputs.get("function_based_paths"), muscle_paths=options.get("muscle_paths") or "auto",
         time_range=(t0, t1) if t0 is not None and t1 is not None else None, cycle=options.get("cycle"),
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
         model_processing=options.get("model_processing") or "mocoinverse",

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import threading
+from typing import Any, Callable
 
 
 PRELOADED = ("physinv.solver.pipeline", "physinv.solver.phase2", "scipy.signal", "scipy.optimize")
@@ -30,3 +31,40 @@ def preload_in_background() -> threading.Thread:
     thread = threading.Thread(target=_import_all, args=(PRELOADED,), name="physinv-preload-solver", daemon=True)
     thread.start()
     return thread
+
+
+def identify_in_background(settings: Any) -> Callable[[dict], None]:
+    """A listener for `physinv.io.opensim.progress.on_worker_facts`: once the OpenSim worker reports
+    the model's time constants and the grid's rate (after building the model, about half-way
+    through an import), run the activation identification ``solve(problem, settings)`` will ask for
+    in a daemon thread, so a first (uncached) identification overlaps the rest of the import.
+
+    It makes the same call as the pipeline (`physinv.solver.linearize.identify_for_muscles`), whose
+    results are cached in memory and on disk and whose lock makes the pipeline wait for a running
+    identification rather than start a second one. A guess that misses (e.g. ``time_constants``
+    changed afterwards) costs only the thread's CPU: the pipeline identifies what it needs.
+    """
+    started = threading.Event()
+
+    def identify(pairs: list, fs: float) -> None:
+        import numpy as np
+
+        from physinv.solver.linearize import identify_for_muscles
+
+        s = settings
+        if s.time_constants is not None:
+            pairs = [list(s.time_constants)]
+        ta, td = (np.array([p[i] for p in pairs], dtype=float) for i in (0, 1))
+        try:
+            identify_for_muscles(s.activation, ta, td, s.smoothing, fs, s.scheme, s.identification_order, s.seed)
+        except Exception:  # noqa: BLE001 - the pipeline's own call reports it, where it belongs
+            pass
+
+    def listener(facts: dict) -> None:
+        pairs, fs = facts.get("time_constants"), facts.get("sample_rate_hz")
+        if started.is_set() or not pairs or not fs or "phase1" not in settings.phases:
+            return
+        started.set()
+        threading.Thread(target=identify, args=(pairs, float(fs)), name="physinv-identify", daemon=True).start()
+
+    return listener

@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import functools
+import threading
 import warnings
 from dataclasses import dataclass, field
 from typing import Any, Mapping, Sequence
@@ -209,15 +210,22 @@ def _identify_cached(kind: str, tau_act: float, tau_deact: float, smoothing: flo
 
 def identify_for_muscles(kind: str, tau_act: np.ndarray, tau_deact: np.ndarray, smoothing: float, fs: float,
                          scheme: str, order: int, seed: int = 0) -> tuple[list[LinearModel], list[ActivationIdentification]]:
-    """One identified model per muscle (identified once per distinct pair of time constants)."""
+    """One identified model per muscle (identified once per distinct pair of time constants).
+
+    Thread-safe: a call waits for one running in another thread (`physinv.solver.identify_in_background`)
+    and then finds its result in the cache instead of identifying again."""
     models: list[LinearModel] = []
     runs: dict[tuple[float, float], ActivationIdentification] = {}
-    for ta, td in zip(np.round(tau_act, 12), np.round(tau_deact, 12)):
-        key = (float(ta), float(td))
-        if key not in runs:
-            runs[key] = _identify_cached(kind, key[0], key[1], float(smoothing), round(float(fs), 9), scheme, seed)
-        models.append(runs[key].models[order])
+    with _IDENTIFY_LOCK:
+        for ta, td in zip(np.round(tau_act, 12), np.round(tau_deact, 12)):
+            key = (float(ta), float(td))
+            if key not in runs:
+                runs[key] = _identify_cached(kind, key[0], key[1], float(smoothing), round(float(fs), 9), scheme, seed)
+            models.append(runs[key].models[order])
     return models, list(runs.values())
+
+
+_IDENTIFY_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)

@@ -54,7 +54,7 @@ TRANSFORMS = {"t0": ("0.5", 0.5), "t1": ("1.0", 1.0), "sample_rate": ("60", 60.0
 IMPORTS = {"lowpass": ("6", 6.0), "model_processing": ("none", "none"),
            "emg_map": ("soleus=soleus_r+soleus_l", {"soleus": ["soleus_r", "soleus_l"]}),
            "coordinate_actuators": ("lumbar_extension:100:-1:1", (("lumbar_extension", 100.0, -1.0, 1.0),)),
-           "assembly": ("opensim", "opensim"), "import_cache": ("off", False),
+           "assembly": ("opensim", "opensim"), "muscle_paths": ("geometric", "geometric"), "import_cache": ("off", False),
            "emg_side": ("left", "left"), "emg_process": ("true", True), "emg_bandpass": ("10 300", (10.0, 300.0)),
            "emg_lowpass": ("8", 8.0), "emg_mvc": ("soleus=0.5", {"soleus": 0.5}),
            "active_force_width_scale": ("1", 1.0), "ground_forces": ("nearest_foot", "nearest_foot"),

@@ -51,3 +51,54 @@ def test_steps():
     assert progress.steps(0) == set()
     s = progress.steps(114)
     assert len(s) == 10 and max(s) == 113
+
+
+def test_worker_facts_reach_listeners_once_and_a_failing_listener_is_dropped(tmp_path, capsys, caplog):
+    log = tmp_path / "worker.log"
+    progress.emit("kinematics", facts={"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0})
+    progress.emit("muscles", 1, 10)  # no facts: nobody is called
+    log.write_text(capsys.readouterr().out)
+    heard, calls = [], []
+
+    def broken(facts):
+        calls.append(facts)
+        raise RuntimeError("listener bug")
+
+    with progress.on_worker_facts(heard.append), progress.on_worker_facts(broken):
+        p = progress.WorkerProgress(log, "OpenSim import", stream=io.StringIO())
+        with caplog.at_level(logging.WARNING, logger="physinv.io.opensim"):
+            p.poll()
+            p.poll()  # lines are read once
+        assert progress._LISTENERS == [heard.append]  # the broken one is gone, the import goes on
+    assert heard == [{"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0}] and len(calls) == 1
+    assert "listener bug" in caplog.text
+    assert progress._LISTENERS == []
+
+
+def test_identification_starts_from_the_worker_facts(monkeypatch):
+    """identify_in_background makes the pipeline's own call (same arguments, so the pipeline finds
+    the result cached), once, and not when Phase I is not solved."""
+    import threading
+
+    from physinv.settings import Settings
+    from physinv.solver import identify_in_background, linearize
+
+    calls, done = [], threading.Event()
+
+    def fake(*args):
+        calls.append(args)
+        done.set()
+        return [], []
+
+    monkeypatch.setattr(linearize, "identify_for_muscles", fake)
+    s = Settings()
+    listen = identify_in_background(s)
+    listen({"time_constants": [[0.01, 0.04], [0.015, 0.06]], "sample_rate_hz": 100.0})
+    listen({"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0})  # a second worker part: ignored
+    assert done.wait(10)
+    (kind, ta, td, smoothing, fs, scheme, order, seed), = calls
+    assert (kind, smoothing, fs, scheme, order, seed) == (s.activation, s.smoothing, 100.0, s.scheme,
+                                                          s.identification_order, s.seed)
+    assert ta.tolist() == [0.01, 0.015] and td.tolist() == [0.04, 0.06]
+    identify_in_background(Settings(phases=("classical",)))({"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0})
+    assert len(calls) == 1

@@ -168,3 +168,24 @@ def test_parent_side_never_imports_opensim():
 def test_worker_module_imports_neither_casadi_nor_opensim_at_import():
     # `python -m physinv.io.opensim.worker` imports the physinv package chain: it must stay casadi-free
     assert _modules_after("import physinv.io.opensim.worker") == ["False", "False"]
+
+
+def test_muscle_paths_shipped_beside_the_model_are_found(trial):
+    """muscle_paths='auto' picks <model stem>_FunctionBasedPathSet.xml (exampleMocoInverse's file) only with
+    the mocoinverse processing; 'geometric' never does; an explicit set wins and contradicts 'geometric'."""
+    choose = importer.choose_muscle_paths
+    model = trial["model"]
+    assert choose(model, None, "auto", "mocoinverse") == (None, "geometric")  # nothing ships
+    shipped = model.with_name("model_FunctionBasedPathSet.xml")
+    shipped.write_text("<OpenSimDocument/>")
+    assert choose(model, None, "auto", "mocoinverse") == (shipped.resolve(), "shipped")
+    assert choose(model, None, "geometric", "mocoinverse") == (None, "geometric")
+    assert choose(model, None, "auto", "none") == (None, "geometric")  # 'none' = the model as it is
+    other = trial["dir"] / "fit.xml"
+    other.write_text("<OpenSimDocument/>")
+    assert choose(model, other, "auto", "mocoinverse") == (other.resolve(), "given")
+    with pytest.raises(PhysinvInputError, match=r"muscle_paths 'geometric' and the function-based paths .*fit.xml"):
+        choose(model, other, "geometric", "mocoinverse")
+    with pytest.raises(PhysinvInputError, match=r"muscle_paths must be one of \('auto', 'geometric'\)"):
+        import_trial(model, trial["kin"], muscle_paths="polynomial", output=trial["out"])
+    _no_output(trial)

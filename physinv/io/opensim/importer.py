@@ -51,7 +51,7 @@ from physinv.text import span
 from physinv.io.opensim import cache as model_cache
 from physinv.io.opensim.progress import PREFIX as PROGRESS_PREFIX
 from physinv.io.opensim.progress import WorkerProgress
-from physinv.options import ASSEMBLY_MODES
+from physinv.options import ASSEMBLY_MODES, MUSCLE_PATHS
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
            "save_bundle", "OUTPUT_KEYS"]
@@ -375,6 +375,28 @@ def _warn(msgs: list[str], msg: str, depth: int = 0) -> None:
     warnings.warn(msg, PhysinvDataWarning, stacklevel=3 + depth)
 
 
+FUNCTION_BASED_PATHS_SUFFIX = "_FunctionBasedPathSet.xml"
+"""Name of a model's shipped path polynomials: ``<model stem>_FunctionBasedPathSet.xml`` beside the
+``.osim`` (what Moco's ``PolynomialPathFitter`` writes and exampleMocoInverse reads)."""
+
+
+def choose_muscle_paths(model: Path, given: str | os.PathLike | None, muscle_paths: str,
+                        model_processing: str) -> tuple[Path | None, str]:
+    """(FunctionBasedPathSet file or None, where the paths come from: ``"given"``, ``"shipped"`` (the
+    set beside the model) or ``"geometric"``). See `import_trial`'s ``muscle_paths``."""
+    if muscle_paths not in MUSCLE_PATHS:
+        raise PhysinvInputError(f"muscle_paths must be one of {MUSCLE_PATHS}, got {muscle_paths!r}")
+    if given is not None:
+        if muscle_paths == "geometric":
+            raise PhysinvInputError(f"muscle_paths 'geometric' and the function-based paths {str(given)!r} contradict "
+                                    "each other: drop one (" + hint(python="muscle_paths", cli="--muscle-paths") + ")")
+        return _file(given, "function-based paths (.xml)"), "given"
+    shipped = model.with_name(model.stem + FUNCTION_BASED_PATHS_SUFFIX)
+    if muscle_paths == "geometric" or model_processing != "mocoinverse" or not shipped.is_file():
+        return None, "geometric"
+    return shipped.resolve(), "shipped"
+
+
 def opensim_version() -> str | None:
     """The installed opensim package's version (read from its metadata, without importing it)."""
     import importlib.metadata
@@ -413,6 +435,7 @@ def import_trial(
     emg_map: Mapping[str, str | Sequence[str]] | None = None,
     emg_side: str | None = None,
     function_based_paths: str | os.PathLike | None = None,
+    muscle_paths: str = "auto",
     time_range: tuple[float, float] | None = None,
     cycle: str | None = None,
     grid: Sequence[float] | np.ndarray | None = None,
@@ -452,6 +475,12 @@ def import_trial(
     emg : ``.sto``/``.mot``/``.c3d``/``.csv`` file or an `EmgData`; resampled linearly onto the grid.
     emg_map, emg_side : channel -> muscle(s) overrides and side filter, see `physinv.io.emg.map_channels`.
     function_based_paths : FunctionBasedPathSet ``.xml`` -> ``ModOpReplacePathsWithFunctionBasedPaths``.
+    muscle_paths : ``"auto"`` (default): ``function_based_paths`` if given, else, with
+        ``model_processing="mocoinverse"``, the set shipped beside the model as
+        ``<model stem>_FunctionBasedPathSet.xml`` (Moco's ``PolynomialPathFitter`` naming, the file
+        exampleMocoInverse uses; reported, with its fit error against the geometric paths in the
+        provenance's ``settings.muscle_paths``), else the geometric paths; ``"geometric"``: the
+        model's own paths (an explicit ``function_based_paths`` is then an error).
     time_range : (start, end) s; default the whole kinematics file.
     cycle : ``"right"`` or ``"left"``: the time range is the first full gait cycle of that foot in the
         kinematics (and ``time_range`` if given), heel strike to heel strike, found from the vertical
@@ -519,9 +548,8 @@ def import_trial(
         grf_data_p, _ = read_external_loads(loads_p, warn=False)  # warned once, by prepare_external_loads
         inputs["external_loads"] = loads_p
         inputs["external_loads_data"] = grf_data_p.resolve()
-    fbp_p = None
-    if function_based_paths is not None:
-        fbp_p = _file(function_based_paths, "function-based paths (.xml)")
+    fbp_p, paths_source = choose_muscle_paths(model_p, function_based_paths, muscle_paths, model_processing)
+    if fbp_p is not None:
         inputs["function_based_paths"] = fbp_p
     emg_data: EmgData | None = None
     if isinstance(emg, EmgData):
@@ -740,7 +768,8 @@ def import_trial(
                       emg_side=emg_side, welded_joints=info.get("welded_joints", []), assembly=assembly,
                       assembly_method=info.get("assembly"), model_cache=info.get("cache"),
                       import_workers=info.get("split") or dict(workers=1),
-                      muscle_paths=info.get("paths"),
+                      muscle_paths=dict(option=muscle_paths, source=paths_source,
+                                        function_based_paths=str(fbp_p) if fbp_p else None, **(info.get("paths") or {})),
                       inverse_dynamics="OpenSim InverseDynamicsSolver as InverseDynamicsTool (external loads, "
                                        "actuators excluded, no filter on the (already filtered if lowpass_hz) "
                                        "assembled kinematics), at the grid's spline values; coupled coordinates "

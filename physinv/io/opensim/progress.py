@@ -8,20 +8,52 @@ per stage.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import sys
 import time
 from pathlib import Path
+from typing import Callable, Iterator
 
 PREFIX = "@physinv-progress "
 QUIET_S = 3.0
 log = logging.getLogger("physinv.io.opensim")
 
 
-def emit(stage: str, done: int | None = None, total: int | None = None) -> None:
-    """Worker side: report the current stage (and how far it is)."""
-    print(PREFIX + json.dumps(dict(stage=stage, done=done, total=total)), flush=True)
+def emit(stage: str, done: int | None = None, total: int | None = None, facts: dict | None = None) -> None:
+    """Worker side: report the current stage (and how far it is); ``facts``: what the parent may use
+    before the worker ends (JSON values; see `on_worker_facts`)."""
+    line = dict(stage=stage, done=done, total=total)
+    if facts:
+        line["facts"] = facts
+    print(PREFIX + json.dumps(line), flush=True)
+
+
+_LISTENERS: list[Callable[[dict], None]] = []
+
+
+@contextlib.contextmanager
+def on_worker_facts(listener: Callable[[dict], None]) -> Iterator[None]:
+    """Within the block, call ``listener(facts)`` (in the waiting thread) for each ``facts`` dict a
+    worker reports while it runs, e.g. the muscles' time constants once the model is built, so work
+    that needs only those can overlap the rest of the import. A listener that raises is dropped
+    with a log line: it can only lose the overlap, never the import."""
+    _LISTENERS.append(listener)
+    try:
+        yield
+    finally:
+        if listener in _LISTENERS:  # a failing one is already gone
+            _LISTENERS.remove(listener)
+
+
+def _tell(facts: dict) -> None:
+    for fn in list(_LISTENERS):
+        try:
+            fn(facts)
+        except Exception as exc:  # noqa: BLE001 - an optimization must not fail the import
+            log.warning("worker facts listener %r failed: %s", fn, exc)
+            _LISTENERS.remove(fn)
 
 
 def steps(total: int, n: int = 10) -> set[int]:
@@ -56,7 +88,9 @@ class WorkerProgress:
                 try:
                     self.current = json.loads(line[len(PREFIX):])
                 except ValueError:
-                    pass
+                    continue
+                if self.current.get("facts"):
+                    _tell(self.current["facts"])
 
     def poll(self) -> None:
         self._read()

@@ -170,6 +170,17 @@ def _store_in_cache(osim, req, model, meta, info) -> None:
         info["cache"]["error"] = f"could not write the cache entry: {e}"
 
 
+def _time_constant_pairs(osim, model) -> list[list[float]]:
+    """Distinct (activation, deactivation) time constants (s) of the model's DeGrooteFregly2016 muscles."""
+    muscles = model.getMuscles()
+    pairs = set()
+    for i in range(muscles.getSize()):
+        d = osim.DeGrooteFregly2016Muscle.safeDownCast(muscles.get(i))
+        if d is not None:
+            pairs.add((float(d.get_activation_time_constant()), float(d.get_deactivation_time_constant())))
+    return sorted([list(p) for p in pairs])
+
+
 def run(req: dict) -> dict:
     import opensim as osim
 
@@ -179,12 +190,16 @@ def run(req: dict) -> dict:
     model, state, meta = _model_for_request(osim, req, info, timings)
     warns += info.get("processing_warnings", [])
     grid = np.asarray(req["grid"], dtype=float)
+    # what the parent can start on now: its activation identification needs only the time constants
+    # and the grid's rate (computed as physinv.problem.Problem.sample_rate does)
+    progress.emit("kinematics", facts=dict(
+        time_constants=_time_constant_pairs(osim, model),
+        sample_rate_hz=1.0 / float((grid[-1] - grid[0]) / (grid.size - 1)) if grid.size > 1 else None))
     if req.get("rows"):  # one part of a trial split across workers: the same kinematics, these grid rows
         grid = grid[int(req["rows"][0]):int(req["rows"][1])]
     NT = grid.size
 
     # ---------------- kinematics: processed, then made consistent with the constraints
-    progress.emit("kinematics")
     tic = time.perf_counter()
     kin = osim.TableProcessor(req["coordinates"]).processAndConvertToRadians(model)
     if req.get("lowpass_hz"):
