@@ -10,8 +10,10 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
   cost written on F/Fmax, so every variable is O(1) (forces in newtons cost ~2× the iterations);
 * a vectorized MX graph over the whole (J × K) activation matrix, simple bounds passed to IPOPT
   as variable bounds, linear equilibrium as a sparse matrix product;
-* exact Hessian (limited-memory was 12–15× slower), MUMPS (SPRAL 4× slower), IPOPT's METIS
-  ordering (``mumps_pivot_order=5``) only above ``METIS_THRESHOLD`` muscle-samples, where it pays;
+* exact Hessian (limited-memory was 12–15× slower), MUMPS (SPRAL 4× slower); effort costs: MUMPS
+  without its matching, AMD ordering (``EFFORT_IPOPT_OPTIONS``: linear fill in the trial length);
+  metabolic costs: MUMPS' defaults, METIS ordering (``mumps_pivot_order=5``) above
+  ``METIS_THRESHOLD`` muscle-samples;
 * no IPOPT warm-start mode (it needed 154 iterations); the hot start is the primal point only,
   with a smaller initial barrier parameter (``HOT_START_OPTIONS``).
 
@@ -70,7 +72,8 @@ from physinv.status import PhaseReport, Status, from_ipopt
 from physinv.problem import moment_sum
 
 METIS_THRESHOLD = 20000
-"""Use METIS ordering in MUMPS when the block has more than this many muscle-samples (J·K)."""
+"""Use METIS ordering in MUMPS when the block has more than this many muscle-samples (J·K) and the
+cost is metabolic (effort costs use AMD at every size, ``EFFORT_IPOPT_OPTIONS``)."""
 
 IPOPT_TOLERANCES: dict[str, dict[str, float]] = {
     "default": {"tol": 1e-8, "constr_viol_tol": 1e-9},
@@ -96,12 +99,19 @@ iterate (same iterations and objectives to the last digit, metabolic costs inclu
 HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3}
 """From the Phase I optimum a smaller initial barrier parameter saves iterations (walking, right
 leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50)."""
-EFFORT_IPOPT_OPTIONS: dict[str, Any] = {"min_refinement_steps": 0}
+EFFORT_IPOPT_OPTIONS: dict[str, Any] = {"min_refinement_steps": 0, "mumps_permuting_scaling": 0,
+                                        "mumps_pivot_order": 0}
 """Added when the cost has no metabolic term: no forced iterative refinement of every step (IPOPT
-still refines a step whose residual ratio exceeds ``residual_ratio_max``). Same iterations and
-objectives to rounding on the walking, MocoInverse-cost and gait10dof problems. Not for metabolic
-costs: their indefinite Phase II wanders for hundreds of iterations and any rounding change moves
-the path (synthetic 8-muscle umberger2003: 3000 iterations, iteration limit, instead of 2229)."""
+still refines a step whose residual ratio exceeds ``residual_ratio_max``), and MUMPS without its
+maximum-weight matching (ICNTL(6) 0) ordered by AMD (ICNTL(7) 0, at every size: no METIS). The
+matching makes MUMPS order the KKT matrix compressed into 2×2 pivot pairs, which fills: one walking
+leg, 114 samples, 3.8e7 → 1.0e7 flops per factorization; 1140 samples (10 cycles) METIS 4.0e8 and
+1.1–1.5 s of METIS reordering → 1.1e8 flops (linear in the samples), 0 delayed pivots on most
+factorizations. Same iterations and objectives to rounding (≤ 2e-16 relative) on the walking,
+MocoInverse-cost and gait10dof problems (measured numbers in the module docstring). Not for
+metabolic costs: their indefinite Phase II wanders for hundreds of iterations and any rounding
+change moves the path (synthetic 8-muscle umberger2003: 3000 iterations, iteration limit, instead
+of 2229)."""
 EFFORT_HOT_START_OPTIONS: dict[str, Any] = {"constr_mult_init_max": 0}
 """Added to a hot start when the cost has no metabolic term: the constraint multipliers start at
 zero instead of IPOPT's least-squares estimate (one more factorization, of another matrix, with its
