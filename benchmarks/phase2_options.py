@@ -5,17 +5,21 @@
 
 Every block of the problem is solved by Phase I once; then, ``--repeat`` times, every option set in
 turn builds ``Phase2`` anew and solves it from that Phase I optimum (so the sets share the
-machine's load). ``--configs`` is a JSON object ``{label: {"ipopt": {...}, "hot": {...}, "blas": n}}``:
-``ipopt`` = IPOPT options (they win over the module's defaults and hot-start options), ``hot`` =
-replaces ``HOT_START_OPTIONS``, ``blas`` = threads of CasADi's OpenBLAS. The default sets walk from
-IPOPT's MUMPS defaults to today's (``physinv.solver.phase2``'s docstring quotes a run). Problems:
-``demo`` the embedded default trial (stress cost), ``moco`` ../shared 3dwalking_mocogrid with the
-MocoInverse cost, ``g10`` ../shared gait10dof_dt0.01. CPU = ``time.process_time`` of build + solve,
-per block; no timing is asserted.
+machine's load). ``--configs`` is a JSON object
+``{label: {"ipopt": {...}, "hot": {...}, "blas": n, "heap": 0|1}}``: ``ipopt`` = IPOPT options (they
+win over the module's defaults and hot-start options; ``"mumps_pivot_order": "metis above
+threshold"`` is the former METIS-above-``METIS_THRESHOLD`` rule), ``hot`` = replaces
+``HOT_START_OPTIONS``, ``blas`` = threads of CasADi's OpenBLAS, ``heap`` 0 = solve without
+``phase2.heap_reused``. The default sets walk from IPOPT's MUMPS defaults to today's
+(``physinv.solver.phase2``'s docstring quotes runs). Problems: ``demo`` the embedded default trial
+(stress cost), ``demoN`` that trial tiled to N cycles (``benchmarks/long_trials.py``: 114·N
+samples), ``moco`` ../shared 3dwalking_mocogrid with the MocoInverse cost, ``g10`` ../shared
+gait10dof_dt0.01. CPU = ``time.process_time`` of build + solve, per block; no timing is asserted.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
 import json
 import os
@@ -35,13 +39,20 @@ from physinv.problem import Problem  # noqa: E402
 from physinv.settings import Settings  # noqa: E402
 from physinv.solver.prepare import prepare  # noqa: E402
 
-OLD = {"mumps_mem_percent": 1000, "min_refinement_steps": 1, "constr_mult_init_max": 1000}
+MUMPS_OLD = {"mumps_permuting_scaling": 7, "mumps_pivot_order": "metis above threshold", "mumps_scaling": 77}
+"""MUMPS as IPOPT sets it up (matching, automatic ordering, automatic scaling), with the METIS ordering
+above ``phase2.METIS_THRESHOLD`` muscle-samples that Phase II used before AMD."""
+OLD = {"mumps_mem_percent": 1000, "min_refinement_steps": 1, "constr_mult_init_max": 1000, **MUMPS_OLD}
 DEFAULT_CONFIGS = {
-    "IPOPT's MUMPS defaults": {"blas": 2, "ipopt": OLD},
-    "+ mumps_mem_percent 20": {"blas": 2, "ipopt": {"min_refinement_steps": 1, "constr_mult_init_max": 1000}},
-    "+ min_refinement_steps 0": {"blas": 2, "ipopt": {"constr_mult_init_max": 1000}},
-    "+ no multiplier estimate": {"blas": 2},
-    "+ one BLAS thread (today)": {"blas": 1},
+    "IPOPT's MUMPS defaults": {"blas": 2, "heap": 0, "ipopt": OLD},
+    "+ mumps_mem_percent 20": {"blas": 2, "heap": 0,
+                               "ipopt": {"min_refinement_steps": 1, "constr_mult_init_max": 1000, **MUMPS_OLD}},
+    "+ min_refinement_steps 0": {"blas": 2, "heap": 0, "ipopt": {"constr_mult_init_max": 1000, **MUMPS_OLD}},
+    "+ no multiplier estimate": {"blas": 2, "heap": 0, "ipopt": MUMPS_OLD},
+    "+ one BLAS thread": {"blas": 1, "heap": 0, "ipopt": MUMPS_OLD},
+    "+ no matching, AMD": {"blas": 1, "heap": 0, "ipopt": {"mumps_scaling": 77}},
+    "+ no MUMPS scaling": {"blas": 1, "heap": 0},
+    "+ heap reused (today)": {"blas": 1},
 }
 
 
@@ -54,6 +65,10 @@ def problem_and_settings(which: str, shared: Path) -> tuple[Problem, Settings]:
             Settings(objective=Objective.mocoinverse())
     if which == "g10":
         return Problem.load(export / "gait10dof_dt0.01" / "bundle.npz", name="gait10dof_dt0.01"), Settings()
+    if which.startswith("demo") and which[4:].isdigit():  # the default trial tiled to n cycles
+        from benchmarks.long_trials import tile_cycles
+
+        return tile_cycles(Problem.load(default_trial_path()), int(which[4:])), Settings()
     return Problem.load(which), Settings()
 
 
@@ -84,6 +99,7 @@ def main() -> None:
     problem, settings = problem_and_settings(args.problem, Path(args.shared))
     hots = [(b, b.phase1().solve()) for b in prepare(problem, settings).blocks]
     hot_default = dict(P2.HOT_START_OPTIONS)
+    heap_reused = P2.heap_reused
     rows = {k: {"cpu_s": [], "wall_s": [], "iterations": None, "objective": None} for k in configs}
     try:
         for _ in range(args.repeat):
@@ -94,16 +110,22 @@ def main() -> None:
                 if blas is not None and "blas" in cfg:
                     blas.openblas_set_num_threads(int(cfg["blas"]))
                 its, objs = [], []
+                P2.heap_reused = heap_reused if cfg.get("heap", 1) else contextlib.nullcontext
                 for b, ph1 in hots:
+                    ipopt = dict(cfg.get("ipopt", {}))
+                    if ipopt.get("mumps_pivot_order") == MUMPS_OLD["mumps_pivot_order"]:
+                        tr = b.transcription
+                        ipopt["mumps_pivot_order"] = 5 if tr.K * tr.J > P2.METIS_THRESHOLD else 7
                     w, q = time.perf_counter(), time.process_time()
                     sol = P2.Phase2(b.transcription, b.activation, scheme=settings.scheme, initial=settings.initial,
-                                    ipopt_options=cfg.get("ipopt", {})).solve(ph1.a, ph1.u, ph1.c, s0=ph1.s)
+                                    ipopt_options=ipopt).solve(ph1.a, ph1.u, ph1.c, s0=ph1.s)
                     rows[label]["cpu_s"].append(time.process_time() - q)
                     rows[label]["wall_s"].append(time.perf_counter() - w)
                     its.append(sol.report.iterations)
                     objs.append(sol.report.objective)
                 rows[label]["iterations"], rows[label]["objective"] = its, float(np.sum(objs))
     finally:
+        P2.heap_reused = heap_reused
         P2.HOT_START_OPTIONS.clear()
         P2.HOT_START_OPTIONS.update(hot_default)
     ref = rows[next(iter(configs))]["objective"]

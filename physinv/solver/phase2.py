@@ -100,10 +100,12 @@ HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3}
 """From the Phase I optimum a smaller initial barrier parameter saves iterations (walking, right
 leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50)."""
 EFFORT_IPOPT_OPTIONS: dict[str, Any] = {"min_refinement_steps": 0, "mumps_permuting_scaling": 0,
-                                        "mumps_pivot_order": 0}
+                                        "mumps_pivot_order": 0, "mumps_scaling": 0}
 """Added when the cost has no metabolic term: no forced iterative refinement of every step (IPOPT
 still refines a step whose residual ratio exceeds ``residual_ratio_max``), and MUMPS without its
-maximum-weight matching (ICNTL(6) 0) ordered by AMD (ICNTL(7) 0, at every size: no METIS). The
+maximum-weight matching (ICNTL(6) 0) ordered by AMD (ICNTL(7) 0, at every size: no METIS) and
+without scaling (ICNTL(8) 0: every variable and row is O(1) already, and MUMPS' iterative scaling
+took 1.4 ms of each 8 ms factorization at 114 samples, 14 ms at 1140). The
 matching makes MUMPS order the KKT matrix compressed into 2×2 pivot pairs, which fills: one walking
 leg, 114 samples, 3.8e7 → 1.0e7 flops per factorization; 1140 samples (10 cycles) METIS 4.0e8 and
 1.1–1.5 s of METIS reordering → 1.1e8 flops (linear in the samples), 0 delayed pivots on most
@@ -188,6 +190,45 @@ def single_threaded_casadi_blas() -> None:
         ctypes.CDLL(path).openblas_set_num_threads(1)
     except (OSError, AttributeError):  # not loadable here, or not an OpenBLAS: keep its threads
         pass
+
+
+_GLIBC: Any = None
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
+
+
+@contextlib.contextmanager
+def heap_reused() -> Any:
+    """Meanwhile, glibc's malloc keeps large freed blocks in the heap instead of unmapping them.
+
+    MUMPS allocates its workspace (factors and fronts) anew at every factorization. Above glibc's
+    largest mmap threshold (32 MiB; one walking leg of 1140 samples needs ~55 MB) each allocation is
+    a fresh mmap whose pages the kernel faults in and zeroes: ~300 000 page faults and 0.55–0.65 s
+    of system time in a 3.3 s solve. With both thresholds at 1 GiB the heap block is reused: sys
+    0.09–0.11 s, 3.25–3.27 instead of 3.74–4.03 s CPU (one process per setting, load 10–12).
+    On exit the mmap threshold is set to 32 MiB and the trim threshold to 64 MiB (the ceiling of
+    glibc's own dynamic thresholds) and ``malloc_trim`` returns the freed heap to the system. Other
+    C libraries (no ``libc.so.6``) are left alone.
+    """
+    global _GLIBC
+    if _GLIBC is None:
+        import ctypes
+
+        try:
+            lib = ctypes.CDLL("libc.so.6")
+            _GLIBC = lib if hasattr(lib, "mallopt") and hasattr(lib, "malloc_trim") else False
+        except OSError:
+            _GLIBC = False
+    if not _GLIBC:
+        yield
+        return
+    _GLIBC.mallopt(M_MMAP_THRESHOLD, 1 << 30)
+    _GLIBC.mallopt(M_TRIM_THRESHOLD, 1 << 30)
+    try:
+        yield
+    finally:
+        _GLIBC.mallopt(M_MMAP_THRESHOLD, 32 << 20)
+        _GLIBC.mallopt(M_TRIM_THRESHOLD, 64 << 20)
+        _GLIBC.malloc_trim(0)
 
 
 @contextlib.contextmanager
@@ -404,7 +445,8 @@ class Phase2:
             solver = self._solver(extra)
             build = time.perf_counter() - t_build
             w0, c0t = time.perf_counter(), time.process_time()
-            sol = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+            with heap_reused():
+                sol = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0t
             stats = solver.stats()
             raw = str(stats.get("return_status", "unknown"))
