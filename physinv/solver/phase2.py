@@ -20,35 +20,78 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
 Where the time goes (issue 13; one walking leg of the default trial: 40 muscles, 114 samples,
 9690 variables, 5130 equality constraints, 19 iterations from Phase I). IPOPT never regularizes the
 Hessian (0 inertia corrections on both legs of the demo, the MocoInverse-cost grid and gait10dof),
-so there is one MUMPS factorization per iteration; nothing to convexify. MUMPS picks AMF: largest
-front 319, 3.9e7 flops per factorization (a sample-interleaved variable and row order: 3.7e7, the
-same time). MUMPS and its BLAS are ~80 % of the solve's CPU (perf), function evaluations ~10 %.
-The ~40-muscle front is the stage coupling itself: all activations of a sample meet in its
-equilibrium rows, the chains of samples meet in the dynamics.
+so there is one MUMPS factorization per iteration; nothing to convexify. With IPOPT's MUMPS
+setup (maximum-weight matching, ICNTL(6) 7) MUMPS orders the KKT matrix compressed into 2×2 pivot
+pairs and picks AMF: largest front 319, 3.8e7 flops per factorization (a sample-interleaved
+variable and row order: 3.7e7, the same time). MUMPS and its BLAS were ~80 % of the solve's CPU
+(perf), function evaluations ~10 %. Without the matching (``EFFORT_IPOPT_OPTIONS``) MUMPS orders
+the plain graph: AMD front 102, 1.0e7 flops, 0 delayed pivots.
+
+Long trials (the default trial tiled to 10 cycles, 1140 samples; ``mumps_print_level`` 2 and
+``print_timing_statistics``): the iterations stay 19, and with the matching neither the fill nor the
+flops were superlinear under METIS (4.0e8 flops, 10.6× the 114-sample AMF figure; 5.3e6 factor
+entries, 81 MB) but AMF was (1.3e9 flops, front 1030), METIS' reordering took 0.6 s of IPOPT's
+"symbolic factorization" (0.013 s at 114: 45×), each factorization page-faulted its 81 MB workspace
+in afresh (~300 000 faults, 0.65 s of system time) and the back solves took 18× the 114-sample time.
+Without the matching, AMD: 1.1e8 flops (10.5× the 114-sample 1.0e7), 3.1e6 entries, 55 MB, 0.05 s
+symbolic; IPOPT's timing statistics (CPU, load 6, 1140 against 114 samples): numeric factorizations
+1.73 / 0.157 s (11×), back solves 0.48 / 0.040 (12×), function evaluations 0.33 / 0.034 (10×),
+convergence checks 0.21 / 0.022 (10×), the whole process 9.9×. ``heap_reused`` then removes the page
+faults. Not a memory limit: in the 1140-sample AMD solve (19 factorizations) MUMPS never asked for
+more than ``mumps_mem_percent`` 20 gave it (no INFO(1) -9). SCOTCH and PORD are not compiled into
+CasADi's MUMPS: asked for, MUMPS logs "Ordering based on METIS" (so the SCOTCH/PORD rows below are
+METIS runs); QAMD with the matching at 1140 samples took 116 s of CPU.
 
 Measured per leg, CPU seconds of Phase II build + solve (``python benchmarks/phase2_options.py
---repeat 7``: median over 7 × 2 legs, option sets interleaved in one process, load 5–6 on 2 cores,
-benchmarks/results/phase2_options.json): 0.499 with IPOPT's MUMPS defaults → 0.431 with
-``mumps_mem_percent`` 20 → 0.422 with ``min_refinement_steps`` 0 → 0.364 without the least-squares
-multiplier estimate → 0.345 (wall 0.51 instead of 0.75 s) with CasADi's OpenBLAS on one thread;
-19/19 iterations and the objective to 1e-15 relative all along. MocoInverse-cost grid
-(``--problem moco --repeat 3``): 0.685 → 0.477 s, 25/26 iterations, same objective; gait10dof
-(``--problem g10``): 0.099 → 0.093 s, within the noise. Building the program alone: 0.023 → 0.009 s
-(``_sparse_dm``); creating the IPOPT function (CasADi's derivatives): 0.047 s.
-Tried and not kept (earlier interleaved runs of the same kind, load 5–9, against the old
-defaults): MUMPS orderings AMD 0.70, QAMD 0.95, SCOTCH 0.61, PORD 0.60, METIS 0.61 s against the
-automatic choice's 0.53; ``mumps_scaling`` 0/1/7/8 +25–30 %;
-``mumps_permuting_scaling`` 0, ``mumps_pivtol`` 1e-8/1e-4/0: same or slower; ``mu_strategy
-adaptive`` 20/17 iterations, with ``mehrotra_algorithm`` 16/15 but 0.42 instead of 0.39 s
-(two solves per iteration), with the loqo/probing oracles 26/25 and 20/20; ``mu_init`` 1e-2 or
-1e-4 on the hot start 20/20 and 19/18, ``mu_linear_decrease_factor`` 0.1/0.05,
-``mu_superlinear_decrease_power`` 1.8, ``barrier_tol_factor`` 5/20, ``bound_push``/``bound_frac``
-1e-3 (21/20), ``accept_every_trial_step``, ``nlp_scaling_method none``, ``bound_relax_factor``
-0/1e-10, ``fixed_variable_treatment``: 19–21 iterations, no gain;
-``expand`` (SX) 1.4 s to create, 0.375 instead of 0.32 s to solve. FATROP (CasADi's
-structure-exploiting solver, this program restated in its stage form, ``benchmarks/fatrop_phase2.py``):
-20–22 iterations, the same optimum (1.6e-7 relative), but 3.4–4.1 s CPU per leg against IPOPT's
-0.40 (plus 5.3–5.7 s to build the stage-wise MX program).
+--repeat 7``: median over 7 × 2 legs, option sets interleaved in one process; a first run, load 5–6
+on 2 cores): 0.499 with IPOPT's MUMPS defaults → 0.431 with ``mumps_mem_percent`` 20 → 0.422 with
+``min_refinement_steps`` 0 → 0.364 without the least-squares multiplier estimate → 0.345 (wall 0.51
+instead of 0.75 s) with CasADi's OpenBLAS on one thread; 19/19 iterations and the objective to 1e-15
+relative all along. MocoInverse-cost grid (``--problem moco --repeat 3``): 0.685 → 0.477 s, 25/26
+iterations, same objective; gait10dof (``--problem g10``): 0.099 → 0.093 s, within the noise.
+Building the program alone: 0.023 → 0.009 s (``_sparse_dm``); creating the IPOPT function (CasADi's
+derivatives): 0.047 s.
+
+The same command after the MUMPS changes (load 9–12, benchmarks/results/phase2_options.json): 0.541
+→ 0.451 → 0.383 → 0.391 → 0.351 (one BLAS thread) → 0.280 without the matching, AMD → 0.272 without
+MUMPS scaling → 0.275 with ``heap_reused`` (wall 0.61 → 0.48 → 0.47 → 0.51 s), 19/19 iterations,
+objective within 1.4e-15 relative all along. Ten cycles, 1140 samples (``--problem demo10 --repeat
+2``, load 9 → 6.5, phase2_options_demo10.json): 7.76 → 8.60 → 8.96 → 9.70 → 6.95 (one BLAS thread) →
+4.02 → 4.36 → 3.26 s (range 3.22–3.59), wall 13.2 → 6.6 s, 19/19 iterations, objective within
+4.4e-15: 11.9× the 114-sample figure of the run just before (0.275 s), 20× with the old options
+(6.95 / 0.351). MocoInverse-cost grid (``--problem moco --repeat 3``): 0.452 → 0.393 → 0.367 → 0.389
+s, 25/26 iterations, 1.6e-16; gait10dof (``--problem g10 --repeat 3``): 0.074 → 0.076 → 0.071 →
+0.073 s, 17/16, the noise. (``heap`` off after a ``heap_reused`` solve in the same process means
+glibc's thresholds at their ceiling, not its fresh dynamic ones; one process per setting, 1140
+samples: 3.74–4.03 s without, 3.25–3.27 s with.)
+
+Measured and not kept in that round: AMF without the matching (the same time as AMD within the
+noise, 1.4e7 instead of 1.0e7 flops at 114 samples, 1.75e8 instead of 1.1e8 at 1140), METIS without
+it (2.0e8 flops and 1.1 s reordering at 1140), the automatic ordering without it (570 samples: 1.95
+instead of 1.47 s), ``mumps_scaling`` 1 (+22 % at 114 samples) and 4 (same). Not built: reusing one
+IPOPT function for blocks of the same sparsity (the demo's two legs: same 570 × 4560 equilibrium
+pattern) with the data as parameters would save its creation, 0.047 s CPU of ~0.30 per leg, on the
+second block only and only when the blocks run in one process (on free cores they run in two); the
+activation model's time constants and the objective's weights would have to become CasADi parameters
+too. Not applicable: ``jac_c_constant``/``hessian_constant`` (the activation-dynamics rows are
+nonlinear), ``jac_d_constant`` (the only inequality rows are the linear EMG band, and CasADi
+evaluates the constraint Jacobian whole), ``neg_curv_test_tol`` (no inertia corrections).
+
+Tried and not kept (earlier interleaved runs of the same kind, load 5–9, against the old defaults):
+MUMPS orderings AMD 0.70, QAMD 0.95, SCOTCH 0.61, PORD 0.60, METIS 0.61 s against the automatic
+choice's 0.53; ``mumps_scaling`` 0/1/7/8 +25–30 %; ``mumps_permuting_scaling`` 0 (each of these
+alone, with the matching on: without the matching, AMD and no scaling together are the kept change
+above), ``mumps_pivtol`` 1e-8/1e-4/0: same or slower; ``mu_strategy adaptive`` 20/17 iterations,
+with ``mehrotra_algorithm`` 16/15 but 0.42 instead of 0.39 s (two solves per iteration), with the
+loqo/probing oracles 26/25 and 20/20; ``mu_init`` 1e-2 or 1e-4 on the hot start 20/20 and 19/18,
+``mu_linear_decrease_factor`` 0.1/0.05, ``mu_superlinear_decrease_power`` 1.8,
+``barrier_tol_factor`` 5/20, ``bound_push``/``bound_frac`` 1e-3 (21/20),
+``accept_every_trial_step``, ``nlp_scaling_method none``, ``bound_relax_factor`` 0/1e-10,
+``fixed_variable_treatment``: 19–21 iterations, no gain; ``expand`` (SX) 1.4 s to create, 0.375
+instead of 0.32 s to solve. FATROP (CasADi's structure-exploiting solver, this program restated in
+its stage form, ``benchmarks/fatrop_phase2.py``): 20–22 iterations, the same optimum (1.6e-7
+relative), but 3.4–4.1 s CPU per leg against IPOPT's 0.40 (plus 5.3–5.7 s to build the stage-wise MX
+program).
 """
 from __future__ import annotations
 
