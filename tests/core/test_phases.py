@@ -166,6 +166,24 @@ def test_hot_start_options_yield_to_user_ipopt_options(redundant, monkeypatch):
     assert seen[1] == {}  # the user's mu_init and multiplier estimate apply
 
 
+def test_effort_mumps_setup_changes_no_optimum(redundant):
+    """Effort costs factor without MUMPS' matching and scaling, AMD-ordered (EFFORT_IPOPT_OPTIONS):
+    the same iterations and optimum as with IPOPT's own MUMPS setup (matching, automatic ordering
+    and scaling)."""
+    blk = PreparedBlock.whole(redundant.problem, HE)
+    ph1 = blk.phase1().solve()
+    new = Phase2(blk.transcription, blk.activation)
+    assert {k: new.ipopt_options[k] for k in ("mumps_permuting_scaling", "mumps_pivot_order", "mumps_scaling")} \
+        == {"mumps_permuting_scaling": 0, "mumps_pivot_order": 0, "mumps_scaling": 0}
+    ipopts = Phase2(blk.transcription, blk.activation,
+                    ipopt_options={"mumps_permuting_scaling": 7, "mumps_pivot_order": 7, "mumps_scaling": 77})
+    a, b = (ph.solve(ph1.a, ph1.u, ph1.c) for ph in (new, ipopts))
+    assert a.report.success and b.report.success
+    assert a.report.iterations == b.report.iterations
+    assert a.report.objective == pytest.approx(b.report.objective, rel=1e-12)
+    assert np.max(np.abs(a.x - b.x)) < 1e-8
+
+
 def test_solver_exception_becomes_error_status(redundant, monkeypatch):
     blk = PreparedBlock.whole(redundant.problem, HE)
     ph2 = blk.phase2()
