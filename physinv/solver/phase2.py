@@ -457,8 +457,11 @@ class Phase2:
         if key not in self._solvers:
             single_threaded_casadi_blas()
             opts = {**self.ipopt_options, **extra}
+            # no_nlp_grad: CasADi's post-solve gradient function (for multipliers Phase II never
+            # reads) is not built: creation 0.040 instead of 0.046 s CPU per walking leg, same iterates.
             self._solvers[key] = ca.nlpsol("phase2", "ipopt", self._nlp,
-                                           {"ipopt": opts, "print_time": False, "error_on_fail": False})
+                                           {"ipopt": opts, "print_time": False, "error_on_fail": False,
+                                            "no_nlp_grad": True})
         return self._solvers[key]
 
     def solve(self, a0: np.ndarray, u0: np.ndarray, c0: np.ndarray | None = None, *, hot: bool = True,
