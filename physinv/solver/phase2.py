@@ -75,7 +75,12 @@ second block only and only when the blocks run in one process (on free cores the
 activation model's time constants and the objective's weights would have to become CasADi parameters
 too. Not applicable: ``jac_c_constant``/``hessian_constant`` (the activation-dynamics rows are
 nonlinear), ``jac_d_constant`` (the only inequality rows are the linear EMG band, and CasADi
-evaluates the constraint Jacobian whole), ``neg_curv_test_tol`` (no inertia corrections).
+evaluates the constraint Jacobian whole), ``neg_curv_test_tol`` (no inertia corrections). Kept:
+CasADi's ``no_nlp_grad`` (its post-solve gradient function, for multipliers never read here):
+creating the IPOPT function 0.040 instead of 0.046 s CPU per walking leg (median of 9, interleaved),
+the same objective to the last digit. Not kept: the linear rows (equilibrium, initial condition)
+behind a CasADi function with a constant ``custom_jacobian``: 0.003–0.007 s less creation and 0.002
+s less Jacobian evaluation per leg, ~2 %, for a second path through the constraints.
 
 Tried and not kept (earlier interleaved runs of the same kind, load 5–9, against the old defaults):
 MUMPS orderings AMD 0.70, QAMD 0.95, SCOTCH 0.61, PORD 0.60, METIS 0.61 s against the automatic
