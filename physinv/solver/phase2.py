@@ -166,6 +166,33 @@ EFFORT_HOT_START_OPTIONS: dict[str, Any] = {"constr_mult_init_max": 0}
 """Added to a hot start when the cost has no metabolic term: the constraint multipliers start at
 zero instead of IPOPT's least-squares estimate (one more factorization, of another matrix, with its
 own symbolic analysis): same iterations and objectives on the problems above."""
+UMBERGER_HOT_START_OPTIONS: dict[str, Any] = {"bound_push": 1e-4, "bound_frac": 1e-4}
+"""Added to a hot start when the cost's only muscle term is an Umberger metabolic energy (2010 or 2003;
+EID). Phase I's optimum then has most excitations at their lower bound (85 % of them on the right
+leg of the 80-muscle walking trial); IPOPT's default push (1e-2) moves them all 0.01 into the
+interior, where the activation–maintenance heat A^0.6 is steepest, which raises that leg's starting
+metabolic cost to 552.9 J (470.7 J with a push of 1e-6), and IPOPT then spends its first iterations
+walking them back through that concave heat. Measured per block from the same Phase I point (EID,
+Phase II iterations right/left leg): walking (Umberger 2010) 195/81 -> 140/99, objective
+464.5389/452.2560 -> 464.5480/452.2588 (+1.9e-5/+6.2e-6 relative: another local minimum of this
+nonconvex cost); gait10dof18musc 43/36 -> 40/31, the same optimum to 1e-12; the synthetic 8-muscle
+case of tests/core/test_metabolic_objective.py 331 -> 264 (Umberger 2010) and 2557 -> 1434 (Umberger
+2003, objective 2.62246 -> 2.62104). Not for Bhargava's model: synthetic 244 -> 360, and the
+gait10dof problem with MocoInverse's cost + 0.01 · Bhargava metabolic energy 168/199 -> 469/3000
+(iteration limit). Nor for the effort mixed with it (Σ(F/Fmax)² + w · Umberger 2010 energy):
+gait10dof w = 0.01 82/39 -> 49/35 but w = 0.1 116/73 -> 138/87, walking 46/65 -> 59/51 and 198/208
+-> 244/210 (the excitations are then not at their bound). Tried and not kept (walking, Umberger
+2010): 1e-5 or 1e-3 (153/84, 158/85), ``bound_push`` alone (155/86), with ``bound_mult_init_method
+mu-based`` (160/92), ``mu_init`` 1e-4 or 1e-5 (122 iterations on the right leg but +4.6e-4),
+``mu_strategy adaptive`` (178/119), ``obj_scaling_factor`` 10 (146/98, +4.3e-4),
+``barrier_tol_factor`` 100 (107/74 but +4.4e-4), ``perturb_dec_fact`` 0.1 (132/114), the
+inertia-free curvature test ``neg_curv_test_tol`` 1e-12 (876 on the right leg), a third
+majorize–minimize round in Phase I (137/87, objectives 464.5353/452.2275, but the synthetic Umberger
+2003 case then ends at the 3000-iteration limit); with IPOPT's default push: a start with the
+excitations inverted from Phase I's activations through the exact dynamics (161/89), a Hessian
+without the concave heat's second derivative, ``hess_lag`` (152/101, but gait10dof 128/60: the tail
+converges linearly), a twice differentiable ramp of u − a in A (quintic, same width; 174/98 with the
+push of 1e-4)."""
 
 
 def _sparse_dm(m: Any) -> Any:
@@ -421,6 +448,10 @@ class Phase2:
         if K * J > METIS_THRESHOLD:
             opts["mumps_pivot_order"] = 5
         self.effort = w.metabolic is None
+        # EID with Umberger's heat A^0.6 (either version) as the only muscle term: UMBERGER_HOT_START_OPTIONS.
+        self.umberger = (w.metabolic is not None and w.metabolic.options["model"] == "umberger"
+                         and w.force_weight is None and w.excitation_weight is None and w.activation_weight is None
+                         and w.emg is None)
         if self.effort:
             opts.update(EFFORT_IPOPT_OPTIONS)
         check_ipopt_options(ipopt_options or {})
@@ -484,7 +515,8 @@ class Phase2:
             emg = tr.weights.emg
             parts.append(emg.start_scales() if s0 is None or not np.all(np.isfinite(s0)) else np.ravel(s0))
         x0 = np.clip(np.concatenate(parts), self.lbx, self.ubx)
-        hot_options = {**HOT_START_OPTIONS, **(EFFORT_HOT_START_OPTIONS if self.effort else {})}
+        hot_options = {**HOT_START_OPTIONS, **(EFFORT_HOT_START_OPTIONS if self.effort else {}),
+                       **(UMBERGER_HOT_START_OPTIONS if self.umberger else {})}
         extra: dict[str, Any] = {k: v for k, v in hot_options.items() if k not in self._user_options} if hot else {}
         if time_limit_s is not None:
             extra["max_wall_time"] = float(time_limit_s)
