@@ -10,10 +10,8 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
   cost written on F/Fmax, so every variable is O(1) (forces in newtons cost ~2× the iterations);
 * a vectorized MX graph over the whole (J × K) activation matrix, simple bounds passed to IPOPT
   as variable bounds, linear equilibrium as a sparse matrix product;
-* exact Hessian (limited-memory was 12–15× slower), MUMPS (SPRAL 4× slower); effort costs: MUMPS
-  without its matching, AMD ordering (``EFFORT_IPOPT_OPTIONS``: linear fill in the trial length);
-  metabolic costs: MUMPS' defaults, METIS ordering (``mumps_pivot_order=5``) above
-  ``METIS_THRESHOLD`` muscle-samples;
+* exact Hessian (limited-memory was 12–15× slower), MUMPS (SPRAL 4× slower) without its matching,
+  AMD ordering (``MUMPS_OPTIONS``: linear fill in the trial length; every cost);
 * no IPOPT warm-start mode (it needed 154 iterations); the hot start is the primal point only,
   with a smaller initial barrier parameter (``HOT_START_OPTIONS``).
 
@@ -24,7 +22,7 @@ so there is one MUMPS factorization per iteration; nothing to convexify. With IP
 setup (maximum-weight matching, ICNTL(6) 7) MUMPS orders the KKT matrix compressed into 2×2 pivot
 pairs and picks AMF: largest front 319, 3.8e7 flops per factorization (a sample-interleaved
 variable and row order: 3.7e7, the same time). MUMPS and its BLAS were ~80 % of the solve's CPU
-(perf), function evaluations ~10 %. Without the matching (``EFFORT_IPOPT_OPTIONS``) MUMPS orders
+(perf), function evaluations ~10 %. Without the matching (``MUMPS_OPTIONS``) MUMPS orders
 the plain graph: AMD front 102, 1.0e7 flops, 0 delayed pivots.
 
 Long trials (the default trial tiled to 10 cycles, 1140 samples; ``mumps_print_level`` 2 and
@@ -120,8 +118,8 @@ from physinv.status import PhaseReport, Status, from_ipopt
 from physinv.problem import moment_sum
 
 METIS_THRESHOLD = 20000
-"""Use METIS ordering in MUMPS when the block has more than this many muscle-samples (J·K) and the
-cost is metabolic (effort costs use AMD at every size, ``EFFORT_IPOPT_OPTIONS``)."""
+"""The block size (muscle-samples J·K) above which MUMPS used METIS ordering before
+``MUMPS_OPTIONS`` (kept for ``benchmarks/phase2_options.py``'s former-setup rows)."""
 
 IPOPT_TOLERANCES: dict[str, dict[str, float]] = {
     "default": {"tol": 1e-8, "constr_viol_tol": 1e-9},
@@ -147,21 +145,27 @@ iterate (same iterations and objectives to the last digit, metabolic costs inclu
 HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3}
 """From the Phase I optimum a smaller initial barrier parameter saves iterations (walking, right
 leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50)."""
-EFFORT_IPOPT_OPTIONS: dict[str, Any] = {"min_refinement_steps": 0, "mumps_permuting_scaling": 0,
-                                        "mumps_pivot_order": 0, "mumps_scaling": 0}
-"""Added when the cost has no metabolic term: no forced iterative refinement of every step (IPOPT
-still refines a step whose residual ratio exceeds ``residual_ratio_max``), and MUMPS without its
-maximum-weight matching (ICNTL(6) 0) ordered by AMD (ICNTL(7) 0, at every size: no METIS) and
-without scaling (ICNTL(8) 0: every variable and row is O(1) already, and MUMPS' iterative scaling
-took 1.4 ms of each 8 ms factorization at 114 samples, 14 ms at 1140). The
+MUMPS_OPTIONS: dict[str, Any] = {"mumps_permuting_scaling": 0, "mumps_pivot_order": 0, "mumps_scaling": 0}
+"""MUMPS without its maximum-weight matching (ICNTL(6) 0) ordered by AMD (ICNTL(7) 0, at every
+size: no METIS) and without scaling (ICNTL(8) 0: every variable and row is O(1) already, and MUMPS'
+iterative scaling took 1.4 ms of each 8 ms factorization at 114 samples, 14 ms at 1140). The
 matching makes MUMPS order the KKT matrix compressed into 2×2 pivot pairs, which fills: one walking
 leg, 114 samples, 3.8e7 → 1.0e7 flops per factorization; 1140 samples (10 cycles) METIS 4.0e8 and
 1.1–1.5 s of METIS reordering → 1.1e8 flops (linear in the samples), 0 delayed pivots on most
 factorizations. Same iterations and objectives to rounding (≤ 2e-16 relative) on the walking,
-MocoInverse-cost and gait10dof problems (measured numbers in the module docstring). Not for
-metabolic costs: their indefinite Phase II wanders for hundreds of iterations and any rounding
-change moves the path (synthetic 8-muscle umberger2003: 3000 iterations, iteration limit, instead
-of 2229)."""
+MocoInverse-cost and gait10dof problems (measured numbers in the module docstring).
+Metabolic costs (whose indefinite Phase II takes one path among many, so that any rounding change
+can move it), measured with and without, CPU of the whole solve with the legs in sequence
+(/tmp-style scripts on ``benchmarks.metabolic.methods()``, load ~4): EID on the 80-muscle walking
+trial 140/99 iterations both ways, objective equal to 10 digits, 14.7 → 11.2 s (Phase II 11.0 →
+7.8 s); gait10dof EID 40/31 both, 1.41 vs 1.48 s; gait10dof EID_matched (Bhargava + effort)
+168/199 both, 6.05 vs 6.03 s; synthetic 8-muscle cases 264/264 (Umberger 2010) and 244 → 236
+(Bhargava) iterations, but Umberger 2003 1434 → 1976 (another local minimum, +7.6e-4)."""
+EFFORT_IPOPT_OPTIONS: dict[str, Any] = {"min_refinement_steps": 0}
+"""Added when the cost has no metabolic term: no forced iterative refinement of every step (IPOPT
+still refines a step whose residual ratio exceeds ``residual_ratio_max``). Not for metabolic costs:
+their indefinite Phase II wanders for hundreds of iterations and any rounding change moves the
+path (synthetic 8-muscle umberger2003: 3000 iterations, iteration limit, instead of 2229)."""
 EFFORT_HOT_START_OPTIONS: dict[str, Any] = {"constr_mult_init_max": 0}
 """Added to a hot start when the cost has no metabolic term: the constraint multipliers start at
 zero instead of IPOPT's least-squares estimate (one more factorization, of another matrix, with its
@@ -444,9 +448,7 @@ class Phase2:
         self.ng = int(gg.shape[0])
         self.lbg = np.concatenate([np.zeros(n_equal), -band])
         self.ubg = np.concatenate([np.zeros(n_equal), band])
-        opts = {**DEFAULT_IPOPT_OPTIONS, **IPOPT_TOLERANCES["precise" if precise else "default"]}
-        if K * J > METIS_THRESHOLD:
-            opts["mumps_pivot_order"] = 5
+        opts = {**DEFAULT_IPOPT_OPTIONS, **IPOPT_TOLERANCES["precise" if precise else "default"], **MUMPS_OPTIONS}
         self.effort = w.metabolic is None
         # EID with Umberger's heat A^0.6 (either version) as the only muscle term: UMBERGER_HOT_START_OPTIONS.
         self.umberger = (w.metabolic is not None and w.metabolic.options["model"] == "umberger"

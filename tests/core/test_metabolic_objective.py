@@ -108,3 +108,13 @@ def test_metabolics_written_and_read_back(problem, tmp_path):
     # the CSV tables hold 10 significant digits
     np.testing.assert_allclose(back.metabolic_power["total"], r.metabolic_power["total"], rtol=1e-8)
     np.testing.assert_allclose(back.mso["activation"], r.mso["activation"], rtol=1e-8, atol=1e-12)
+
+
+def test_metabolic_phase2_uses_the_same_mumps_setup(problem):
+    """Every cost factors its KKT matrix the same way (MUMPS_OPTIONS); only the forced refinement
+    is left out for metabolic costs."""
+    from physinv.solver.phase2 import EFFORT_IPOPT_OPTIONS, MUMPS_OPTIONS
+
+    opts = prepare(problem, Settings(objective=Objective.preset("metabolic"))).blocks[0].phase2().ipopt_options
+    assert {k: opts[k] for k in MUMPS_OPTIONS} == MUMPS_OPTIONS
+    assert all(opts.get(k) != v for k, v in EFFORT_IPOPT_OPTIONS.items())

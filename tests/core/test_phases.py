@@ -167,7 +167,7 @@ def test_hot_start_options_yield_to_user_ipopt_options(redundant, monkeypatch):
 
 
 def test_effort_mumps_setup_changes_no_optimum(redundant):
-    """Effort costs factor without MUMPS' matching and scaling, AMD-ordered (EFFORT_IPOPT_OPTIONS):
+    """Phase II factors without MUMPS' matching and scaling, AMD-ordered (MUMPS_OPTIONS):
     the same iterations and optimum as with IPOPT's own MUMPS setup (matching, automatic ordering
     and scaling)."""
     blk = PreparedBlock.whole(redundant.problem, HE)
