@@ -10,6 +10,15 @@ eTibia data) and divided by the body weight; then compare with the measured tota
 (``reference_SO_JR/``) is scored the same way, and its SO forces are also run through physinv's
 JointReaction as a check of the chain (same forces -> the source's reaction).
 
+EMG-informed methods (``emg_informed``): the trial's ``.c3d`` EMG channels, processed, aligned with
+the kinematics and mapped to the left-leg muscles by `physinv.validation.gc5_emg` (its table and
+rules), tracked in Phase I and II (`physinv.emg_tracking`, mode "tracking", one scale factor per
+channel in [0.01, 1]) on top of Σa²; muscles without EMG stay free.
+
+Timing diagnostic (``timing_diagnostic`` in the record): per trial and method the lag between the
+simulated and measured curves that maximizes their correlation (`physinv.validation.metrics.best_lag`).
+It is reported only; the scores compare the curves as they are.
+
 No medial/lateral split: splitting a resultant force and varus-valgus moment into two condylar
 contacts needs the implant's contact-point spacing, which these files do not give (a guessed
 spacing would make the split an assumption, not a validation).
@@ -18,23 +27,27 @@ Trial folder layout (one per trial, under the data folder holding the model ``*.
 
     NAME/NAME_kinematics.mot  NAME/NAME_External_Forces.xml  NAME/NAME_eTibia_in_vivo.csv
     NAME/reference_SO_JR/NAME_JointReaction_ReactionLoads.sto, NAME_StaticOptimization_force.sto
+    NAME/NAME.c3d, NAME/NAME_kinetics.mot (EMG methods: the EMG and its alignment)
 """
 from __future__ import annotations
 
 import time as _time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from physinv.emg_tracking import EmgTracking
 from physinv.errors import PhysinvInputError
 from physinv.io.sto import PhysinvDataWarning, read_table
 from physinv.objective import Objective
-from physinv.validation.metrics import N_CYCLE, curve_metrics, to_gait_cycle
+from physinv.options import OPTIONS
+from physinv.settings import Settings
+from physinv.validation.metrics import N_CYCLE, best_lag, curve_metrics, to_gait_cycle
 
-__all__ = ["Processing", "Method", "METHODS", "DEFAULT_METHODS", "RECOMMENDED", "KneeTrial", "find_trials", "validate_knee_loads",
+__all__ = ["Processing", "Method", "METHODS", "DEFAULT_METHODS", "RECOMMENDED", "RECOMMENDED_WITHOUT_EMG", "KneeTrial", "find_trials", "validate_knee_loads",
            "BODY_WEIGHT_N", "KNEE_JOINT", "TIBIA"]
 
 BODY_WEIGHT_N = 735.75  #: the source's body weight for normalizing: 75 kg × 9.81 m/s²
@@ -51,11 +64,15 @@ class Processing:
     active_force_width_scale: float = 1.5  #: MocoInverse's widened active force-length curve
     passive_fiber_forces: bool = False  #: MocoInverse ignores them
     ground_forces: str = "nearest_foot"  #: forces applied to ground -> the foot on the plate
+    tendon_compliance: bool = False  #: keep the model's tendon compliance (MocoInverse: rigid)
+    emg: bool = False  #: import the trial's c3d EMG (`physinv.validation.gc5_emg`) with the problem
 
     def describe(self) -> str:
-        return (f"rigid tendons, DeGrooteFregly2016, active force-length width x{self.active_force_width_scale:g}, "
+        return (f"{'compliant' if self.tendon_compliance else 'rigid'} tendons, DeGrooteFregly2016, active force-length "
+                f"width x{self.active_force_width_scale:g}, "
                 f"passive fiber forces {'on' if self.passive_fiber_forces else 'off'}, ground-applied GRF "
-                f"{'assigned to the nearest foot' if self.ground_forces == 'nearest_foot' else 'kept (on no body)'}")
+                f"{'assigned to the nearest foot' if self.ground_forces == 'nearest_foot' else 'kept (on no body)'}"
+                + (", EMG envelopes from the c3d" if self.emg else ""))
 
 
 @dataclass(frozen=True)
@@ -67,17 +84,27 @@ class Method:
     objective: Objective
     phase: str = "phase2"  #: "phase2" (physiological inverse) or "classical" (static optimization)
     processing: Processing = field(default_factory=Processing)
+    settings: tuple[tuple[str, Any], ...] = ()  #: other `Settings` fields, e.g. (("contraction", "exact"),)
 
     def describe(self) -> dict[str, Any]:
         return dict(label=self.label, phase=self.phase, objective=self.objective.to_dict(),
-                    processing=self.processing.describe())
+                    processing=self.processing.describe(), settings=dict(self.settings))
 
 
+#: wall-clock limit (s) of each compliant-tendon solve (they are much slower than the rigid-tendon ones)
+COMPLIANT_TIME_LIMIT_S = 1200.0
 #: the active force-length curve as published (DeGroote-Fregly 2016), not widened
 PUBLISHED_FL = Processing(active_force_width_scale=1.0)
-_STRESS2, _ACT2 = Objective(), Objective(force=0.0, activation=1.0)
+_STRESS2, _ACT2 = Objective.preset("stress2"), Objective.preset("activation")
+#: physinv's defaults as a user gets them (the Settings' objective, the import option's force-length width)
+_DEFAULT_OBJECTIVE = Settings().objective
+_DEFAULT_PROCESSING = Processing(active_force_width_scale=OPTIONS["active_force_width_scale"].default)
+#: weight of the EMG tracking term (per sample and tracked muscle, against Σa² per sample)
+EMG_WEIGHT = 1.0
+_EMG = replace(_ACT2, emg_tracking=EMG_WEIGHT, emg=EmgTracking(mode="tracking", reference=False))
 METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("physinv_default", "physinv Phase II, default objective Σ(F/Fmax)², default processing", _STRESS2),
+    Method("physinv_default", "physinv Phase II with its default objective and processing", _DEFAULT_OBJECTIVE,
+           processing=_DEFAULT_PROCESSING),
     Method("classical", "classical inverse, Σ(F/Fmax)², default processing", _STRESS2, phase="classical"),
     Method("mocoinverse", "Phase II, MocoInverse ∫Σu², default processing", Objective.mocoinverse()),
     Method("stress3", "Phase II, Σ(F/Fmax)³, default processing", Objective(force_power=3)),
@@ -92,14 +119,26 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            processing=Processing(passive_fiber_forces=True)),
     Method("activation2_published_fl_passive", "Σa², force-length curve not widened, passive fiber forces (rigid "
            "tendons)", _ACT2, processing=Processing(active_force_width_scale=1.0, passive_fiber_forces=True)),
+    Method("emg_informed", "Σa² + EMG tracking (c3d EMG, left leg, weight "
+           f"{EMG_WEIGHT:g}, one scale per channel), force-length curve not widened", _EMG,
+           processing=Processing(active_force_width_scale=1.0, emg=True)),
+    *(Method(f"emg_informed_w{tag}", f"as emg_informed, EMG weight {w:g} (sensitivity)", replace(_EMG, emg_tracking=w),
+             processing=Processing(active_force_width_scale=1.0, emg=True))
+      for tag, w in (("03", 0.3), ("3", 3.0), ("10", 10.0))),
+    Method("compliant_published_fl_passive", "Σa², the source's physiology: compliant tendons (exact contraction), "
+           "passive fiber forces, force-length curve not widened", _ACT2,
+           processing=Processing(active_force_width_scale=1.0, passive_fiber_forces=True, tendon_compliance=True),
+           settings=(("contraction", "exact"), ("time_limit_s", COMPLIANT_TIME_LIMIT_S))),
 )}
 #: what `validate_knee_loads` runs by default; the others are diagnostics to ask for by name
 #: (default_grf_as_given: the right-leg GRF does not change the left knee; *_passive: passive fiber
 #: forces with rigid tendons overload the knee in swing)
 DEFAULT_METHODS = ("physinv_default", "classical", "mocoinverse", "stress3", "activation2", "default_published_fl",
-                   "activation2_published_fl")
+                   "activation2_published_fl", "emg_informed")
 #: the configuration recommended by this harness (see the report / module docs for why)
-RECOMMENDED = "activation2_published_fl"
+RECOMMENDED = "emg_informed"
+#: the recommended configuration when a trial has no EMG (effort only)
+RECOMMENDED_WITHOUT_EMG = "activation2_published_fl"
 
 
 @dataclass(frozen=True)
@@ -113,6 +152,7 @@ class KneeTrial:
     in_vivo: Path
     reference_jr: Path | None
     reference_so_forces: Path | None
+    c3d: Path | None = None  #: the raw motion capture (EMG channels)
 
     def in_vivo_bw(self, body_weight_n: float = BODY_WEIGHT_N) -> np.ndarray:
         """Measured total tibial contact force [101] in BW (0..100 % of the gait cycle)."""
@@ -160,7 +200,8 @@ def find_trials(data_dir: str | Path, names: Sequence[str] | None = None) -> lis
             name=f.name.split("_")[-1], folder=f, kinematics=_one(f, "*_kinematics.mot"),
             external_loads=_one(f, "*_External_Forces.xml"), in_vivo=_one(f, "*_eTibia_in_vivo.csv"),
             reference_jr=_one(ref, "*_JointReaction_ReactionLoads.sto", False) if ref.is_dir() else None,
-            reference_so_forces=_one(ref, "*_StaticOptimization_force.sto", False) if ref.is_dir() else None))
+            reference_so_forces=_one(ref, "*_StaticOptimization_force.sto", False) if ref.is_dir() else None,
+            c3d=_one(f, "*.c3d", False)))
     if not trials:
         raise PhysinvInputError(f"{root}: no trial folders (with *_kinematics.mot)")
     if names:
@@ -210,20 +251,19 @@ def _mean(per_trial: dict[str, dict[str, dict[str, float]]], method: str) -> dic
 def _force_sets(problem: Any, methods: Sequence[Method], progress: Callable[[str], None] | None,
                 trial: str) -> tuple[dict[str, tuple], dict[str, dict[str, Any]]]:
     """Solve once per objective; {method: (time, names, forces)} and {method: {status, wall_s, ...}}."""
-    from physinv.settings import Settings
     from physinv.solver.pipeline import solve
 
     sets, info = {}, {}
-    by_objective: dict[Objective, list[Method]] = {}
+    by_objective: dict[tuple[Objective, tuple], list[Method]] = {}
     for m in methods:
-        by_objective.setdefault(m.objective, []).append(m)
+        by_objective.setdefault((m.objective, m.settings), []).append(m)
     acts = list(problem.actuators.names)
     fopt = np.asarray(problem.actuators.optimal_force, float)
-    for obj, ms in by_objective.items():
+    for (obj, extra), ms in by_objective.items():
         phases = (("phase1", "phase2") if any(m.phase == "phase2" for m in ms) else ()) + \
                  (("classical",) if any(m.phase == "classical" for m in ms) else ())
         tic = _time.perf_counter()
-        res = solve(problem, Settings(objective=obj, phases=phases))
+        res = solve(problem, Settings(objective=obj, phases=phases, **dict(extra)))
         wall = _time.perf_counter() - tic
         cols = list(res.muscle_names) + list(res.actuator_names)
         idx = [acts.index(a) for a in res.actuator_names]
@@ -236,6 +276,9 @@ def _force_sets(problem: Any, methods: Sequence[Method], progress: Callable[[str
                 status = res.status
             sets[m.name] = (res.time, cols, F)
             info[m.name] = dict(status=status, solve_wall_s=wall, objective_value=float(res.objective))
+            scales = {k: v for b in res.blocks for k, v in b.emg_scales.items()}
+            if scales and m.phase != "classical":
+                info[m.name]["emg_scales"] = scales
             if progress:
                 progress(f"{trial}: {m.name}: {status} ({wall:.1f} s for the solve of its objective)")
     return sets, info
@@ -251,22 +294,32 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
     meas = trial.in_vivo_bw(body_weight_n)
     curves: dict[str, list[float]] = {"in_vivo": meas.tolist()}
     metrics: dict[str, dict[str, float]] = {}
+    lags: dict[str, dict[str, float]] = {}  # timing diagnostic only (scores use the curves as they are)
     info: dict[str, Any] = {"time_range_s": [t0, t1], "methods": {}, "warnings": []}
     if trial.reference_jr is not None:
         tr, Fr = _reference_knee(trial.reference_jr)
         sim = to_gait_cycle(tr, np.linalg.norm(Fr, axis=1), t0, t1) / body_weight_n
         curves[REFERENCE], metrics[REFERENCE] = sim.tolist(), curve_metrics(sim, meas)
+        lags[REFERENCE] = best_lag(sim, meas)
     by_proc: dict[Processing, list[Method]] = {}
     for m in methods:
         by_proc.setdefault(m.processing, []).append(m)
     for k, (proc, ms) in enumerate(by_proc.items()):
         tic = _time.perf_counter()
+        emg_kw: dict[str, Any] = {}
+        if proc.emg:
+            from physinv.validation.gc5_emg import trial_emg
+
+            emg_data, emg_info = trial_emg(trial, model)
+            emg_kw = dict(emg=emg_data, emg_map=emg_info["map"], emg_side="l")
+            info["emg"] = emg_info
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PhysinvDataWarning)
             bundle = import_trial(model, trial.kinematics, external_loads=trial.external_loads, lowpass_hz=lowpass_hz,
                                   grid=trial.frames(), ground_forces=proc.ground_forces,
                                   active_force_width_scale=proc.active_force_width_scale,
-                                  passive_fiber_forces=proc.passive_fiber_forces)
+                                  passive_fiber_forces=proc.passive_fiber_forces,
+                                  tendon_compliance=proc.tendon_compliance, **emg_kw)
         info["warnings"] += [str(w.message) for w in caught if str(w.message) not in info["warnings"]]
         problem = Problem.from_arrays(bundle, name=trial.name, source=str(trial.kinematics))
         if progress:
@@ -295,7 +348,8 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
             total = np.linalg.norm(jr.force_N[key][:, 0, :], axis=1)
             sim = to_gait_cycle(jr.time[key], total, t0, t1) / body_weight_n
             curves[name], metrics[name] = sim.tolist(), curve_metrics(sim, meas)
-    return dict(metrics=metrics, curves=curves, info=info)
+            lags[name] = best_lag(sim, meas)
+    return dict(metrics=metrics, curves=curves, info=info, lags=lags)
 
 
 def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None,
@@ -320,7 +374,7 @@ def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None
         raise PhysinvInputError(f"unknown method(s) {bad}; choose from {sorted(METHODS)}")
     meths = [METHODS[m] for m in chosen]
     tic = _time.perf_counter()
-    per_trial, curves, infos = {}, {}, {}
+    per_trial, curves, infos, lags = {}, {}, {}, {}
     found = find_trials(root, trials)
     kw = dict(lowpass_hz=lowpass_hz, body_weight_n=body_weight_n)
     if jobs > 1 and len(found) > 1:
@@ -335,14 +389,20 @@ def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None
     else:
         results = [_run_trial(t, model_p, meths, progress=progress, **kw) for t in found]
     for t, r in zip(found, results):
-        per_trial[t.name], curves[t.name], infos[t.name] = r["metrics"], r["curves"], r["info"]
+        per_trial[t.name], curves[t.name], infos[t.name], lags[t.name] = r["metrics"], r["curves"], r["info"], r["lags"]
     names = list(dict.fromkeys(m for t in per_trial.values() for m in t))
     mean = {m: v for m in names if (v := _mean(per_trial, m)) is not None}
     return dict(
         trials=per_trial, mean=mean, recommended=RECOMMENDED if RECOMMENDED in chosen else None,
+        recommended_without_emg=RECOMMENDED_WITHOUT_EMG if RECOMMENDED_WITHOUT_EMG in chosen else None,
         reference_so_jr=dict(trials={t: v[REFERENCE] for t, v in per_trial.items() if REFERENCE in v},
                              mean=mean.get(REFERENCE)),
         curves=curves,
+        timing_diagnostic=dict(
+            trials=lags, note="diagnostic only, never used in the scores: the lag (% gait cycle) maximizing the "
+            "Pearson r of the simulated curve with the measured one shifted by it (positive: the measurement comes "
+            "later), searched over ±10 % in 0.1 % steps (physinv.validation.metrics.best_lag), with r and RMSE "
+            "over the overlap at that lag"),
         methods={**{m.name: m.describe() for m in meths},
                  REFERENCE: dict(label="source: OpenSim 3.3 SO (Σa², Millard muscles, physiology on) + JointReaction",
                                  phase="reference files"),

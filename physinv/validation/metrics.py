@@ -17,11 +17,13 @@ import numpy as np
 
 from physinv.errors import PhysinvInputError
 
-__all__ = ["curve_metrics", "to_gait_cycle", "PEAK1_WINDOW", "PEAK2_WINDOW", "N_CYCLE"]
+__all__ = ["curve_metrics", "to_gait_cycle", "best_lag", "PEAK1_WINDOW", "PEAK2_WINDOW", "N_CYCLE", "MAX_LAG_PCT"]
 
 N_CYCLE = 101  #: samples over the gait cycle, 0..100 %
 PEAK1_WINDOW = (0.0, 35.0)  #: % gait cycle: first (weight-acceptance) peak
 PEAK2_WINDOW = (35.0, 65.0)  #: % gait cycle: second (push-off) peak
+MAX_LAG_PCT = 10.0  #: `best_lag` searches lags within ± this (% gait cycle)
+LAG_STEP_PCT = 0.1  #: and in steps of this
 
 
 def to_gait_cycle(time: np.ndarray, values: np.ndarray, t0: float, t1: float, n: int = N_CYCLE) -> np.ndarray:
@@ -60,3 +62,25 @@ def curve_metrics(sim: np.ndarray, meas: np.ndarray) -> dict[str, float]:
                 r2=float(1.0 - np.sum(err ** 2) / ss_tot) if ss_tot > 0 else float("nan"),
                 peak1_err_bw=_window_max(s, PEAK1_WINDOW) - _window_max(m, PEAK1_WINDOW),
                 peak2_err_bw=_window_max(s, PEAK2_WINDOW) - _window_max(m, PEAK2_WINDOW))
+
+
+def best_lag(sim: np.ndarray, meas: np.ndarray, max_lag_pct: float = MAX_LAG_PCT,
+             step_pct: float = LAG_STEP_PCT) -> dict[str, float]:
+    """A diagnostic of timing, never used to score: the lag L (% gait cycle) maximizing the Pearson r
+    of sim(p) with meas(p + L) over their overlap (p and p + L both in 0..100 %, meas interpolated
+    linearly), searched over ± ``max_lag_pct`` in ``step_pct`` steps. L > 0: the measurement comes
+    later than the simulation. Returns {lag_pct, r_at_lag, rmse_at_lag_bw, r_at_zero} (RMSE in BW
+    over the overlap)."""
+    s, m = np.asarray(sim, float).reshape(-1), np.asarray(meas, float).reshape(-1)
+    if s.shape != m.shape or s.size < 3:
+        raise PhysinvInputError(f"best_lag: need two curves of the same length >= 3, got {s.size} and {m.size}")
+    pct = np.linspace(0.0, 100.0, s.size)
+    best = None
+    n = int(round(max_lag_pct / step_pct))
+    for lag in np.arange(-n, n + 1) * step_pct:
+        keep = (pct + lag >= 0.0) & (pct + lag <= 100.0)
+        a, b = s[keep], np.interp(pct[keep] + lag, pct, m)
+        r = float(np.corrcoef(a, b)[0, 1])
+        if best is None or r > best[1] + 1e-12:
+            best = (float(lag), r, float(np.sqrt(np.mean((a - b) ** 2))))
+    return dict(lag_pct=best[0], r_at_lag=best[1], rmse_at_lag_bw=best[2], r_at_zero=float(np.corrcoef(s, m)[0, 1]))

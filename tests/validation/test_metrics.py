@@ -65,3 +65,15 @@ def test_to_gait_cycle_interpolates_over_the_range():
     np.testing.assert_allclose(out, 3.0 * np.linspace(0.1, 1.1, 101) + 1.0, atol=1e-12)
     with pytest.raises(PhysinvInputError, match="do not cover"):
         to_gait_cycle(t, y, 0.0, 1.5)
+
+
+def test_best_lag_finds_a_known_shift_and_is_zero_without_one():
+    from physinv.validation.metrics import best_lag
+
+    meas = _gait_like()
+    later = 0.3 + 2.0 * np.exp(-((PCT - 23) / 6) ** 2) + 2.4 * np.exp(-((PCT - 53) / 6) ** 2)
+    d = best_lag(meas, later)  # the "measurement" 3 % later than the "simulation"
+    assert d["lag_pct"] == pytest.approx(3.0, abs=0.05)
+    assert d["r_at_lag"] > 0.9999 > d["r_at_zero"]
+    assert best_lag(meas, meas)["lag_pct"] == 0.0
+    assert best_lag(later, meas)["lag_pct"] == pytest.approx(-3.0, abs=0.05)
