@@ -2,7 +2,7 @@
 
     python benchmarks/knee_loads_gc5.py [--shared ../shared] [--trials ss1,ss3,ss8]
 
-= ``physinv validate knee-loads --data ../shared/data/gc5 --out benchmarks/results --name knee_loads_gc5``:
+= ``physinv validate knee-loads --data ../shared/data/gc5 --out benchmarks/results --name knee_loads_gc5 --jobs 2``:
 writes benchmarks/results/knee_loads_gc5.json (schema: trials / mean / recommended / reference_so_jr),
 knee_loads_gc5.png (contact force vs in vivo over the gait cycle + metrics table), knee_loads_gc5_curves.csv
 and knee_loads_gc5.html. Each trial: one OpenSim import, one solve per objective (Phase I + Phase II; the
@@ -22,7 +22,7 @@ def main(argv=None) -> int:
     ap.add_argument("--shared", default=str(HERE.parent.parent / "shared"), help="the shared data folder")
     ap.add_argument("--trials", default=None, help="comma-separated trials (default all)")
     ap.add_argument("--methods", default=None, help="comma-separated methods (default all)")
-    ap.add_argument("--jobs", type=int, default=3, help="trials at once, in separate processes (default 3)")
+    ap.add_argument("--jobs", type=int, default=2, help="trials at once, in separate processes (default 2: the machine has 2 cores)")
     ap.add_argument("--out", default=str(HERE / "results"))
     a = ap.parse_args(argv)
     from physinv.cli import main as physinv_main

@@ -40,7 +40,7 @@ from physinv.errors import PhysinvInputError
 from physinv.io.sto import PhysinvDataWarning, read_table
 
 __all__ = ["GC5_EMG_TABLE", "FLAT_RATIO", "check_table", "model_muscles", "flat_channels", "c3d_offset",
-           "trial_emg"]
+           "trial_emg", "agreement"]
 
 #: EMG channel (c3d analog label) -> model muscles it informs (see the module docstring)
 GC5_EMG_TABLE: dict[str, tuple[str, ...]] = {
@@ -190,3 +190,20 @@ def trial_emg(trial: Any, model: str | Path, table: Mapping[str, Sequence[str]] 
                                                           normalization="each channel's maximum over the recording",
                                                           flat_ratio=FLAT_RATIO))
     return out, info
+
+
+def agreement(time: np.ndarray, muscles: Sequence[str], activation: np.ndarray, emg: Any,
+              mapping: Mapping[str, Sequence[str]]) -> dict[str, Any]:
+    """Pearson r of each mapped muscle's activation [K, J] at ``time`` [K] (s, kinematics axis) with its
+    channel's envelope (``emg``: the `EmgData` of `trial_emg`, interpolated onto ``time``) ->
+    {"median_r", "r": {muscle: r}} over the muscles of ``mapping`` the solution has."""
+    names = list(muscles)
+    out: dict[str, float] = {}
+    for c, ms in mapping.items():
+        e = np.interp(time, emg.time, emg.data[:, emg.channel_names.index(c)])
+        for m in ms:
+            if m in names:
+                a = np.asarray(activation, float)[:, names.index(m)]
+                out[m] = float(np.corrcoef(a, e)[0, 1]) if np.std(a) > 0 and np.std(e) > 0 else float("nan")
+    finite = [v for v in out.values() if np.isfinite(v)]
+    return dict(median_r=float(np.median(finite)) if finite else float("nan"), r=out)

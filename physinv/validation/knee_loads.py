@@ -45,6 +45,7 @@ from physinv.io.sto import PhysinvDataWarning, read_table
 from physinv.objective import Objective
 from physinv.options import OPTIONS
 from physinv.settings import Settings
+from physinv.validation.gc5_emg import agreement
 from physinv.validation.metrics import N_CYCLE, best_lag, curve_metrics, to_gait_cycle
 
 __all__ = ["Processing", "Method", "METHODS", "DEFAULT_METHODS", "RECOMMENDED", "RECOMMENDED_WITHOUT_EMG", "KneeTrial", "find_trials", "validate_knee_loads",
@@ -125,16 +126,21 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     *(Method(f"emg_informed_w{tag}", f"as emg_informed, EMG weight {w:g} (sensitivity)", replace(_EMG, emg_tracking=w),
              processing=Processing(active_force_width_scale=1.0, emg=True))
       for tag, w in (("03", 0.3), ("3", 3.0), ("10", 10.0))),
+    Method("emg_informed_default", "physinv's default objective and processing + the same EMG tracking",
+           replace(_DEFAULT_OBJECTIVE, emg_tracking=EMG_WEIGHT, emg=_EMG.emg),
+           processing=replace(_DEFAULT_PROCESSING, emg=True)),
     Method("compliant_published_fl_passive", "Σa², the source's physiology: compliant tendons (exact contraction), "
            "passive fiber forces, force-length curve not widened", _ACT2,
            processing=Processing(active_force_width_scale=1.0, passive_fiber_forces=True, tendon_compliance=True),
            settings=(("contraction", "exact"), ("time_limit_s", COMPLIANT_TIME_LIMIT_S))),
 )}
-#: what `validate_knee_loads` runs by default; the others are diagnostics to ask for by name
+#: what `validate_knee_loads` runs by default (emg_informed_w*: the EMG weight's sensitivity); the others are
+#: diagnostics to ask for by name (compliant_published_fl_passive: does not converge within its time limit)
 #: (default_grf_as_given: the right-leg GRF does not change the left knee; *_passive: passive fiber
 #: forces with rigid tendons overload the knee in swing)
 DEFAULT_METHODS = ("physinv_default", "classical", "mocoinverse", "stress3", "activation2", "default_published_fl",
-                   "activation2_published_fl", "emg_informed")
+                   "activation2_published_fl", "emg_informed", "emg_informed_w03", "emg_informed_w3", "emg_informed_w10",
+                   "emg_informed_default")
 #: the configuration recommended by this harness (see the report / module docs for why)
 RECOMMENDED = "emg_informed"
 #: the recommended configuration when a trial has no EMG (effort only)
@@ -253,7 +259,7 @@ def _force_sets(problem: Any, methods: Sequence[Method], progress: Callable[[str
     """Solve once per objective; {method: (time, names, forces)} and {method: {status, wall_s, ...}}."""
     from physinv.solver.pipeline import solve
 
-    sets, info = {}, {}
+    sets, info, acts_of = {}, {}, {}
     by_objective: dict[tuple[Objective, tuple], list[Method]] = {}
     for m in methods:
         by_objective.setdefault((m.objective, m.settings), []).append(m)
@@ -275,13 +281,15 @@ def _force_sets(problem: Any, methods: Sequence[Method], progress: Callable[[str
                 F = np.hstack([res.force, res.actuator_force])
                 status = res.status
             sets[m.name] = (res.time, cols, F)
+            acts_of[m.name] = (res.time, list(res.muscle_names),
+                               res.classical["activation"] if m.phase == "classical" else res.activation)
             info[m.name] = dict(status=status, solve_wall_s=wall, objective_value=float(res.objective))
             scales = {k: v for b in res.blocks for k, v in b.emg_scales.items()}
             if scales and m.phase != "classical":
                 info[m.name]["emg_scales"] = scales
             if progress:
                 progress(f"{trial}: {m.name}: {status} ({wall:.1f} s for the solve of its objective)")
-    return sets, info
+    return sets, info, acts_of
 
 
 def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowpass_hz: float,
@@ -301,6 +309,17 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
         sim = to_gait_cycle(tr, np.linalg.norm(Fr, axis=1), t0, t1) / body_weight_n
         curves[REFERENCE], metrics[REFERENCE] = sim.tolist(), curve_metrics(sim, meas)
         lags[REFERENCE] = best_lag(sim, meas)
+    emg_check = None  # (EmgData, map) of the trial's EMG, to compare every method with
+    if trial.c3d is not None:
+        from physinv.validation.gc5_emg import trial_emg
+
+        try:
+            emg_data, emg_info = trial_emg(trial, model)
+            emg_check, info["emg"] = (emg_data, emg_info["map"]), emg_info
+        except PhysinvInputError as e:
+            if any(m.processing.emg for m in methods):
+                raise
+            info["emg"] = dict(error=str(e))  # no EMG agreement for this trial; nothing else needs it
     by_proc: dict[Processing, list[Method]] = {}
     for m in methods:
         by_proc.setdefault(m.processing, []).append(m)
@@ -308,11 +327,10 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
         tic = _time.perf_counter()
         emg_kw: dict[str, Any] = {}
         if proc.emg:
-            from physinv.validation.gc5_emg import trial_emg
-
-            emg_data, emg_info = trial_emg(trial, model)
-            emg_kw = dict(emg=emg_data, emg_map=emg_info["map"], emg_side="l")
-            info["emg"] = emg_info
+            if emg_check is None:
+                raise PhysinvInputError(f"{trial.folder}: no .c3d file with EMG for the EMG-informed method(s) "
+                                        f"{[m.name for m in ms]}")
+            emg_kw = dict(emg=emg_check[0], emg_map=emg_check[1], emg_side="l")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", PhysinvDataWarning)
             bundle = import_trial(model, trial.kinematics, external_loads=trial.external_loads, lowpass_hz=lowpass_hz,
@@ -324,7 +342,10 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
         problem = Problem.from_arrays(bundle, name=trial.name, source=str(trial.kinematics))
         if progress:
             progress(f"{trial.name}: imported ({proc.describe()}) in {_time.perf_counter() - tic:.1f} s")
-        sets, minfo = _force_sets(problem, ms, progress, trial.name)
+        sets, minfo, acts_of = _force_sets(problem, ms, progress, trial.name)
+        if emg_check is not None:  # every method's left-leg activations against the measured EMG
+            for name, (t, names, A) in acts_of.items():
+                minfo[name]["emg_agreement"] = agreement(t, names, A, *emg_check)
         info["methods"].update(minfo)
         if k == 0 and trial.reference_so_forces is not None:
             names = set(problem.muscle_names) | set(problem.actuators.names)

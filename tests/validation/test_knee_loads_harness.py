@@ -48,6 +48,10 @@ def test_harness_on_one_trial(tmp_path):
     assert emg["flat"] == ["gracilis", "gmed"] and len(emg["map"]) == 14
     scales = info["emg_informed"]["emg_scales"]
     assert set(scales) == set(emg["map"]) and all(0.01 - 1e-6 <= v <= 1 + 1e-6 for v in scales.values())
+    # every method's left-leg activations are compared with the EMG; tracking raises the agreement
+    agree = {m: info[m]["emg_agreement"] for m in ("activation2_published_fl", "emg_informed")}
+    assert set(agree["emg_informed"]["r"]) == {m for ms in emg["map"].values() for m in ms}
+    assert agree["emg_informed"]["median_r"] > agree["activation2_published_fl"]["median_r"]
     # tracking moves the solution: the knee curve differs from the effort-only one on the same processing
     a, e = (np.asarray(rec["curves"]["ss1"][k]) for k in ("activation2_published_fl", "emg_informed"))
     assert np.sqrt(np.mean((a - e) ** 2)) > 0.01
