@@ -255,8 +255,9 @@ def _mean(per_trial: dict[str, dict[str, dict[str, float]]], method: str) -> dic
 
 
 def _force_sets(problem: Any, methods: Sequence[Method], progress: Callable[[str], None] | None,
-                trial: str) -> tuple[dict[str, tuple], dict[str, dict[str, Any]]]:
-    """Solve once per objective; {method: (time, names, forces)} and {method: {status, wall_s, ...}}."""
+                trial: str) -> tuple[dict[str, tuple], dict[str, dict[str, Any]], dict[str, tuple]]:
+    """Solve once per (objective, settings); {method: (time, names, forces)}, {method: {status, wall_s, ...}}
+    and {method: (time, muscle names, activations [K, J])}."""
     from physinv.solver.pipeline import solve
 
     sets, info, acts_of = {}, {}, {}
