@@ -136,46 +136,156 @@ Start = tuple[np.ndarray, np.ndarray]
 an earlier one."""
 
 
+SUBSTITUTE_MIN_RELATIVE = 1e-8
+"""Entries whose diagonal quadratic coefficient is below this fraction of their variable's largest
+keep their own variable (the substitution's scale 1/√P would exceed 1e4 × the smallest)."""
+
+
+@dataclass(frozen=True)
+class Substitution:
+    """x = scale·y + shift for one decision quantity (a, u or c), y the cvxpy variable, chosen so that
+    the diagonal quadratic cost P x² + Q x + R of that quantity becomes Σ y² + constant: the
+    objective is passed to Clarabel as P = I on the variables themselves, with no auxiliary variable
+    and equality row per cost entry (which cvxpy adds for Σ w (α x + β)² of an expression).
+
+    Entries with P = 0 (or below ``SUBSTITUTE_MIN_RELATIVE`` of the largest) keep scale 1, shift 0
+    and their cost P x² + Q x: ``p`` and ``q`` are then the coefficients of the cost in y.
+    """
+
+    scale: np.ndarray
+    shift: np.ndarray
+    p: np.ndarray  # cost Σ p y² + q·y + constant
+    q: np.ndarray
+    constant: float
+
+    @classmethod
+    def of(cls, P: np.ndarray, Q: np.ndarray, R: np.ndarray) -> "Substitution":
+        """The substitution of the cost Σ P x² + Q x + R (P ≥ 0, arrays [n])."""
+        P, Q, R = (np.asarray(v, float) for v in (P, Q, R))
+        big = P > SUBSTITUTE_MIN_RELATIVE * (P.max() if P.size else 0.0)
+        big &= P > 0
+        Pb = np.where(big, P, 1.0)
+        scale = np.where(big, 1.0 / np.sqrt(Pb), 1.0)
+        shift = np.where(big, -Q / (2.0 * Pb), 0.0)
+        # P x² + Q x + R with x = y/√P − Q/(2P): y² + R − Q²/(4P)
+        constant = float(np.sum(R) - np.sum(np.where(big, Q**2 / (4.0 * Pb), 0.0)))
+        return cls(scale, shift, np.where(big, 1.0, P), np.where(big, 0.0, Q), constant)
+
+    def cost(self, y: Any) -> Any:
+        """The cost in the variable y (cvxpy; no auxiliary variable: y enters a quadratic form directly)."""
+        out = cp.sum_squares(y) if np.all(self.p == 1.0) else cp.quad_form(y, sp.diags(self.p), assume_PSD=True)
+        if np.any(self.q):
+            out = out + self.q @ y
+        return out + self.constant
+
+
+def diagonal_quadratics(tr: Transcription, dynamics: bool) -> tuple[dict[str, tuple[np.ndarray, ...]], list[str]]:
+    """The objective's terms that are Σ w (α x + β)² of one decision quantity x (a, u or c), summed
+    per entry as (P, Q, R) of P x² + Q x + R, and the names of those terms. Without dynamics u = a.
+    Other terms (cubic or absolute force costs, EMG residuals, the metabolic surrogate) stay
+    cvxpy expressions."""
+    w, K, J, A = tr.weights, tr.K, tr.J, tr.A
+    n = {"a": K * J, "u": K * J, "c": K * A}
+    acc = {k: [np.zeros(v), np.zeros(v), np.zeros(v)] for k, v in n.items()}
+    names = []
+
+    def add(var: str, weight: Any, alpha: Any, beta: Any) -> None:
+        wgt = np.broadcast_to(np.asarray(weight, float), (n[var],))
+        P, Q, R = acc[var]
+        P += wgt * alpha**2
+        Q += 2.0 * wgt * alpha * beta
+        R += wgt * beta**2
+
+    if w.force_weight is not None and w.force_power == 2:
+        off, slope = tr.force_normalized_parts()
+        add("a", w.force_weight, slope, off)
+        names.append("force")
+    if w.activation_weight is not None:
+        add("a", w.activation_weight, 1.0, 0.0)
+        names.append("activation")
+    if w.excitation_weight is not None:
+        add("u" if dynamics else "a", w.excitation_weight, 1.0, 0.0)
+        names.append("excitation")
+    if w.actuator_weight is not None and A:
+        add("c", w.actuator_weight, 1.0, 0.0)
+        names.append("actuator")
+    out = {k: tuple(v) for k, v in acc.items() if n[k] and np.any(v[0] > 0)}
+    return out, names
+
+
 class _Program:
     """Variables and constraints shared by the Phase I programs of one block.
 
     ``slack``: equilibrium gets a free slack (scaled units, fraction of each dof's peak moment).
     ``start``: the first sample's (a, u) are fixed instead of the initial condition.
+    ``substitute``: a, u, c as ``Substitution`` s of the variables (``self.a`` etc. are then cvxpy
+    expressions of them; the big constraint matrices get the scales folded into their columns).
     """
 
     def __init__(self, tr: Transcription, model: Any, *, initial: InitialCondition, dynamics: bool,
-                 slack: bool, start: Start | None = None) -> None:
+                 slack: bool, start: Start | None = None, substitute: dict[str, Substitution] | None = None) -> None:
         if initial not in INITIAL_CONDITIONS:
             raise PhysinvInputError(f"initial condition must be one of {INITIAL_CONDITIONS}, got {initial!r}")
         if dynamics and model is None:
             raise PhysinvInputError("Phase I with dynamics needs an identified linear activation model")
         K, J, A = tr.K, tr.J, tr.A
         b = tr.bounds()
-        self.a = cp.Variable(K * J, name="a")
+        sub = substitute or {}
+        self.substitution = sub
+        self.vars: dict[str, Any] = {}
+
+        def quantity(name: str, n: int) -> Any:
+            v = cp.Variable(n, name=name)  # the scaled variable y when substituted
+            self.vars[name] = v
+            return v if name not in sub else cp.multiply(sub[name].scale, v) + sub[name].shift
+
+        def times(M: sp.spmatrix, name: str) -> Any:
+            """M @ x of quantity ``name``, the substitution's scale folded into M's columns."""
+            if name not in sub:
+                return M @ self.vars[name]
+            s = sub[name]
+            return (M @ sp.diags(s.scale)) @ self.vars[name] + M @ s.shift
+
+        def bounded(name: str, idx: slice | np.ndarray, lo: np.ndarray, hi: np.ndarray) -> list[Any]:
+            """lo ≤ x[idx] ≤ hi (infinite sides dropped) as bounds on the variable."""
+            v = self.vars[name][idx]
+            if name in sub:
+                s = sub[name]
+                lo, hi = (lo - s.shift[idx]) / s.scale[idx], (hi - s.shift[idx]) / s.scale[idx]
+            out = []
+            for bound, sign in ((lo, 1.0), (hi, -1.0)):
+                f = np.isfinite(bound)
+                if f.all():
+                    out.append(sign * v >= sign * bound)
+                elif f.any():
+                    out.append(sign * v[np.flatnonzero(f)] >= sign * bound[f])
+            return out
+
+        self.a = quantity("a", K * J)
         # Without dynamics u = a: one variable (no K·J equality rows and no second set of bounds).
-        self.u = cp.Variable(K * J, name="u") if dynamics else self.a
-        self.c = cp.Variable(K * A, name="c") if A else None
+        self.u = quantity("u", K * J) if dynamics else self.a
+        if not dynamics:
+            self.vars["u"] = self.vars["a"]
+        self.c = quantity("c", K * A) if A else None
         self.rhs = cp.Parameter(K * tr.N, name="tau", value=tr.eq_rhs)
         self.slack = cp.Variable(K * tr.N, name="slack") if slack else None
-        eq_lhs = tr.eq_a @ self.a + (tr.eq_c @ self.c if A else 0) + (self.slack if slack else 0)
+        eq_lhs = times(tr.eq_a, "a") + (times(tr.eq_c, "c") if A else 0) + (self.slack if slack else 0)
         cons = [eq_lhs == self.rhs]
+        everything = slice(None)
         if not dynamics:  # u = a: one set of bounds, the tighter of both
-            cons += [self.a >= np.maximum(b["a"][0], b["u"][0]), self.a <= np.minimum(b["a"][1], b["u"][1])]
+            cons += bounded("a", everything, np.maximum(b["a"][0], b["u"][0]), np.minimum(b["a"][1], b["u"][1]))
         else:
-            cons += [self.u >= b["u"][0], self.u <= b["u"][1]]
+            cons += bounded("u", everything, *b["u"])
             if _bounds_implied(model):
                 # a(i+1) is a convex combination of a(i), u(i+1), u(i): u's bounds bound a after a(0).
-                cons += [self.a[:J] >= b["a"][0][:J], self.a[:J] <= b["a"][1][:J]]
+                cons += bounded("a", slice(0, J), b["a"][0][:J], b["a"][1][:J])
             else:
-                cons += [self.a >= b["a"][0], self.a <= b["a"][1]]
+                cons += bounded("a", everything, *b["a"])
         if A:
-            for bound, sign in ((b["c"][0], 1.0), (b["c"][1], -1.0)):
-                f = np.isfinite(bound)
-                if f.any():
-                    cons.append(sign * self.c[np.flatnonzero(f)] >= sign * bound[f])
+            cons += bounded("c", everything, *b["c"])
         if dynamics:
             Da, Du = linear_dynamics_matrices(model, K, J)
-            cons.append(Da @ self.a == Du @ self.u)
+            cons.append(times(Da, "a") == times(Du, "u"))
             if _delay(model):  # u(K-1) acts on no activation: hold it (it is unique then)
                 cons.append(self.u[(K - 1) * J:] == self.u[(K - 2) * J:(K - 1) * J])
             if start is not None:
@@ -186,6 +296,10 @@ class _Program:
             elif initial == "periodic":
                 cons.append(self.a[:J] == self.a[(K - 1) * J:])
         self.constraints = cons
+
+    def substituted_cost(self) -> Any:
+        """Σ over the substituted quantities of their cost in their variables (0 without any)."""
+        return sum((s.cost(self.vars[k]) for k, s in self.substitution.items()), 0.0)
 
 
 @dataclass
@@ -227,7 +341,10 @@ class Phase1:
                  start: Start | None = None, precise: bool = False) -> None:
         t0 = time.perf_counter()
         self.tr, self.model, self.initial, self.dynamics, self.precise = tr, model, initial, dynamics, precise
-        prog = _Program(tr, model, initial=initial, dynamics=dynamics, slack=bool(elastic), start=start)
+        quadratics, self._substituted_terms = diagonal_quadratics(tr, dynamics)
+        prog = _Program(tr, model, initial=initial, dynamics=dynamics, slack=bool(elastic), start=start,
+                        substitute={k: Substitution.of(*v) for k, v in quadratics.items()})
+        self._prog = prog
         self.a, self.u, self.c, self.rhs, self.slack = prog.a, prog.u, prog.c, prog.rhs, prog.slack
         off, slope = tr.force_normalized_parts()
         w = tr.weights
@@ -250,7 +367,9 @@ class Phase1:
         """The cvxpy program of the current terms (the metabolic one from the surrogate's lines)."""
         if self.metabolic is not None:
             self.terms["metabolic"] = _cvx_wsum(self.tr.weights.metabolic_weight, self.metabolic.rate(), 1)
-        cost = sum(self.terms.values())
+        # The diagonal quadratic terms enter as the substitution's Σ y² (``Substitution``); self.terms
+        # keeps every term as an expression of a, u, c for its value.
+        cost = self._prog.substituted_cost() + sum(v for k, v in self.terms.items() if k not in self._substituted_terms)
         if self.slack is not None:
             cost = cost + float(self._elastic) * cp.sum_squares(self.slack)
         return cp.Problem(cp.Minimize(cost), self._constraints)

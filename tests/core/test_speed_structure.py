@@ -92,7 +92,7 @@ def test_windowed_phase1_is_a_feasible_point_close_to_the_whole_optimum():
     tr, lin = blk.transcription, blk.identified()[0]
     assert type(blk.phase1()).__name__ == "WindowedPhase1"  # what solve runs
     win = solve_phase1(tr, lin)
-    whole = Phase1(tr, lin).solve()
+    whole = Phase1(tr, lin, precise=True).solve()  # the loose solve is only within Clarabel's 1e-4 of it
     assert win.report.details["windows"] >= 2 and win.report.success
     # Feasible for the whole block: equilibrium, identified dynamics across every seam, bounds.
     assert np.max(np.abs(tr.equilibrium_residual(win.a, win.c))) < 1e-4
