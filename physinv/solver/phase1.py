@@ -70,11 +70,6 @@ def clarabel_options(precise: bool = False) -> dict[str, Any]:
     return {**CLARABEL_BASE_OPTIONS, **fast, "tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol}
 
 
-def shift(rows: int, cols: int, offset: int) -> sp.csr_matrix:
-    """[rows, cols] matrix selecting x[r + offset] in row r."""
-    return sp.eye(rows, cols, k=offset, format="csr")
-
-
 def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int, J: int
                              ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """(Da, Du) with Da @ a == Du @ u  ⇔  C(q) a = D(q) u at every valid sample, a and u flat [K*J].
@@ -91,9 +86,20 @@ def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int,
     rows = K - n
     if rows <= 0:
         raise PhysinvInputError(f"{K} samples are too few for an order-{n} activation model")
-    Da = sum(sp.kron(shift(rows, K, n - i), sp.diags(c[i])) for i in range(n + 1))
-    Du = sum(sp.kron(shift(rows, K, m - i), sp.diags(d[i])) for i in range(m + 1))
-    return sp.csr_matrix(Da), sp.csr_matrix(Du)
+    row = np.arange(rows * J)  # r*J + j
+    r, j = np.divmod(row, J)
+
+    def banded(coef: np.ndarray, order: int) -> sp.csr_matrix:
+        """Σ_i coef[i, j] x((r + order − i)·J + j) in row r·J + j (one CSR build, no Kronecker sums)."""
+        lags = np.arange(order + 1)
+        cols = ((r[:, None] + order - lags[None, :]) * J + j[:, None])  # [rows*J, order+1]
+        vals = coef.T[j]  # [rows*J, order+1]
+        indptr = np.arange(0, rows * J * (order + 1) + 1, order + 1)
+        out = sp.csr_matrix((vals.ravel(), cols.ravel(), indptr), shape=(rows * J, K * J))
+        out.sort_indices()
+        return out
+
+    return banded(c, n), banded(d, m)
 
 
 def _delay(model: Any) -> bool:
