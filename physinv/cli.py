@@ -200,6 +200,9 @@ def _run(problem, args: argparse.Namespace, extra: dict[str, Any] | None = None)
 
 
 def _solve_and_write(problem, settings, out: Path, args: argparse.Namespace, extra: dict[str, Any] | None) -> int:
+    from physinv.cores import start_sampling
+
+    start_sampling()  # the free cores for parallel blocks are then measured over the imports, not a sleep
     from physinv.analysis.infeasibility import explain as explain_infeasibility
     from physinv.io.results import write_result
     from physinv.solver.pipeline import solve

@@ -1,6 +1,8 @@
 """Free cores: from /proc/stat samples where readable, else the load average; always 1..available."""
 from __future__ import annotations
 
+import pytest
+
 import physinv.cores as cores
 
 
@@ -24,3 +26,33 @@ def test_free_cores_falls_back_to_the_load_average(monkeypatch):
     assert cores.free_cores() == 1  # both cores busy: only this process's own
     monkeypatch.setattr(cores.os, "getloadavg", lambda: (0.1, 0.1, 0.1))
     assert cores.free_cores() == 2
+
+
+def test_free_cores_measures_since_start_sampling_without_sleeping(monkeypatch):
+    monkeypatch.setattr(cores, "cores_available", lambda: 2)
+    readings = iter([(1000.0, 2000.0), (1040.0, 2200.0)])  # 40 of 200 jiffies idle = 0.4 cores idle
+    monkeypatch.setattr(cores, "_cpu_times", lambda: next(readings))
+    clock = iter([10.0, 11.0])  # monotonic: 1 s between the readings
+    cpu = iter([5.0, 5.9])  # this process used 0.9 s of CPU in that second: its own core, busy
+    monkeypatch.setattr(cores.time, "monotonic", lambda: next(clock))
+    monkeypatch.setattr(cores.time, "process_time", lambda: next(cpu))
+    monkeypatch.setattr(cores.time, "sleep", lambda s: pytest.fail("slept although a reading was there"))
+    cores.start_sampling()
+    # 0.4 idle + 0.9 of its own (idle to others) = 1.3 free, + its own core as in the sleeping case: 2
+    assert cores.free_cores() == 2
+    assert cores._reference is None  # used once
+
+
+def test_a_stale_or_too_recent_reference_falls_back_to_sleeping(monkeypatch):
+    if cores._cpu_times() is None:
+        pytest.skip("no /proc/stat here")
+    slept = []
+    monkeypatch.setattr(cores.time, "sleep", lambda s: slept.append(s))
+    cores.start_sampling()
+    cores.free_cores(sample_s=60.0)  # the reading is younger than the sample time: sleep
+    assert slept == [60.0] and cores._reference is None
+    cores.start_sampling()
+    monkeypatch.setattr(cores, "_reference", (*cores._reference[:2], cores._reference[2] - 2 * cores.REFERENCE_MAX_AGE_S,
+                                              cores._reference[3]))
+    cores.free_cores(sample_s=0.01)
+    assert slept == [60.0, 0.01]
