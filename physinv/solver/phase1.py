@@ -366,6 +366,7 @@ class Phase1:
             actuator=self.c, emg_residual=emg_res, wsum=_cvx_wsum, metabolic_rate=met,
         )
         self._elastic, self._constraints = elastic, prog.constraints
+        self._parametrized = False  # compiled with the moments as a Parameter (see solve)
         self.problem = self._program()
         self.build_s = time.perf_counter() - t0
 
@@ -399,9 +400,15 @@ class Phase1:
                 raise PhysinvInputError(f"joint_moments must have shape {(tr.K, tr.N)}, got {jm.shape}")
             passive = moment_sum(tr.problem.moment_arms, tr.contraction.offset)
             self.rhs.value = ((jm - passive).ravel() * tr.row_scale)
-        opts = clarabel_options(self.precise)
+        opts: dict[str, Any] = clarabel_options(self.precise)
         if time_limit_s is not None:
             opts["time_limit"] = float(time_limit_s)
+        # A program solved once (the pipeline's) is compiled with the moments as constants: cvxpy's
+        # parametrized compile loops in Python over the moments Parameter's K·N entries (CPU 0.040 ->
+        # 0.030 s on a walking leg, module docstring). A re-solve for new moments compiles the
+        # parametrized program once and reuses it from then on.
+        opts["ignore_dpp"] = joint_moments is None and not self._parametrized
+        self._parametrized = self._parametrized or joint_moments is not None
         w0, c0 = time.perf_counter(), time.process_time()
         message, mm = "", None
         try:
