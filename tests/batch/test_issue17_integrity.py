@@ -387,3 +387,34 @@ def test_item9_read_table_in_chunks_equals_the_whole(tmp_path, monkeypatch):
 def test_item9_identify_rejects_rates_outside_the_range(fs, capsys):
     assert main(["identify", "--sample-rate", fs]) == 1
     assert "expected a number in [10, 2000] Hz" in capsys.readouterr().err
+
+
+def test_item6_every_staged_file_is_flushed_before_the_publish_and_an_fsync_error_fails_it(tmp_path, pfile,
+                                                                                          monkeypatch, capsys):
+    out = tmp_path / "D"
+    synced: list[str] = []
+    real_fsync, real_rename = os.fsync, os.rename
+
+    def fsync(fd):
+        synced.append(os.readlink(f"/proc/self/fd/{fd}") if os.path.exists("/proc/self/fd") else str(fd))
+        return real_fsync(fd)
+
+    def rename(a, b):  # the publish: every staged file is on disk by then
+        if ".staging-" in str(a):
+            staged = {str(p) for p in Path(a).iterdir()}
+            assert staged <= set(synced), sorted(staged - set(synced))
+        return real_rename(a, b)
+
+    monkeypatch.setattr(run_folder.os, "fsync", fsync)
+    monkeypatch.setattr(run_folder.os, "rename", rename)
+    assert main(["run", str(pfile), "--out", str(out), "--quiet"]) == 0
+    _consistent(out)
+    before = _listing(out)
+
+    def failing(fd):
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    monkeypatch.setattr(run_folder.os, "fsync", failing)
+    assert main(["run", str(pfile), "--out", str(out), "--quiet", "--phases", "phase1"]) != 0
+    assert "Input/output error; the folder is unchanged" in capsys.readouterr().err
+    assert _listing(out) == before and _leftovers(out) == []
