@@ -420,8 +420,8 @@ def write_table(
 
     def write(f):
         f.write(("\n".join(head) + "\n").encode("utf-8"))
-        for row in body:
-            f.write(("\t".join(repr(float(v)) for v in row) + "\n").encode("utf-8"))
+        for row in body.tolist():  # Python floats: repr is the shortest text that reads back exactly
+            f.write(("\t".join(map(repr, row)) + "\n").encode("utf-8"))
 
     atomic_write(p, write)
     return p
