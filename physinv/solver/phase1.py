@@ -6,8 +6,44 @@ With a quadratic objective the result is a sparse QP (cvxpy hands Clarabel the q
 P matrix; cubic force costs give a conic program), whose global optimum hot-starts Phase II.
 
 Built from constant sparse matrices over all samples and muscles (no per-scalar loops). The
-equilibrium right-hand side is a cvxpy Parameter, so one compiled program can be re-solved for new
-joint moments (``Phase1.solve(joint_moments=...)``) without recompiling.
+equilibrium right-hand side is a cvxpy Parameter, so a program re-solved for new joint moments
+(``Phase1.solve(joint_moments=...)``) compiles once and is reused; its first solve compiles the
+moments as constants (``ignore_dpp``), the cheaper compile for a program solved once.
+
+The objective's diagonal quadratic terms (force², activation, excitation, actuator: Σ w (α x + β)²
+of one quantity) enter through a change of variables x = scale·y + shift with cost Σ y²
+(``Substitution``), so cvxpy hands Clarabel P = I on the variables themselves. Written as
+Σ w (α x + β)² of an expression, cvxpy adds an auxiliary variable and an equality row per entry.
+
+Speed at 114 samples (right leg of the embedded default trial, 40 muscles; issue 13, measured
+2026-12-18 on the shared 2-core machine at load 9–15, so absolute CPU times are inflated and the
+ratios come from side-by-side runs; ``python benchmarks/phase1_kkt.py /work/main . --variants`` for
+the KKT, ``python benchmarks/phase1_ab.py /work/main .`` for whole Phase I and classical solves):
+* what Clarabel gets: 14820 → 9690 variables, 19460 → 14330 rows (10260 → 5130 equality rows),
+  KKT dimension 34280 → 24020; the AMD factor is about the same (nnz(L) 197060 → 186250, Σ column
+  count² 1.49e7 → 1.48e7) and so are the iterations (9); an iteration costs 13.3 → 12.3 ms and the
+  setup 0.024 → 0.019 s CPU (load 9; 17.5 → 13.0 ms and 0.045 → 0.020 s in a run at load 15);
+* Phase I (transcription, build, compile, solve) CPU 0.207–0.22 → 0.185–0.19 s per leg (minima of
+  5 solves in each of four alternating runs), the classical inverse 0.103 → 0.075 s (the same 12
+  iterations, objective within 7e-10 relative at its precise tolerance); the demo's objective is
+  unchanged to 1e-16 and so are its Phase II iterations (19, 19);
+* where a leg's Phase I goes now (CPU, load 9): Clarabel's 9 iterations ~0.11 s (the numerical
+  factorizations, "kkt update", are 78–86 % of the iterations' time in Clarabel's own timers), its
+  setup ~0.02 s, cvxpy's compile ~0.025 s (ConeMatrixStuffing 0.011–0.015 s, the Clarabel
+  interface's data formatting 0.007–0.010 s), building the program ~0.008 s. The equilibrium rows, coupling the muscles' time chains at every sample, make
+  the factorization: without them (not Phase I) the factor has 31880 nonzeros and an iteration
+  costs 2.5 ms.
+Measured and not kept (``--variants`` of phase1_kkt.py, same run):
+* eliminating u through the identified dynamics (u = M a; M banded after dropping entries below
+  1e-17, since d1/d0 = 0.006: 7 bands, 39600 nonzeros): 5130 variables and 9690 rows, but each
+  bound row then couples 7–8 activations: nnz(L) 1.1e6, Σ count² 3.0e8, 155 ms per iteration;
+* the quadratic as P = diag(w α²) with a linear term instead of the substitution: the same KKT
+  and factor, 18 iterations instead of 9 (Clarabel's start is far from central);
+* the program in a random column and row order (AMD breaks ties by the input order): nnz(L)
+  229956, Σ count² 2.97e7, 20.7 ms per iteration (the order as built, sample-major, matters);
+* Clarabel's faer solver, no equilibration, no presolve: 11.98–12.08 ms per iteration against
+  12.3 ms, setup 0.016–0.019 s: within the machine's noise; cvxpy's ``canon_backend`` "SCIPY" or
+  "CPP": within noise too (not in the script).
 
 The constraints are built once (``_Program``) for the three programs that share them: the strict
 Phase I, the elastic one (equilibrium slack with a heavy quadratic penalty, the hot start when the
