@@ -14,6 +14,7 @@ import pytest
 from physinv.solver.phase1 import Phase1, clarabel_options
 from physinv.solver.prepare import PreparedBlock
 from physinv.settings import Settings
+from physinv.objective import Objective
 from physinv.experiments.synthetic import make_problem
 from tests.conftest import REPO
 
@@ -92,3 +93,41 @@ def test_classical_program_has_one_variable_for_u_and_a(redundant):
 def test_only_the_loose_phase1_drops_iterative_refinement():
     assert clarabel_options(precise=False)["iterative_refinement_enable"] is False
     assert "iterative_refinement_enable" not in clarabel_options(precise=True)  # Clarabel's default: on
+
+
+def test_substitution_keeps_the_cost_and_handles_zero_and_tiny_coefficients():
+    from physinv.solver.phase1 import SUBSTITUTE_MIN_RELATIVE, Substitution
+
+    rng = np.random.default_rng(7)
+    P = rng.uniform(0.5, 2.0, 50)
+    P[[3, 17]] = 0.0  # no quadratic on these entries
+    P[20] = 0.1 * SUBSTITUTE_MIN_RELATIVE * P.max()  # too small to rescale: keeps its own variable
+    Q, R = rng.normal(size=50), rng.uniform(0, 1, 50)
+    Q[[3, 17]] = 0.0  # (P = 0 has Q = 0: a weighted square of alpha·x + beta with alpha = 0)
+    s = Substitution.of(P, Q, R)
+    assert np.all(s.scale[[3, 17, 20]] == 1.0) and np.all(s.shift[[3, 17, 20]] == 0.0)
+    assert np.all(s.p[P > SUBSTITUTE_MIN_RELATIVE * P.max()] == 1.0)
+    for _ in range(3):
+        x = rng.normal(size=50)
+        y = (x - s.shift) / s.scale
+        assert np.sum(s.p * y**2 + s.q * y) + s.constant == pytest.approx(np.sum(P * x**2 + Q * x + R), rel=1e-12)
+
+
+def test_phase1_hands_clarabel_no_auxiliary_variables_and_keeps_its_optimum(redundant):
+    import cvxpy as cp
+
+    for settings in (Settings(activation="he"), Settings(activation="he", objective=Objective(activation=0.5, excitation=0.2))):
+        blk = PreparedBlock.whole(redundant.problem, settings)
+        tr, lin = blk.transcription, blk.identified()[0]
+        ph = Phase1(tr, lin, precise=True)
+        data = ph.problem.get_problem_data(cp.CLARABEL)[0]
+        n = sum(v.size for v in ph.problem.variables())
+        assert data["A"].shape[1] == n  # cvxpy added no variable (and no equality row) for the quadratic
+        sol = ph.solve()
+        assert sol.report.success
+        # the reported objective is the objective's own formula at the returned point
+        from physinv.solver.transcription import evaluate
+
+        terms = evaluate(tr, sol.a, sol.u, sol.c, tr.force(sol.a).ravel())
+        assert sol.report.objective == pytest.approx(sum(terms.values()), rel=1e-6)
+        assert set(sol.terms) == set(terms)
