@@ -23,9 +23,11 @@ the KKT, ``python benchmarks/phase1_ab.py /work/main .`` for whole Phase I and c
   KKT dimension 34280 → 24020; the AMD factor is about the same (nnz(L) 197060 → 186250, Σ column
   count² 1.49e7 → 1.48e7) and so are the iterations (9); an iteration costs 13.3 → 12.3 ms and the
   setup 0.024 → 0.019 s CPU (load 9; 17.5 → 13.0 ms and 0.045 → 0.020 s in a run at load 15);
-* Phase I (transcription, build, compile, solve) CPU 0.207–0.22 → 0.185–0.19 s per leg (minima of
-  5 solves in each of four alternating runs), the classical inverse 0.103 → 0.075 s (the same 12
-  iterations, objective within 7e-10 relative at its precise tolerance); the demo's objective is
+* Phase I (transcription, build, compile, solve; ``phase1_cpu_s`` of ``python
+  benchmarks/solver_walking.py --repeat 3`` run here, in /work/main, here again, at load
+  6–9): right/left 0.239/0.218 → 0.187/0.183 and 0.181/0.175 s CPU, the same 9 iterations; the
+  classical inverse (``phase1_ab.py``, load 12–15) 0.103/0.102 → 0.075/0.072 s CPU, the same 12
+  iterations, objective within 7e-10 relative at its precise tolerance; the demo's objective is
   unchanged to 1e-16 and so are its Phase II iterations (19, 19);
 * where a leg's Phase I goes now (CPU, load 9): Clarabel's 9 iterations ~0.11 s (the numerical
   factorizations, "kkt update", are 78–86 % of the iterations' time in Clarabel's own timers), its
