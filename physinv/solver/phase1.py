@@ -27,14 +27,14 @@ the KKT, ``python benchmarks/phase1_ab.py /work/main .`` for whole Phase I and c
   benchmarks/solver_walking.py --repeat 3`` run here, in /work/main, here again, at load
   6–9): right/left 0.239/0.218 → 0.187/0.183 and 0.181/0.175 s CPU, the same 9 iterations; the
   classical inverse (``phase1_ab.py``, load 12–15) 0.103/0.102 → 0.075/0.072 s CPU, the same 12
-  iterations, objective within 7e-10 relative at its precise tolerance; the demo's objective is
-  unchanged to 1e-16 and so are its Phase II iterations (19, 19);
+  iterations; the demo's objective (``physinv demo --json``) is unchanged to 1e-16 and so are its
+  Phase II iterations (19, 19);
 * where a leg's Phase I goes now (CPU, load 9): Clarabel's 9 iterations ~0.11 s (the numerical
   factorizations, "kkt update", are 78–86 % of the iterations' time in Clarabel's own timers), its
   setup ~0.02 s, cvxpy's compile ~0.025 s (ConeMatrixStuffing 0.011–0.015 s, the Clarabel
-  interface's data formatting 0.007–0.010 s), building the program ~0.008 s. The equilibrium rows, coupling the muscles' time chains at every sample, make
-  the factorization: without them (not Phase I) the factor has 31880 nonzeros and an iteration
-  costs 2.5 ms.
+  interface's data formatting 0.007–0.010 s), building the program ~0.008 s. The equilibrium
+  rows, coupling the muscles' time chains at every sample, make the factorization: without them
+  (not Phase I) the factor has 31880 nonzeros and an iteration costs 2.5 ms.
 Measured and not kept (``--variants`` of phase1_kkt.py, same run):
 * eliminating u through the identified dynamics (u = M a; M banded after dropping entries below
   1e-17, since d1/d0 = 0.006: 7 bands, 39600 nonzeros): 5130 variables and 9690 rows, but each
