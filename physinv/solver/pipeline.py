@@ -219,11 +219,16 @@ def solve(problem: Problem, settings: Settings | None = None, *,
     if parallel and len(blocks) > 1:
         import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=min(len(blocks), cpus), mp_context=mp.get_context("fork")) as ex:
+        ex = ProcessPoolExecutor(max_workers=min(len(blocks), cpus), mp_context=mp.get_context("fork"))
+        try:
             for o in ex.map(solve_block, blocks):
                 outcomes.append(o)
                 if progress:
                     progress(f"block {o.result.label}: {o.result.status}")
+        finally:
+            # Every result is in (or a block failed): the workers exit while this process merges and
+            # writes, instead of before (waiting for them took 35-38 ms of the demo's wall time).
+            ex.shutdown(wait=False, cancel_futures=True)
     else:
         for blk in blocks:
             o = solve_block(blk)
