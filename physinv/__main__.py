@@ -1,3 +1,3 @@
-from physinv.cli import main
-import sys
-sys.exit(main())
+from physinv.cli import run
+
+run()

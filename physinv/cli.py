@@ -733,5 +733,46 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = previous
 
 
+def _fast_exit_allowed() -> bool:
+    """Whether `run` may leave with ``os._exit``: nothing is left that the interpreter's teardown
+    would still do for the user (no other live non-daemon thread to join, no tracer, profiler or
+    coverage measurement that writes its data at exit, and ``PHYSINV_FULL_EXIT`` unset)."""
+    import os
+    import threading
+
+    if os.environ.get("PHYSINV_FULL_EXIT") or sys.gettrace() is not None or sys.getprofile() is not None:
+        return False
+    if "coverage" in sys.modules:
+        return False
+    main_thread = threading.main_thread()
+    return not any(t.is_alive() and not t.daemon for t in threading.enumerate() if t is not main_thread)
+
+
+def run() -> None:
+    """The command line's entry point (``physinv``, ``python -m physinv``): `main`, then exit.
+
+    When the command is done its files are written (and fsynced) and its output is flushed here,
+    so the process leaves with ``os._exit`` instead of tearing down the ~1000 modules of numpy,
+    SciPy, cvxpy and CasADi first. ``PHYSINV_FULL_EXIT=1`` keeps the full teardown; alternating
+    ``python -m physinv demo --json --quiet --out DIR`` with and without it, 6 runs each on the
+    shared 2-core machine: wall median 4.26 → 3.90 s, CPU 2.89 → 2.54 s (load 2.5–3.5); with
+    ``--parallel false`` wall median 2.69 → 2.50 s, minimum 2.34 → 2.22 s (load 3.5). A normal
+    exit wherever the teardown still has work (`_fast_exit_allowed`).
+    """
+    import logging
+    import os
+
+    code = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed or broken stream: let the normal exit report it
+        sys.exit(code)
+    if not _fast_exit_allowed():
+        sys.exit(code)
+    logging.shutdown()  # flush any log handlers (what the teardown's atexit would do)
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

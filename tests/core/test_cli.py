@@ -107,3 +107,46 @@ def test_python_dash_m_and_help():
     r = subprocess.run([sys.executable, "-m", "physinv", "run", "--help"], capture_output=True, text=True, timeout=120)
     for opt in ("--objective", "--sample-rate", "--activation", "--time-constants", "--t0", "--reserves", "--phases", "--out", "--json"):
         assert opt in r.stdout
+
+
+def test_command_line_exit_keeps_exit_codes_output_and_files(tmp_path):
+    """``python -m physinv`` leaves without the interpreter's teardown (physinv.cli.run): the exit
+    code, everything printed and every file written are the same as with the full teardown."""
+    pfile = make_problem(6, 20, 2, 60.0, seed=1).problem.save(tmp_path / "p.npz")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    runs = {}
+    for mode in ("fast", "full"):
+        e = {**env, "PHYSINV_FULL_EXIT": "1"} if mode == "full" else env
+        out = tmp_path / mode
+        r = subprocess.run([sys.executable, "-m", "physinv", "run", str(pfile), "--out", str(out), "--json", "--quiet",
+                            "--phases", "phase1"], env=e, capture_output=True, text=True)
+        bad = subprocess.run([sys.executable, "-m", "physinv", "inspect", str(tmp_path / "missing.npz")], env=e,
+                             capture_output=True, text=True)
+        runs[mode] = (r.returncode, json.loads(r.stdout)["status"], sorted(p.name for p in out.iterdir()),
+                      bad.returncode, bad.stderr)
+        assert is_complete(out)
+    assert runs["fast"] == runs["full"]
+    assert runs["fast"][0] == 0 and runs["fast"][3] == 1 and "problem file not found" in runs["fast"][4]
+
+
+def test_fast_exit_only_when_the_teardown_has_nothing_to_do(monkeypatch):
+    import threading
+
+    from physinv.cli import _fast_exit_allowed
+
+    monkeypatch.delenv("PHYSINV_FULL_EXIT", raising=False)
+    monkeypatch.delitem(sys.modules, "coverage", raising=False)
+    if sys.gettrace() is not None or sys.getprofile() is not None:
+        pytest.skip("running under a tracer")
+    assert _fast_exit_allowed()
+    release = threading.Event()
+    worker = threading.Thread(target=release.wait)  # a non-daemon thread the normal exit would join
+    worker.start()
+    try:
+        assert not _fast_exit_allowed()
+    finally:
+        release.set()
+        worker.join()
+    assert _fast_exit_allowed()
+    monkeypatch.setenv("PHYSINV_FULL_EXIT", "1")
+    assert not _fast_exit_allowed()
