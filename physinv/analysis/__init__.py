@@ -9,19 +9,38 @@
 """
 from __future__ import annotations
 
-from physinv.analysis.diagnostics import RESERVE_GUIDELINE, peak_forces, reserve_check, run_warnings
-from physinv.analysis.emg_agreement import EmgAgreement, EmgComparison, compare_emg, on_off
-from physinv.analysis.emg_processing import EmgProcessing, process_emg, process_emg_file
-from physinv.analysis.gait import (GaitCycle, GaitEvents, GaitTimeline, cycle_for_window, detect_gait_events,
-                                   events_from_grf)
-from physinv.analysis.infeasibility import Explanation, explain as explain_infeasibility
-from physinv.analysis.trial import TrialAnalysis, analyze_result, gait_timeline
+import importlib
+from typing import Any
 
-__all__ = [
-    "EmgProcessing", "process_emg", "process_emg_file",
-    "GaitEvents", "GaitCycle", "GaitTimeline", "detect_gait_events", "events_from_grf", "gait_timeline", "cycle_for_window",
-    "Explanation", "explain_infeasibility",
-    "EmgAgreement", "EmgComparison", "compare_emg", "on_off",
-    "RESERVE_GUIDELINE", "reserve_check", "peak_forces", "run_warnings",
-    "TrialAnalysis", "analyze_result",
-]
+_EXPORTS = {
+    "EmgProcessing": ("emg_processing", "EmgProcessing"), "process_emg": ("emg_processing", "process_emg"),
+    "process_emg_file": ("emg_processing", "process_emg_file"),
+    "GaitEvents": ("gait", "GaitEvents"), "GaitCycle": ("gait", "GaitCycle"), "GaitTimeline": ("gait", "GaitTimeline"),
+    "detect_gait_events": ("gait", "detect_gait_events"), "events_from_grf": ("gait", "events_from_grf"),
+    "cycle_for_window": ("gait", "cycle_for_window"), "gait_timeline": ("trial", "gait_timeline"),
+    "Explanation": ("infeasibility", "Explanation"), "explain_infeasibility": ("infeasibility", "explain"),
+    "EmgAgreement": ("emg_agreement", "EmgAgreement"), "EmgComparison": ("emg_agreement", "EmgComparison"),
+    "compare_emg": ("emg_agreement", "compare_emg"), "on_off": ("emg_agreement", "on_off"),
+    "RESERVE_GUIDELINE": ("diagnostics", "RESERVE_GUIDELINE"), "reserve_check": ("diagnostics", "reserve_check"),
+    "peak_forces": ("diagnostics", "peak_forces"), "run_warnings": ("diagnostics", "run_warnings"),
+    "TrialAnalysis": ("trial", "TrialAnalysis"), "analyze_result": ("trial", "analyze_result"),
+}
+"""What the package exports (name -> (module, attribute)), imported on first use: a solve that only
+needs ``infeasibility`` and ``metabolics`` does not load the EMG, gait and trial modules (17 ms of
+the demo's imports, ``python -X importtime -m physinv demo``, load ~5)."""
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module, attribute = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'physinv.analysis' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f"physinv.analysis.{module}"), attribute)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
