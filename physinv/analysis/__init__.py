@@ -25,9 +25,10 @@ _EXPORTS = {
     "peak_forces": ("diagnostics", "peak_forces"), "run_warnings": ("diagnostics", "run_warnings"),
     "TrialAnalysis": ("trial", "TrialAnalysis"), "analyze_result": ("trial", "analyze_result"),
 }
-"""What the package exports (name -> (module, attribute)), imported on first use: a solve that only
-needs ``infeasibility`` and ``metabolics`` does not load the EMG, gait and trial modules (17 ms of
-the demo's imports, ``python -X importtime -m physinv demo``, load ~5)."""
+"""What the package exports (name -> (module, attribute)), imported on first use: the demo needs
+``infeasibility`` and ``metabolics`` (and ``emg_agreement``, for the EMG-tracking summary) and no
+longer loads ``gait``, ``trial`` and ``emg_processing`` (2.7 + 5.3 + 1.9 ms of its imports in
+``python -X importtime -m physinv demo --json --quiet --out DIR``, load ~5)."""
 
 __all__ = list(_EXPORTS)
 
