@@ -28,7 +28,10 @@ the KKT, ``python benchmarks/phase1_ab.py /work/main .`` for whole Phase I and c
   6–9): right/left 0.239/0.218 → 0.187/0.183 and 0.181/0.175 s CPU, the same 9 iterations; the
   classical inverse (``phase1_ab.py``, load 12–15) 0.103/0.102 → 0.075/0.072 s CPU, the same 12
   iterations; the demo's objective (``physinv demo --json``) is unchanged to 1e-16 and so are its
-  Phase II iterations (19, 19);
+  Phase II iterations (19, 19); EID on the 3-D walking trial (``python benchmarks/eid_profile.py
+  --parallel false``, both checkouts at once, load 3): the same majorize–minimize rounds and
+  Clarabel iterations, Phase II iterations (140, 99) and objective 938.1851648, Phase I CPU
+  1.95/2.02 → 1.81/1.73 s;
 * where a leg's Phase I goes now (CPU, load 9): Clarabel's 9 iterations ~0.11 s (the numerical
   factorizations, "kkt update", are 78–86 % of the iterations' time in Clarabel's own timers), its
   setup ~0.02 s, cvxpy's compile ~0.025 s (ConeMatrixStuffing 0.011–0.015 s, the Clarabel
