@@ -14,6 +14,7 @@ The objective's diagonal quadratic terms (force², activation, excitation, actua
 of one quantity) enter through a change of variables x = scale·y + shift with cost Σ y²
 (``Substitution``), so cvxpy hands Clarabel P = I on the variables themselves. Written as
 Σ w (α x + β)² of an expression, cvxpy adds an auxiliary variable and an equality row per entry.
+Programs with a metabolic term are built as written (``SUBSTITUTE_METABOLIC``).
 
 Speed at 114 samples (right leg of the embedded default trial, 40 muscles; issue 13, measured
 2026-12-18 on the shared 2-core machine at load 9–15, so absolute CPU times are inflated and the
@@ -28,10 +29,11 @@ the KKT, ``python benchmarks/phase1_ab.py /work/main .`` for whole Phase I and c
   6–9): right/left 0.239/0.218 → 0.187/0.183 and 0.181/0.175 s CPU, the same 9 iterations; the
   classical inverse (``phase1_ab.py``, load 12–15) 0.103/0.102 → 0.075/0.072 s CPU, the same 12
   iterations; the demo's objective (``physinv demo --json``) is unchanged to 1e-16 and so are its
-  Phase II iterations (19, 19); EID on the 3-D walking trial (``python benchmarks/eid_profile.py
-  --parallel false``, both checkouts at once, load 3): the same majorize–minimize rounds and
-  Clarabel iterations, Phase II iterations (140, 99) and objective 938.1851648, Phase I CPU
-  1.95/2.02 → 1.81/1.73 s;
+  Phase II iterations (19, 19); EID on the 3-D walking trial with the substitution (``python
+  benchmarks/eid_profile.py --parallel false``, both checkouts at once, load 3): the same
+  majorize–minimize rounds and Clarabel iterations, Phase II iterations (140, 99) and objective
+  938.1851648, Phase I CPU 1.95/2.02 → 1.81/1.73 s (metabolic costs are nevertheless built without
+  it: ``SUBSTITUTE_METABOLIC``);
 * where a leg's Phase I goes now (CPU, load 9): Clarabel's 9 iterations ~0.11 s (the numerical
   factorizations, "kkt update", are 78–86 % of the iterations' time in Clarabel's own timers), its
   setup ~0.02 s, cvxpy's compile ~0.025 s (ConeMatrixStuffing 0.011–0.015 s, the Clarabel
@@ -182,6 +184,15 @@ Start = tuple[np.ndarray, np.ndarray]
 """(a, u) of a block's first n samples (flat [n*J], n = the model order), fixed: a window continuing
 an earlier one."""
 
+
+SUBSTITUTE_METABOLIC = False
+"""Programs with a metabolic term are built without the `Substitution`: their Phase II is
+nonconvex and sensitive to its hot start, and on the synthetic 8-muscle Bhargava EID case
+(tests/core/test_metabolic_objective.py) the substituted program's optimum (the same objective to
+1e-10 relative, the same majorize–minimize iterations, activations 2.4e-5 apart) started a Phase II
+that hit IPOPT's 3000 iterations instead of converging in 236. Their Phase I is the precise one
+and gains little from it (EID on the 3-D walking trial: the same iterations and objective either
+way, Phase I CPU −10 %)."""
 
 SUBSTITUTE_MIN_RELATIVE = 1e-8
 """Entries whose diagonal quadratic coefficient is below this fraction of their variable's largest
@@ -388,7 +399,10 @@ class Phase1:
                  start: Start | None = None, precise: bool = False) -> None:
         t0 = time.perf_counter()
         self.tr, self.model, self.initial, self.dynamics, self.precise = tr, model, initial, dynamics, precise
-        quadratics, self._substituted_terms = diagonal_quadratics(tr, dynamics)
+        if tr.weights.metabolic is None or SUBSTITUTE_METABOLIC:
+            quadratics, self._substituted_terms = diagonal_quadratics(tr, dynamics)
+        else:  # metabolic costs keep the program as written (see SUBSTITUTE_METABOLIC)
+            quadratics, self._substituted_terms = {}, []
         prog = _Program(tr, model, initial=initial, dynamics=dynamics, slack=bool(elastic), start=start,
                         substitute={k: Substitution.of(*v) for k, v in quadratics.items()})
         self._prog = prog
