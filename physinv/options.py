@@ -402,7 +402,7 @@ EMG_MODES = ("tracking", "constrained", "hybrid")
 EMG_MAP = ("run", "import", "demo", "calibrate-emg")
 _OPTIONS: tuple[Option, ...] = (
     # --- objective
-    Option("objective", "objective", Choice(OBJECTIVE_PRESETS), "stress2",
+    Option("objective", "objective", Choice(OBJECTIVE_PRESETS), "activation",
            "cost: stress2 = Σ(F/Fmax)² [P08 eq. 15]; stress3 = Σ(F/Fmax)³; excitation = Σu²; activation = Σa²; "
            "mocoinverse = ∫Σu² over excitations and actuator controls, as OpenSim MocoInverse; metabolic[:model] = "
            "the muscles' metabolic energy ∫ΣĖ dt in J (umberger = Umberger 2010, default; umberger2003 = OpenSim's "
@@ -700,5 +700,6 @@ def settings_docstring() -> str:
             unit = f" ({o.unit})" if o.unit else ""
             rows.append(f"    {o.name}: {o.help}{unit}; {o.constraint.describe()}; default {o.default_text()}.")
     rows.insert(0, "    objective: cost terms and weights (an Objective; CLI/manifest: objective, actuator_weight, "
-                   "emg_weight, metabolic_weight, metabolic_model); default Σ (F/Fmax)² + Σ actuator control².")
+                   "emg_weight, metabolic_weight, metabolic_model); default Σa² + Σ actuator control² (the objective "
+                   "option's default, chosen by the knee-load validation, docs/knee_loads.md).")
     return "\n".join(rows)

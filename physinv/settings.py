@@ -19,7 +19,8 @@ def _default(name: str) -> Any:
 
 @dataclass(frozen=True)
 class Settings:
-    objective: Objective = field(default_factory=Objective)
+    #: the `objective` option's default preset (Σa², docs/knee_loads.md)
+    objective: Objective = field(default_factory=lambda: Objective.preset(OPTIONS["objective"].default))
     activation: str = _default("activation")
     smoothing: float = _default("smoothing")
     time_constants: tuple[float, float] | None = _default("time_constants")

@@ -28,7 +28,7 @@ The scheme then decides whether the excitations are well defined:
   are unique (every rate here is monotone in u for DeGrooteFregly and linear models), so Phase II
   returns smooth excitations whatever the cost;
 * the trapezoidal rule ties only the pair u(k), u(k+1): an alternating (zig-zag) excitation
-  pattern is nearly free, and with a cost that does not penalize u (the default Σ (F/Fmax)²) the
+  pattern is nearly free, and with a cost that does not penalize u (here Σ (F/Fmax)²) the
   optimizer uses it — on the embedded walking trial the median total variation of the
   excitations is 1.83 with trapezoidal vs 0.63 with backward Euler (rectus femoris 11.3 vs 1.5),
   for a 0.12 % difference in the objective (124.34 vs 124.49);

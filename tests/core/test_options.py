@@ -21,7 +21,7 @@ NON_DEFAULT = {
     "objective": ("mocoinverse", lambda s: s.objective.excitation == 1.0 and s.objective.force == 0.0),
     "actuator_weight": ("3", lambda s: s.objective.actuator == 3.0 and s.objective.reserve == 3.0),
     "emg_weight": ("0.5", lambda s: s.objective.emg_tracking == 0.5),
-    "metabolic_weight": ("0.01", lambda s: s.objective.metabolic == 0.01 and s.objective.force == 1.0),
+    "metabolic_weight": ("0.01", lambda s: s.objective.metabolic == 0.01 and s.objective.activation == 1.0),
     "metabolic_model": ("bhargava", lambda s: s.objective.metabolic_model == "bhargava"),
     "activation": ("he", lambda s: s.activation == "he"),
     "smoothing": ("0.2", lambda s: s.smoothing == 0.2),

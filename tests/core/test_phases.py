@@ -18,7 +18,9 @@ from physinv.solver.pipeline import solve
 from physinv.solver.prepare import PreparedBlock, prepare
 
 
-HE = Settings(activation="he", phases=("phase1", "phase2", "classical"), parallel=False)
+#: Σ(F/Fmax)², the objective these tests were written for (the default is Σa² since docs/knee_loads.md)
+HE = Settings(objective=Objective.preset("stress2"), activation="he", phases=("phase1", "phase2", "classical"),
+              parallel=False)
 
 
 @pytest.fixture(scope="module")

@@ -50,4 +50,4 @@ def test_to_dict_is_json_ready():
     import json
 
     d = Settings(time_constants=(0.02, 0.07)).to_dict()
-    assert json.loads(json.dumps(d))["objective"]["force"] == 1.0 and d["phases"] == ["phase1", "phase2"]
+    assert json.loads(json.dumps(d))["objective"]["activation"] == 1.0 and d["phases"] == ["phase1", "phase2"]

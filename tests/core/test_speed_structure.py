@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from physinv.datasets import default_trial_path
+from physinv.objective import Objective
 from physinv.problem import Problem
 from physinv.settings import Settings
 from physinv.solver.phase1 import Phase1, linear_dynamics_matrices
@@ -18,6 +19,9 @@ from physinv.solver.prepare import prepare
 from physinv.solver.transcription import window
 from physinv.solver.windows import WINDOWED_ABOVE, solve_phase1
 from tests.conftest import REPO, shared_path
+
+#: the historical default objective Σ(F/Fmax)², which these tests pin (the default is Σa² since docs/knee_loads.md)
+STRESS2 = Settings(objective=Objective.preset("stress2"))
 
 HEAVY = ("cvxpy", "casadi", "pandas", "scipy.stats", "matplotlib")
 
@@ -74,7 +78,7 @@ def test_identification_is_cached_on_disk(tmp_path, monkeypatch):
 
 
 def test_window_of_the_whole_block_is_the_block():
-    tr = prepare(Problem.load(default_trial_path())).blocks[0].transcription
+    tr = prepare(Problem.load(default_trial_path()), STRESS2).blocks[0].transcription  # has force weights
     w = window(tr, 0, tr.K)
     assert (w.eq_a != tr.eq_a).nnz == 0 and np.array_equal(w.eq_rhs, tr.eq_rhs)
     part = window(tr, 10, 30)
@@ -112,15 +116,13 @@ def _objective_vs_precise(problem: Problem, settings: Settings) -> tuple[float, 
 
 @pytest.mark.slow
 def test_demo_objective_within_1e5_of_precise():
-    fast, precise = _objective_vs_precise(Problem.load(default_trial_path()), Settings())
+    fast, precise = _objective_vs_precise(Problem.load(default_trial_path()), STRESS2)
     assert abs(fast - precise) <= 1e-5 * abs(precise)
     assert precise == pytest.approx(124.48888303047858, rel=1e-9)  # the historical tolerances' optimum
 
 
 @pytest.mark.slow
 def test_peers_objective_within_1e5_of_precise():
-    from physinv.objective import Objective
-
     bundle = shared_path("reference", "export", "3dwalking_mocogrid", "bundle.npz")
     fast, precise = _objective_vs_precise(Problem.load(bundle), Settings(objective=Objective.mocoinverse()))
     assert abs(fast - precise) <= 1e-5 * abs(precise)
