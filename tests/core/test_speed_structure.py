@@ -116,6 +116,10 @@ def _objective_vs_precise(problem: Problem, settings: Settings) -> tuple[float, 
 
 @pytest.mark.slow
 def test_demo_objective_within_1e5_of_precise():
+    """The demo as it runs (default settings) and with the former default cost Σ(F/Fmax)², whose
+    optimum under the historical tolerances is known."""
+    fast, precise = _objective_vs_precise(Problem.load(default_trial_path()), Settings())
+    assert abs(fast - precise) <= 1e-5 * abs(precise)
     fast, precise = _objective_vs_precise(Problem.load(default_trial_path()), STRESS2)
     assert abs(fast - precise) <= 1e-5 * abs(precise)
     assert precise == pytest.approx(124.48888303047858, rel=1e-9)  # the historical tolerances' optimum
