@@ -309,6 +309,9 @@ def main() -> None:
     ap.add_argument("--out", default=str(HERE / "results"))
     ap.add_argument("--only", action="append", default=[], metavar="TRIAL",
                     help="re-measure only this trial (repeatable) and replace its row in the existing JSON")
+    ap.add_argument("--end-to-end-repeats", type=int, default=0, metavar="N",
+                    help="only run the end-to-end comparison N more times and add them to the existing JSON "
+                         "(end_to_end_repeats, with the median ratio)")
     args = ap.parse_args()
     from physinv.io.opensim.importer import clean_environment, opensim_available
 
@@ -326,6 +329,23 @@ def main() -> None:
     meta = dict(command="python benchmarks/import_speed.py " + " ".join(sys.argv[1:]), machine=machine_info(),
                 git=git_state(), previous_importer_commit=base, work=str(work), targets=TARGETS)
     specs = trial_specs(shared)
+    if args.end_to_end_repeats:
+        path = Path(args.out) / "import_speed.json"
+        out = json.loads(path.read_text())
+        reps = out.setdefault("end_to_end_repeats", [dict(end_to_end_vs_mocoinverse=out["end_to_end_vs_mocoinverse"],
+                                                          mocoinverse_whole_process_s=out["mocoinverse_whole_process_s"],
+                                                          physinv_whole_process_s=out["physinv_whole_process_s"],
+                                                          run="the full run above")])
+        for i in range(args.end_to_end_repeats):
+            e = end_to_end(shared, work / f"e2e{i}", env)
+            reps.append(dict({k: e[k] for k in ("end_to_end_vs_mocoinverse", "mocoinverse_whole_process_s",
+                                                "physinv_whole_process_s")},
+                             mocoinverse_cpu_s=e["detail"]["mocoinverse"]["outside"]["cpu_s"],
+                             physinv_cpu_s=e["detail"]["physinv"]["outside"]["cpu_s"],
+                             run=dict(meta, loadavg_at_end=list(os.getloadavg()))))
+        out["end_to_end_median_of_repeats"] = float(np.median([r["end_to_end_vs_mocoinverse"] for r in reps]))
+        print(f"wrote {write_json(path, out)}: ratios {[round(r['end_to_end_vs_mocoinverse'], 1) for r in reps]}")
+        return
     if args.only:
         path = Path(args.out) / "import_speed.json"
         out = json.loads(path.read_text())

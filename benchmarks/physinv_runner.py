@@ -76,12 +76,11 @@ def main() -> None:
     from physinv.io.opensim.progress import on_worker_facts
     from physinv.objective import Objective
     from physinv.settings import Settings
-    from physinv.solver import identify_in_background, preload_in_background
+    from physinv.solver import overlap_with_import
 
     settings = Settings(objective=Objective.mocoinverse())
-    if args.source == "import":  # as `physinv run --model ...`: the solver's imports and its identification
-        preload_in_background()  # overlap the OpenSim worker
-    else:
+    if args.source == "bundle":  # with --source import, as `physinv run --model ...`: the solver's imports
+        # and its identification overlap the OpenSim worker (overlap_with_import)
         from physinv.solver import pipeline  # noqa: F401
     stats: dict = {"source": args.source, "import_python_modules_s": time.perf_counter() - t_imp}
     t0 = time.perf_counter()
@@ -92,13 +91,14 @@ def main() -> None:
     else:
         grid = np.load(args.grid)
         c0 = time.process_time()
-        with on_worker_facts(identify_in_background(settings)):
+        with on_worker_facts(overlap_with_import(settings)):
             arrays = import_problem(args.trial, Path(args.shared), grid)
         stats["import_s"] = time.perf_counter() - t0
         stats["import_cpu_s_parent"] = time.process_time() - c0
         prov = json.loads(str(arrays["provenance"]))
         stats["import_timings_s"] = prov.get("timings_s", {})
         stats["import_warnings"] = prov.get("warnings", [])
+        stats["model_cache"] = (prov.get("settings") or {}).get("model_cache")  # hit = a subject's next trial
         problem = Problem.from_arrays(arrays, name=f"{args.trial}_imported")
         np.savez_compressed(out / "imported_bundle.npz", **arrays)
     t_wait = time.perf_counter()

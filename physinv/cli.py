@@ -329,10 +329,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         return _run(_load_problem(args), args)
     # the solver's imports, then its activation identification, overlap the OpenSim worker process
     from physinv.io.opensim.progress import on_worker_facts
-    from physinv.solver import identify_in_background, preload_in_background
+    from physinv.solver import overlap_with_import
 
-    preload_in_background()
-    with on_worker_facts(identify_in_background(_settings(args))):
+    with on_worker_facts(overlap_with_import(_settings(args))):
         problem = _load_problem(args)
     return _run(problem, args)
 

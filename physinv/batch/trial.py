@@ -75,11 +75,11 @@ def run_trial(job: TrialJob) -> dict[str, Any]:
             from physinv.io.results import write_run_files
             from physinv.io.run_folder import RunTransaction, write_error
             from physinv.io.opensim.progress import on_worker_facts
-            from physinv.solver import identify_in_background
+            from physinv.solver import overlap_with_import
             from physinv.solver.pipeline import solve
 
             with RunTransaction(out) as tx:
-                with on_worker_facts(identify_in_background(job.settings)):  # overlaps an OpenSim import
+                with on_worker_facts(overlap_with_import(job.settings)):  # overlaps an OpenSim import
                     problem = load_problem(job, deadline=t0 + job.settings.time_limit_s if job.settings.time_limit_s
                                            else None, folder=tx.staging)
                 t_solve = time.perf_counter()

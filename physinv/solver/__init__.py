@@ -33,18 +33,21 @@ def preload_in_background() -> threading.Thread:
     return thread
 
 
-def identify_in_background(settings: Any) -> Callable[[dict], None]:
-    """A listener for `physinv.io.opensim.progress.on_worker_facts`: once the OpenSim worker reports
-    the model's time constants and the grid's rate (after building the model, about half-way
-    through an import), run the activation identification ``solve(problem, settings)`` will ask for
-    in a daemon thread, so a first (uncached) identification overlaps the rest of the import.
+def overlap_with_import(settings: Any) -> Callable[[dict], None]:
+    """A listener for `physinv.io.opensim.progress.on_worker_facts` for a caller that will solve
+    with ``settings`` what an OpenSim import returns: once a worker process runs, import the solver
+    stack (`preload_in_background`; started only then, so that the parent's own work before the
+    worker starts does not share the interpreter with it); once the worker reports the model's time
+    constants and the grid's rate (after building the model, about half-way through an import), run
+    the activation identification ``solve(problem, settings)`` will ask for in a daemon thread.
 
-    It makes the same call as the pipeline (`physinv.solver.linearize.identify_for_muscles`), whose
-    results are cached in memory and on disk and whose lock makes the pipeline wait for a running
-    identification rather than start a second one. A guess that misses (e.g. ``time_constants``
-    changed afterwards) costs only the thread's CPU: the pipeline identifies what it needs.
+    The identification makes the pipeline's own call (`physinv.solver.linearize.identify_for_muscles`),
+    whose results are cached in memory and on disk and whose lock makes the pipeline wait for a
+    running identification rather than start a second one. A guess that misses (e.g.
+    ``time_constants`` changed afterwards) costs only the thread's CPU: the pipeline identifies what
+    it needs.
     """
-    started = threading.Event()
+    preloading, identifying = threading.Event(), threading.Event()
 
     def identify(pairs: list, fs: float) -> None:
         import numpy as np
@@ -61,10 +64,13 @@ def identify_in_background(settings: Any) -> Callable[[dict], None]:
             pass
 
     def listener(facts: dict) -> None:
+        if not preloading.is_set():
+            preloading.set()
+            preload_in_background()
         pairs, fs = facts.get("time_constants"), facts.get("sample_rate_hz")
-        if started.is_set() or not pairs or not fs or "phase1" not in settings.phases:
+        if identifying.is_set() or not pairs or not fs or "phase1" not in settings.phases:
             return
-        started.set()
+        identifying.set()
         threading.Thread(target=identify, args=(pairs, float(fs)), name="physinv-identify", daemon=True).start()
 
     return listener

@@ -75,15 +75,17 @@ def test_worker_facts_reach_listeners_once_and_a_failing_listener_is_dropped(tmp
     assert progress._LISTENERS == []
 
 
-def test_identification_starts_from_the_worker_facts(monkeypatch):
-    """identify_in_background makes the pipeline's own call (same arguments, so the pipeline finds
-    the result cached), once, and not when Phase I is not solved."""
+def test_solver_work_starts_from_the_worker_facts(monkeypatch):
+    """overlap_with_import preloads the solver once a worker runs and makes the pipeline's own
+    identification call (same arguments, so the pipeline finds the result cached) once the time
+    constants are known; each once, and no identification when Phase I is not solved."""
     import threading
 
+    import physinv.solver
     from physinv.settings import Settings
-    from physinv.solver import identify_in_background, linearize
+    from physinv.solver import linearize, overlap_with_import
 
-    calls, done = [], threading.Event()
+    calls, preloads, done = [], [], threading.Event()
 
     def fake(*args):
         calls.append(args)
@@ -91,14 +93,17 @@ def test_identification_starts_from_the_worker_facts(monkeypatch):
         return [], []
 
     monkeypatch.setattr(linearize, "identify_for_muscles", fake)
+    monkeypatch.setattr(physinv.solver, "preload_in_background", lambda: preloads.append(1))
     s = Settings()
-    listen = identify_in_background(s)
+    listen = overlap_with_import(s)
+    listen({"worker_started": True})
+    assert preloads == [1] and not calls
     listen({"time_constants": [[0.01, 0.04], [0.015, 0.06]], "sample_rate_hz": 100.0})
     listen({"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0})  # a second worker part: ignored
-    assert done.wait(10)
+    assert done.wait(10) and preloads == [1]
     (kind, ta, td, smoothing, fs, scheme, order, seed), = calls
     assert (kind, smoothing, fs, scheme, order, seed) == (s.activation, s.smoothing, 100.0, s.scheme,
                                                           s.identification_order, s.seed)
     assert ta.tolist() == [0.01, 0.015] and td.tolist() == [0.04, 0.06]
-    identify_in_background(Settings(phases=("classical",)))({"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0})
+    overlap_with_import(Settings(phases=("classical",)))({"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0})
     assert len(calls) == 1

@@ -50,7 +50,7 @@ from physinv.io.sto import (
 from physinv.text import span
 from physinv.io.opensim import cache as model_cache
 from physinv.io.opensim.progress import PREFIX as PROGRESS_PREFIX
-from physinv.io.opensim.progress import WorkerProgress
+from physinv.io.opensim.progress import WorkerProgress, worker_started
 from physinv.options import ASSEMBLY_MODES, MUSCLE_PATHS
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
@@ -254,6 +254,7 @@ def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, sh
     with open(log, "w") as logf:
         proc = subprocess.Popen([sys.executable, "-m", WORKER_MODULE, str(req_path)], env=clean_environment(),
                                 cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT)
+        worker_started()
         try:
             while True:
                 try:

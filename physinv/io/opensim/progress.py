@@ -37,7 +37,8 @@ _LISTENERS: list[Callable[[dict], None]] = []
 def on_worker_facts(listener: Callable[[dict], None]) -> Iterator[None]:
     """Within the block, call ``listener(facts)`` (in the waiting thread) for each ``facts`` dict a
     worker reports while it runs, e.g. the muscles' time constants once the model is built, so work
-    that needs only those can overlap the rest of the import. A listener that raises is dropped
+    that needs only those can overlap the rest of the import; and ``{"worker_started": True}`` when
+    a worker process has been started (`worker_started`). A listener that raises is dropped
     with a log line: it can only lose the overlap, never the import."""
     _LISTENERS.append(listener)
     try:
@@ -45,6 +46,11 @@ def on_worker_facts(listener: Callable[[dict], None]) -> Iterator[None]:
     finally:
         if listener in _LISTENERS:  # a failing one is already gone
             _LISTENERS.remove(listener)
+
+
+def worker_started() -> None:
+    """Parent side: tell the listeners ``{"worker_started": True}`` once a worker process runs."""
+    _tell({"worker_started": True})
 
 
 def _tell(facts: dict) -> None:
