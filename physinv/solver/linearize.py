@@ -228,6 +228,14 @@ def identify_for_muscles(kind: str, tau_act: np.ndarray, tau_deact: np.ndarray, 
 _IDENTIFY_LOCK = threading.Lock()
 
 
+def wait_for_running_identification() -> None:
+    """Return once no thread is identifying (`physinv.solver.overlap_with_import` may be). Called
+    before forking block processes: a lock another thread holds at the fork stays held in the child
+    for ever, so the child's own identification would never start."""
+    with _IDENTIFY_LOCK:
+        pass
+
+
 @dataclass(frozen=True)
 class ContractionLinearization:
     """The affine contraction model of a problem and how good the lines are."""

@@ -107,3 +107,34 @@ def test_solver_work_starts_from_the_worker_facts(monkeypatch):
     assert ta.tolist() == [0.01, 0.015] and td.tolist() == [0.04, 0.06]
     overlap_with_import(Settings(phases=("classical",)))({"time_constants": [[0.01, 0.04]], "sample_rate_hz": 100.0})
     assert len(calls) == 1
+
+
+def test_block_processes_are_not_forked_while_an_identification_runs(tmp_path):
+    """A background identification (overlap_with_import) may still hold the identification lock when
+    solve() forks its block processes; a child that inherits a held lock would wait for ever. Run in a
+    subprocess with a time limit so that a deadlock fails the test instead of hanging it."""
+    import subprocess
+    import sys
+
+    code = """
+import threading, time
+from physinv.datasets import default_trial_path
+from physinv.problem import Problem
+from physinv.settings import Settings
+from physinv.solver import linearize
+from physinv.solver.pipeline import solve
+p = Problem.load(default_trial_path())
+held = threading.Event()
+def hold():
+    with linearize._IDENTIFY_LOCK:
+        held.set()
+        time.sleep(1.0)
+threading.Thread(target=hold, daemon=True).start()
+held.wait()
+r = solve(p, Settings(parallel=True))
+print(r.status, r.timings["parallel"])
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={**__import__("os").environ, "PHYSINV_CACHE": str(tmp_path)})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split() == ["optimal", "1.0"]
