@@ -39,9 +39,11 @@ from physinv.problem import Problem  # noqa: E402
 from physinv.settings import Settings  # noqa: E402
 from physinv.solver.prepare import prepare  # noqa: E402
 
+METIS_THRESHOLD = 20000
+"""Block size (muscle-samples J·K) above which Phase II ordered with METIS before ``MUMPS_OPTIONS``."""
 MUMPS_OLD = {"mumps_permuting_scaling": 7, "mumps_pivot_order": "metis above threshold", "mumps_scaling": 77}
 """MUMPS as IPOPT sets it up (matching, automatic ordering, automatic scaling), with the METIS ordering
-above ``phase2.METIS_THRESHOLD`` muscle-samples that Phase II used before AMD."""
+above ``METIS_THRESHOLD`` muscle-samples that Phase II used before AMD."""
 OLD = {"mumps_mem_percent": 1000, "min_refinement_steps": 1, "constr_mult_init_max": 1000, **MUMPS_OLD}
 DEFAULT_CONFIGS = {
     "IPOPT's MUMPS defaults": {"blas": 2, "heap": 0, "ipopt": OLD},
@@ -115,7 +117,7 @@ def main() -> None:
                     ipopt = dict(cfg.get("ipopt", {}))
                     if ipopt.get("mumps_pivot_order") == MUMPS_OLD["mumps_pivot_order"]:
                         tr = b.transcription
-                        ipopt["mumps_pivot_order"] = 5 if tr.K * tr.J > P2.METIS_THRESHOLD else 7
+                        ipopt["mumps_pivot_order"] = 5 if tr.K * tr.J > METIS_THRESHOLD else 7
                     w, q = time.perf_counter(), time.process_time()
                     sol = P2.Phase2(b.transcription, b.activation, scheme=settings.scheme, initial=settings.initial,
                                     ipopt_options=ipopt).solve(ph1.a, ph1.u, ph1.c, s0=ph1.s)

@@ -212,7 +212,7 @@ def identify_for_muscles(kind: str, tau_act: np.ndarray, tau_deact: np.ndarray, 
                          scheme: str, order: int, seed: int = 0) -> tuple[list[LinearModel], list[ActivationIdentification]]:
     """One identified model per muscle (identified once per distinct pair of time constants).
 
-    Thread-safe: a call waits for one running in another thread (`physinv.solver.identify_in_background`)
+    Thread-safe: a call waits for one running in another thread (`physinv.solver.overlap_with_import`)
     and then finds its result in the cache instead of identifying again."""
     models: list[LinearModel] = []
     runs: dict[tuple[float, float], ActivationIdentification] = {}

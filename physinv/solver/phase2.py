@@ -117,10 +117,6 @@ from physinv.solver.transcription import INITIAL_CONDITIONS, InitialCondition, T
 from physinv.status import PhaseReport, Status, from_ipopt
 from physinv.problem import moment_sum
 
-METIS_THRESHOLD = 20000
-"""The block size (muscle-samples J·K) above which MUMPS used METIS ordering before
-``MUMPS_OPTIONS`` (kept for ``benchmarks/phase2_options.py``'s former-setup rows)."""
-
 IPOPT_TOLERANCES: dict[str, dict[str, float]] = {
     "default": {"tol": 1e-8, "constr_viol_tol": 1e-9},
     "precise": {"tol": 1e-8, "constr_viol_tol": 1e-9},

@@ -135,12 +135,12 @@ def test_import_workers_rule(monkeypatch):
     from physinv.io.opensim import importer
 
     monkeypatch.delenv("PHYSINV_IMPORT_WORKERS", raising=False)
-    monkeypatch.setattr(importer, "_idle_cores", lambda: 2)
+    monkeypatch.setattr(importer, "free_cores", lambda: 2)
     assert importer.import_workers(5000, 0.01, cached=False) == 1  # the model analysis must be cached
     assert importer.import_workers(5000, None, cached=True) == 1  # no measured cost yet
     assert importer.import_workers(114, 0.001, cached=True) == 1  # 0.11 s of frames < one worker's fixed cost
     assert importer.import_workers(5000, 0.001, cached=True) == 2  # 5 s of frames, two idle cores
-    monkeypatch.setattr(importer, "_idle_cores", lambda: 1)
+    monkeypatch.setattr(importer, "free_cores", lambda: 1)
     assert importer.import_workers(5000, 0.01, cached=True) == 1  # a busy machine (a batch): never split
     monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "x")
     with pytest.raises(importer.PhysinvInputError, match="PHYSINV_IMPORT_WORKERS"):

@@ -308,10 +308,6 @@ SPLIT_FIXED_S = 0.82
 MAX_IMPORT_WORKERS = 4
 
 
-def _idle_cores() -> int:
-    return free_cores()
-
-
 def import_workers(n_samples: int, per_frame_s: float | None, *, cached: bool) -> int:
     """How many worker processes to split an import of ``n_samples`` grid times over (see above)."""
     forced = os.environ.get("PHYSINV_IMPORT_WORKERS")
@@ -322,7 +318,7 @@ def import_workers(n_samples: int, per_frame_s: float | None, *, cached: bool) -
             raise PhysinvInputError(f"PHYSINV_IMPORT_WORKERS must be a whole number, got {forced!r}") from None
     if not cached or not per_frame_s:
         return 1
-    k = min(_idle_cores(), MAX_IMPORT_WORKERS, int(n_samples * per_frame_s / SPLIT_FIXED_S))
+    k = min(free_cores(), MAX_IMPORT_WORKERS, int(n_samples * per_frame_s / SPLIT_FIXED_S))
     return max(1, k)
 
 
