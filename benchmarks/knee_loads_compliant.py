@@ -39,7 +39,7 @@ def main(argv=None) -> int:
         warnings.simplefilter("ignore")
         b = import_trial(data / "GC5.osim", t.kinematics, external_loads=t.external_loads, lowpass_hz=6.0,
                          grid=t.frames(), ground_forces=p.ground_forces,
-                         active_force_width_scale=p.active_force_width_scale,
+                         active_force_width_scale=p.active_force_width_scale, excitation_floor=p.excitation_floor,
                          passive_fiber_forces=p.passive_fiber_forces, tendon_compliance=p.tendon_compliance)
     prob = Problem.from_arrays(b, name=a.trial, source=str(t.kinematics))
     settings = Settings(objective=m.objective, phases=("phase1", "phase2"), time_limit_s=a.limit,

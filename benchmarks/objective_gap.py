@@ -127,13 +127,13 @@ def moco_grid(t0: float, t1: float, mesh: float = MESH) -> np.ndarray:
 
 def do_import(spec: dict, grid: np.ndarray, wd: Path) -> tuple[Path, dict]:
     """physinv's import on ``grid`` into wd (bundle.npz, cache/, import/ = the worker's files)."""
-    from physinv.io.opensim import import_trial
+    from physinv.io.opensim import MOCOINVERSE_EQUIVALENT, import_trial
 
     bundle = wd / "bundle.npz"
     t0 = time.perf_counter()
     arrays = import_trial(spec["model"], spec["coordinates"], external_loads=spec.get("external_loads"),
                           grid=grid, cache=wd / "cache", keep_workdir=wd / "import", output=bundle,
-                          **spec.get("import_kw", {}))
+                          **MOCOINVERSE_EQUIVALENT, **spec.get("import_kw", {}))
     prov = json.loads(str(arrays["provenance"]))
     prov["_import_wall_s"] = time.perf_counter() - t0
     return bundle, prov

@@ -40,7 +40,7 @@ EMG_MAP_RIGHT = {  # the embedded default trial's map (physinv.datasets.build_de
 
 def import_problem(trial: str, shared: Path, grid):
     """The project's importer on the raw shared trial files (MocoInverse's model processing)."""
-    from physinv.io.opensim import import_trial
+    from physinv.io.opensim import MOCOINVERSE_EQUIVALENT, import_trial
 
     d = shared / "data" / "opensim"
     if trial == "3dwalking":
@@ -49,11 +49,11 @@ def import_problem(trial: str, shared: Path, grid):
             m / "subject_walk_scaled.osim", m / "coordinates.sto", external_loads=m / "grf_walk.xml",
             emg=m / "electromyography.sto", emg_map=EMG_MAP_RIGHT,
             function_based_paths=m / "subject_walk_scaled_FunctionBasedPathSet.xml",
-            grid=grid, model_processing="mocoinverse")
+            grid=grid, model_processing="mocoinverse", **MOCOINVERSE_EQUIVALENT)
     m = d / "gait10dof18musc"
     return import_trial(
         m / "subject01.osim", m / "subject_adjusted_Kinematics_q_dedup.sto", external_loads=m / "subject01_walk_grf.xml",
-        grid=grid, model_processing="mocoinverse",
+        grid=grid, model_processing="mocoinverse", **MOCOINVERSE_EQUIVALENT,
         extra_coordinate_actuators=[("lumbar_extension", 100.0, -1.0, 1.0, "lumbar_ext")])
 
 

@@ -647,9 +647,10 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--model", default=None, help="model .osim (default: the one in DATA)")
     v.add_argument("--trials", default=None, metavar="T1,T2", help="trials (folder name's last part, e.g. ss1); default all")
     v.add_argument("--methods", default=None, metavar="M1,M2",
-                   help="from physinv_default, classical, mocoinverse, stress3, activation2, default_published_fl, "
-                        "activation2_published_fl; diagnostics default_grf_as_given, default_passive, "
-                        "activation2_published_fl_passive (default: all but the diagnostics)")
+                   help="from physinv_default, classical, mocoinverse, stress3, activation2_mocoinverse_processing, "
+                        "activation2_model_floor, activation2_widened_fl, emg_informed, emg_informed_w03, "
+                        "emg_informed_w3, emg_informed_w10, emg_informed_model_floor; diagnostics default_grf_as_given, "
+                        "default_passive, compliant_published_fl_passive (default: all but the diagnostics)")
     v.add_argument("--lowpass", type=float, default=6.0, metavar="HZ", help="kinematics low-pass (default 6, as the source)")
     v.add_argument("--body-weight", type=float, default=735.75, metavar="N",
                    help="body weight for BW (default 735.75 N = 75 kg × 9.81, as the GC5 source)")

@@ -38,6 +38,9 @@ CONTRACTIONS = ("affine", "exact")
 MODEL_PROCESSING = ("mocoinverse", "none")
 ASSEMBLY_MODES = ("auto", "couplers", "opensim")
 MUSCLE_PATHS = ("auto", "geometric")
+EXCITATION_FLOORS = ("auto", "model")
+"""``excitation_floor`` words: ``auto`` (a converted Millard/Thelen muscle's class floor dropped, an explicit
+min_control kept), ``model`` (OpenSim's min_control of every muscle, as MocoInverse); else a number in [0, 1)."""
 
 
 # ----------------------------------------------------------------------------- value constraints
@@ -276,6 +279,23 @@ class CoordinateActuators(Constraint):
 
 
 @dataclass(frozen=True)
+class ExcitationFloor(Constraint):
+    """``auto``, ``model`` or a number in [0, 1) (the importer's ``excitation_floor``)."""
+
+    metavar: str | None = "auto|model|U"
+
+    def parse(self, value: Any, where: str) -> str | float:
+        if isinstance(value, str) and value.strip() in EXCITATION_FLOORS:
+            return value.strip()
+        try:
+            return Interval(0, 1, closed="left").parse(value, where)
+        except PhysinvInputError:
+            raise _fail(where, self.describe(), value) from None
+
+    def describe(self) -> str:
+        return "`auto`, `model` or a number in [0, 1)"
+
+
 class Residuals(Constraint):
     """``auto`` or ``F[:M]`` -> the importer's residuals: "auto" or (rotational M N·m, translational F N, bound 1)."""
 
@@ -523,10 +543,15 @@ _OPTIONS: tuple[Option, ...] = (
     Option("model_processing", "import", Choice(MODEL_PROCESSING), "mocoinverse",
            "mocoinverse: rigid tendons, DeGrooteFregly muscles, residuals and 1 N·m reserves as OpenSim's "
            "exampleMocoInverse; none: the model as it is", commands=("run", "import")),
-    Option("active_force_width_scale", "import", Interval(0, 10, closed="right"), 1.5,
-           "width factor of the active force-length curve with model_processing mocoinverse: 1.5 as MocoInverse; 1 = "
-           "the published curve (better in-vivo knee loads on GC5: physinv validate knee-loads)",
+    Option("active_force_width_scale", "import", Interval(0, 10, closed="right"), 1.0,
+           "width factor of the active force-length curve with model_processing mocoinverse: 1 = the published "
+           "curve (in-vivo knee loads on GC5: physinv validate knee-loads); 1.5 as exampleMocoInverse",
            flag="--active-force-width", commands=("run", "import")),
+    Option("excitation_floor", "import", ExcitationFloor(), "auto",
+           "lower bound of muscle excitations: auto = OpenSim's min_control, but 0 for a Millard/Thelen muscle "
+           "converted to DeGrooteFregly whose file does not set it (its 0.01 is the class's minimum_activation, "
+           "dropped with it; GC5 knee loads); model = OpenSim's min_control always (as MocoInverse); a number "
+           "in [0, 1) = that bound for every muscle", commands=("run", "import")),
     Option("ground_forces", "import", Choice(("keep", "nearest_foot")), "keep",
            "external forces applied to ground act on no body: keep (warned) or assign each to the foot nearest "
            "its centre of pressure (reported)", commands=("run", "import")),

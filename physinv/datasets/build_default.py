@@ -45,7 +45,7 @@ COMMAND = "python -m physinv.datasets.build_default --shared ../shared"
 
 
 def build(shared: Path, output: Path) -> dict:
-    from physinv.io.opensim import import_trial, save_bundle
+    from physinv.io.opensim import MOCOINVERSE_EQUIVALENT, import_trial, save_bundle
 
     d = shared / "data" / "opensim" / "moco3dwalking"
     t0 = time.perf_counter()
@@ -55,6 +55,7 @@ def build(shared: Path, output: Path) -> dict:
         function_based_paths=d / "subject_walk_scaled_FunctionBasedPathSet.xml",
         time_range=TIME_RANGE, sample_rate=SAMPLE_RATE, model_processing="mocoinverse",
         assembly="opensim",  # the embedded trial stays MocoInverse's / the reference export's numbers
+        **MOCOINVERSE_EQUIVALENT,  # (its processing too: the example MocoInverse and the peers solve)
     )
     wall = time.perf_counter() - t0
     n_t, n_m = full["time"].size, full["muscle_names"].size

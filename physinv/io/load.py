@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from physinv.errors import PhysinvInputError
+from physinv.options import OPTIONS
 
 DEFAULT_IMPORT_RATE_HZ = 100.0
 """Grid of an OpenSim import when no sample rate is given (the reference export's 0.01 s)."""
@@ -21,6 +22,11 @@ DEFAULT_RESIDUALS = (250.0, 50.0, 1.0)
 """Residuals without the option: MocoInverse's (rotational 250 N·m, translational 50 N, controls ±1)."""
 DEFAULT_RESERVES_NM = 1.0
 """Reserves' optimal force without the option (ModOpAddReserves(1), as MocoInverse)."""
+
+
+def _given(value: Any, default: Any) -> Any:
+    """``value`` unless it is None (0 is a value: ``excitation_floor`` 0)."""
+    return default if value is None else value
 
 
 def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, name: str | None = None,
@@ -44,7 +50,8 @@ def import_problem(inputs: Mapping[str, Any], options: Mapping[str, Any], *, nam
         time_range=(t0, t1) if t0 is not None and t1 is not None else None, cycle=options.get("cycle"),
         sample_rate=options.get("sample_rate") or DEFAULT_IMPORT_RATE_HZ, lowpass_hz=options.get("lowpass"),
         model_processing=options.get("model_processing") or "mocoinverse",
-        active_force_width_scale=options.get("active_force_width_scale") or 1.5,
+        active_force_width_scale=options.get("active_force_width_scale") or OPTIONS["active_force_width_scale"].default,
+        excitation_floor=_given(options.get("excitation_floor"), OPTIONS["excitation_floor"].default),
         ground_forces=options.get("ground_forces") or "keep",
         extra_coordinate_actuators=list(options.get("coordinate_actuators") or ()) or None, timeout_s=timeout_s,
         assembly=options.get("assembly") or "auto", cache=options.get("import_cache", True) is not False,

@@ -48,7 +48,7 @@ from physinv.settings import Settings
 from physinv.validation.gc5_emg import agreement
 from physinv.validation.metrics import N_CYCLE, best_lag, curve_metrics, to_gait_cycle
 
-__all__ = ["Processing", "Method", "METHODS", "DEFAULT_METHODS", "RECOMMENDED", "RECOMMENDED_WITHOUT_EMG", "KneeTrial", "find_trials", "validate_knee_loads",
+__all__ = ["Processing", "Method", "METHODS", "DEFAULT_METHODS", "RECOMMENDED", "RECOMMENDED_WITH_EMG", "KneeTrial", "find_trials", "validate_knee_loads",
            "BODY_WEIGHT_N", "KNEE_JOINT", "TIBIA"]
 
 BODY_WEIGHT_N = 735.75  #: the source's body weight for normalizing: 75 kg × 9.81 m/s²
@@ -60,9 +60,11 @@ METRIC_KEYS = ("rmse_bw", "r", "r2", "peak1_err_bw", "peak2_err_bw")
 
 @dataclass(frozen=True)
 class Processing:
-    """How the OpenSim model is processed at import (``model_processing="mocoinverse"``)."""
+    """How the OpenSim model is processed at import (``model_processing="mocoinverse"``); the defaults
+    are physinv's import defaults."""
 
-    active_force_width_scale: float = 1.5  #: MocoInverse's widened active force-length curve
+    active_force_width_scale: float = OPTIONS["active_force_width_scale"].default  #: 1 = the published curve
+    excitation_floor: str | float = OPTIONS["excitation_floor"].default  #: lower bound of the excitations
     passive_fiber_forces: bool = False  #: MocoInverse ignores them
     ground_forces: str = "nearest_foot"  #: forces applied to ground -> the foot on the plate
     tendon_compliance: bool = False  #: keep the model's tendon compliance (MocoInverse: rigid)
@@ -70,7 +72,7 @@ class Processing:
 
     def describe(self) -> str:
         return (f"{'compliant' if self.tendon_compliance else 'rigid'} tendons, DeGrooteFregly2016, active force-length "
-                f"width x{self.active_force_width_scale:g}, "
+                f"width x{self.active_force_width_scale:g}, excitation floor {self.excitation_floor}, "
                 f"passive fiber forces {'on' if self.passive_fiber_forces else 'off'}, ground-applied GRF "
                 f"{'assigned to the nearest foot' if self.ground_forces == 'nearest_foot' else 'kept (on no body)'}"
                 + (", EMG envelopes from the c3d" if self.emg else ""))
@@ -94,57 +96,54 @@ class Method:
 
 #: wall-clock limit (s) of each compliant-tendon solve (they are much slower than the rigid-tendon ones)
 COMPLIANT_TIME_LIMIT_S = 1200.0
-#: the active force-length curve as published (DeGroote-Fregly 2016), not widened
-PUBLISHED_FL = Processing(active_force_width_scale=1.0)
+#: exampleMocoInverse's processing (widened force-length curve, OpenSim's min_control as excitation bound)
+MOCO_PROCESSING = Processing(active_force_width_scale=1.5, excitation_floor="model")
 _STRESS2, _ACT2 = Objective.preset("stress2"), Objective.preset("activation")
-#: physinv's defaults as a user gets them (the Settings' objective, the import option's force-length width)
+#: physinv's defaults as a user gets them (the Settings' objective, the import options' processing)
 _DEFAULT_OBJECTIVE = Settings().objective
-_DEFAULT_PROCESSING = Processing(active_force_width_scale=OPTIONS["active_force_width_scale"].default)
 #: weight of the EMG tracking term (per sample and tracked muscle, against Σa² per sample)
 EMG_WEIGHT = 1.0
 _EMG = replace(_ACT2, emg_tracking=EMG_WEIGHT, emg=EmgTracking(mode="tracking", reference=False))
 METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("physinv_default", "physinv Phase II with its default objective and processing", _DEFAULT_OBJECTIVE,
-           processing=_DEFAULT_PROCESSING),
+    Method("physinv_default", "physinv Phase II with its default objective (Σa²) and processing (published "
+           "force-length curve, excitation floor auto)", _DEFAULT_OBJECTIVE),
     Method("classical", "classical inverse, Σ(F/Fmax)², default processing", _STRESS2, phase="classical"),
-    Method("mocoinverse", "Phase II, MocoInverse ∫Σu², default processing", Objective.mocoinverse()),
+    Method("mocoinverse", "Phase II, MocoInverse's ∫Σu² and processing (width 1.5, OpenSim's min_control)",
+           Objective.mocoinverse(), processing=MOCO_PROCESSING),
     Method("stress3", "Phase II, Σ(F/Fmax)³, default processing", Objective(force_power=3)),
-    Method("activation2", "Phase II, Σa², default processing", _ACT2),
-    Method("default_published_fl", "Phase II, Σ(F/Fmax)², force-length curve not widened", _STRESS2,
-           processing=PUBLISHED_FL),
-    Method("activation2_published_fl", "Phase II, Σa², force-length curve not widened", _ACT2,
-           processing=PUBLISHED_FL),
-    Method("default_grf_as_given", "physinv default, right-leg GRF left on ground as in the source file", _STRESS2,
-           processing=Processing(ground_forces="keep")),
-    Method("default_passive", "physinv default with passive fiber forces (rigid tendons)", _STRESS2,
+    Method("activation2_mocoinverse_processing", "Phase II, Σa², MocoInverse's processing (the default until "
+           "2026-12-18)", _ACT2, processing=MOCO_PROCESSING),
+    Method("activation2_model_floor", "Phase II, Σa², published curve, OpenSim's min_control (0.01) as excitation "
+           "floor (the floor's effect)", _ACT2, processing=Processing(excitation_floor="model")),
+    Method("activation2_widened_fl", "Phase II, Σa², force-length curve widened 1.5x, excitation floor auto (the "
+           "width's effect)", _ACT2, processing=Processing(active_force_width_scale=1.5)),
+    Method("default_grf_as_given", "physinv default, right-leg GRF left on ground as in the source file",
+           _DEFAULT_OBJECTIVE, processing=Processing(ground_forces="keep")),
+    Method("default_passive", "physinv default with passive fiber forces (rigid tendons)", _DEFAULT_OBJECTIVE,
            processing=Processing(passive_fiber_forces=True)),
-    Method("activation2_published_fl_passive", "Σa², force-length curve not widened, passive fiber forces (rigid "
-           "tendons)", _ACT2, processing=Processing(active_force_width_scale=1.0, passive_fiber_forces=True)),
     Method("emg_informed", "Σa² + EMG tracking (c3d EMG, left leg, weight "
-           f"{EMG_WEIGHT:g}, one scale per channel), force-length curve not widened", _EMG,
-           processing=Processing(active_force_width_scale=1.0, emg=True)),
+           f"{EMG_WEIGHT:g}, one scale per channel), default processing", _EMG, processing=Processing(emg=True)),
     *(Method(f"emg_informed_w{tag}", f"as emg_informed, EMG weight {w:g} (sensitivity)", replace(_EMG, emg_tracking=w),
-             processing=Processing(active_force_width_scale=1.0, emg=True))
+             processing=Processing(emg=True))
       for tag, w in (("03", 0.3), ("3", 3.0), ("10", 10.0))),
-    Method("emg_informed_default", "physinv's default objective and processing + the same EMG tracking",
-           replace(_DEFAULT_OBJECTIVE, emg_tracking=EMG_WEIGHT, emg=_EMG.emg),
-           processing=replace(_DEFAULT_PROCESSING, emg=True)),
+    Method("emg_informed_model_floor", "as emg_informed, OpenSim's min_control (0.01) as excitation floor", _EMG,
+           processing=Processing(excitation_floor="model", emg=True)),
     Method("compliant_published_fl_passive", "Σa², the source's physiology: compliant tendons (exact contraction), "
            "passive fiber forces, force-length curve not widened", _ACT2,
-           processing=Processing(active_force_width_scale=1.0, passive_fiber_forces=True, tendon_compliance=True),
+           processing=Processing(passive_fiber_forces=True, tendon_compliance=True),
            settings=(("contraction", "exact"), ("time_limit_s", COMPLIANT_TIME_LIMIT_S))),
 )}
 #: what `validate_knee_loads` runs by default (emg_informed_w*: the EMG weight's sensitivity); the others are
 #: diagnostics to ask for by name (compliant_published_fl_passive: does not converge within its time limit)
-#: (default_grf_as_given: the right-leg GRF does not change the left knee; *_passive: passive fiber
+#: (default_grf_as_given: the right-leg GRF does not change the left knee; default_passive: passive fiber
 #: forces with rigid tendons overload the knee in swing)
-DEFAULT_METHODS = ("physinv_default", "classical", "mocoinverse", "stress3", "activation2", "default_published_fl",
-                   "activation2_published_fl", "emg_informed", "emg_informed_w03", "emg_informed_w3", "emg_informed_w10",
-                   "emg_informed_default")
-#: the configuration recommended by this harness (see the report / module docs for why)
-RECOMMENDED = "emg_informed"
-#: the recommended configuration when a trial has no EMG (effort only)
-RECOMMENDED_WITHOUT_EMG = "activation2_published_fl"
+DEFAULT_METHODS = ("physinv_default", "classical", "mocoinverse", "stress3", "activation2_mocoinverse_processing",
+                   "activation2_model_floor", "activation2_widened_fl", "emg_informed", "emg_informed_w03",
+                   "emg_informed_w3", "emg_informed_w10", "emg_informed_model_floor")
+#: the configuration recommended by this harness: physinv's defaults (docs/knee_loads.md says why)
+RECOMMENDED = "physinv_default"
+#: when the trial has EMG: the same knee loads within the trials' spread, and activations closer to the EMG
+RECOMMENDED_WITH_EMG = "emg_informed"
 
 
 @dataclass(frozen=True)
@@ -337,6 +336,7 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
             bundle = import_trial(model, trial.kinematics, external_loads=trial.external_loads, lowpass_hz=lowpass_hz,
                                   grid=trial.frames(), ground_forces=proc.ground_forces,
                                   active_force_width_scale=proc.active_force_width_scale,
+                                  excitation_floor=proc.excitation_floor,
                                   passive_fiber_forces=proc.passive_fiber_forces,
                                   tendon_compliance=proc.tendon_compliance, **emg_kw)
         info["warnings"] += [str(w.message) for w in caught if str(w.message) not in info["warnings"]]
@@ -416,7 +416,7 @@ def validate_knee_loads(data_dir: str | Path, *, model: str | Path | None = None
     mean = {m: v for m in names if (v := _mean(per_trial, m)) is not None}
     return dict(
         trials=per_trial, mean=mean, recommended=RECOMMENDED if RECOMMENDED in chosen else None,
-        recommended_without_emg=RECOMMENDED_WITHOUT_EMG if RECOMMENDED_WITHOUT_EMG in chosen else None,
+        recommended_with_emg=RECOMMENDED_WITH_EMG if RECOMMENDED_WITH_EMG in chosen else None,
         reference_so_jr=dict(trials={t: v[REFERENCE] for t, v in per_trial.items() if REFERENCE in v},
                              mean=mean.get(REFERENCE)),
         curves=curves,

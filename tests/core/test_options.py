@@ -57,7 +57,7 @@ IMPORTS = {"lowpass": ("6", 6.0), "model_processing": ("none", "none"),
            "assembly": ("opensim", "opensim"), "muscle_paths": ("geometric", "geometric"), "import_cache": ("off", False),
            "emg_side": ("left", "left"), "emg_process": ("true", True), "emg_bandpass": ("10 300", (10.0, 300.0)),
            "emg_lowpass": ("8", 8.0), "emg_mvc": ("soleus=0.5", {"soleus": 0.5}),
-           "active_force_width_scale": ("1", 1.0), "ground_forces": ("nearest_foot", "nearest_foot"),
+           "active_force_width_scale": ("1.5", 1.5), "excitation_floor": ("model", "model"), "ground_forces": ("nearest_foot", "nearest_foot"),
            "residuals": ("400:300", (300.0, 400.0, 1.0)), "actuator_file": ("cmc_actuators.xml", "cmc_actuators.xml")}
 
 
@@ -179,3 +179,14 @@ def test_bad_option_ends_in_one_error_line(argv, needle, tmp_path):
     assert len(err) == 1 and needle in err[0], r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "d" / "summary.json").exists()
+
+
+def test_excitation_floor_values():
+    from physinv.options import OPTIONS
+
+    o = OPTIONS["excitation_floor"]
+    assert o.default == "auto" and o.parse("model", "--excitation-floor") == "model"
+    assert o.parse("0", "--excitation-floor") == 0.0 and o.parse(0.02, "x") == 0.02
+    for bad in ("1", "-0.1", "none", True):
+        with pytest.raises(PhysinvInputError, match="auto`, `model` or a number in"):
+            o.parse(bad, "--excitation-floor")

@@ -18,7 +18,7 @@ import pytest
 casadi = pytest.importorskip("casadi")  # imported before anything OpenSim-related, on purpose
 
 from physinv.errors import PhysinvInputError  # noqa: E402
-from physinv.io.opensim import OUTPUT_KEYS, import_trial  # noqa: E402
+from physinv.io.opensim import MOCOINVERSE_EQUIVALENT, OUTPUT_KEYS, import_trial  # noqa: E402
 from physinv.io.sto import PhysinvDataWarning  # noqa: E402
 from tests.conftest import requires_opensim, shared_path  # noqa: E402
 
@@ -89,7 +89,7 @@ def walk3d(tmp_path_factory):
             emg_map={"gastrocnemius": ["gasmed_r", "gaslat_r"], "tibialis_anterior": "tibant_r"},
             function_based_paths=d / "subject_walk_scaled_FunctionBasedPathSet.xml",
             time_range=(0.48, 1.61), sample_rate=100.0, output=out_path, assembly="opensim",
-            cache=tmp_path_factory.mktemp("walk3d_cache"))
+            cache=tmp_path_factory.mktemp("walk3d_cache"), **MOCOINVERSE_EQUIVALENT)
     wall = time.perf_counter() - t0
     print(f"\nmoco3dwalking import wall time: {wall:.1f} s")
     return dict(out=out, path=out_path, warnings=[str(w.message) for w in rec
@@ -111,7 +111,7 @@ def test_3dwalking_default_assembly_from_couplers(tmp_path):
         warnings.simplefilter("ignore", PhysinvDataWarning)
         out = import_trial(d / "subject_walk_scaled.osim", d / "coordinates.sto", external_loads=d / "grf_walk.xml",
                            function_based_paths=d / "subject_walk_scaled_FunctionBasedPathSet.xml",
-                           time_range=(0.48, 1.61), sample_rate=100.0, cache=tmp_path)
+                           time_range=(0.48, 1.61), sample_rate=100.0, cache=tmp_path, **MOCOINVERSE_EQUIVALENT)
     prov = json.loads(str(out["provenance"]))
     assert prov["settings"]["assembly_method"] == "coupler functions"
     paths = prov["settings"]["muscle_paths"]
@@ -179,7 +179,7 @@ def test_gait10dof_matches_reference(tmp_path):
         out = import_trial(d / "subject01.osim", d / "subject_adjusted_Kinematics_q_dedup.sto",
                            external_loads=d / "subject01_walk_grf.xml", time_range=(0.6, 1.9), sample_rate=100.0,
                            extra_coordinate_actuators=[("lumbar_extension", 100.0, -1.0, 1.0, "lumbar_ext")],
-                           kinematics_padding=None)
+                           kinematics_padding=None, **MOCOINVERSE_EQUIVALENT)
     print(f"\ngait10dof import wall time: {time.perf_counter() - t0:.1f} s")
     assert out["time"].size == 131 and out["muscle_names"].size == 18
     assert not any("no muscle crosses it" in str(w.message) for w in rec)
@@ -235,6 +235,10 @@ def test_gait10dof_processing_none_and_lowpass():
     with pytest.warns(PhysinvDataWarning, match="not uniform .* resampled linearly"):
         filt = import_trial(d / "subject01.osim", d / "subject_adjusted_Kinematics_q_dedup.sto", lowpass_hz=6.0,
                             extra_coordinate_actuators=[("lumbar_extension", 100.0)], **common)
+    # the defaults (published force-length curve, excitation floor auto): gait10dof's Millard muscles set no
+    # min_control, so their 0.01 (Millard's minimum_activation) is dropped; everything else as MocoInverse
+    assert np.all(filt["param_min_control"] == 0.0) and np.all(filt["param_active_force_width_scale"] == 1.0)
+    assert np.all(ref["param_min_control"] == 0.01) and np.all(ref["param_active_force_width_scale"] == 1.5)
     assert np.all(np.isfinite(filt["tau_id"])) and "lumbar_extension_actuator" in filt["act_names"].tolist()
     dq = np.abs(filt["q"] - ref["q"][:11]).max()
     assert 1e-6 < dq < 0.02  # 6 Hz smooths RRA kinematics a little

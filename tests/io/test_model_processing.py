@@ -12,6 +12,7 @@ import pytest
 
 casadi = pytest.importorskip("casadi")  # the importer must work from a process that has casadi
 
+from physinv.errors import PhysinvInputError  # noqa: E402
 from physinv.io.opensim import import_trial  # noqa: E402
 from physinv.io.opensim.importer import AUTO_RESIDUAL_FACTOR  # noqa: E402
 from tests.conftest import requires_opensim, shared_path  # noqa: E402
@@ -130,3 +131,29 @@ def test_every_hill_type_muscle_class_is_converted(tmp_path):
                      time_range=(0.8, 1.0))
     np.testing.assert_array_equal(out["moment_arm"], ref["moment_arm"])
     np.testing.assert_array_equal(out["lmt"], ref["lmt"])
+
+
+def test_excitation_floor_auto_model_and_number(tmp_path):
+    """auto drops only the 0.01 a Millard muscle gets from its class (minimum_activation) when its file sets
+    no min_control; an explicit min_control is kept; "model" keeps OpenSim's values (as MocoInverse); a number
+    bounds every muscle."""
+    d = shared_path("data", "opensim", "gait10dof18musc")
+    text = (d / "subject01.osim").read_text()
+    edited, n = re.subn(r'(<Millard2012EquilibriumMuscle name="soleus_r">)', r"\1<min_control>0.02</min_control>",
+                        text, count=1)
+    assert n == 1
+    model = tmp_path / "explicit_min_control.osim"
+    model.write_text(edited)
+    common = dict(external_loads=d / "subject01_walk_grf.xml", time_range=(0.8, 0.9), cache=tmp_path / "cache")
+    floors = {}
+    for floor in ("auto", "model", 0.05):
+        out, msgs = _import(model, d / "subject01_walk_IK.mot", excitation_floor=floor, **common)
+        floors[floor] = dict(zip(out["muscle_names"].tolist(), out["param_min_control"].tolist()))
+        conv = next(w for w in msgs if "converted to DeGrooteFregly2016Muscle" in w)
+        assert ("excitation floor 0 for 17 muscle(s)" in conv) == (floor == "auto"), floor
+    assert floors["auto"]["soleus_r"] == 0.02 and floors["model"]["soleus_r"] == 0.02
+    assert {v for m, v in floors["auto"].items() if m != "soleus_r"} == {0.0}
+    assert {v for m, v in floors["model"].items() if m != "soleus_r"} == {0.01}
+    assert set(floors[0.05].values()) == {0.05}
+    with pytest.raises(PhysinvInputError, match="excitation_floor: expected `auto`, `model` or a number in"):
+        import_trial(model, d / "subject01_walk_IK.mot", excitation_floor=1.0, **common)

@@ -51,10 +51,10 @@ from physinv.text import span
 from physinv.io.opensim import cache as model_cache
 from physinv.io.opensim.progress import PREFIX as PROGRESS_PREFIX
 from physinv.io.opensim.progress import WorkerProgress, worker_started
-from physinv.options import ASSEMBLY_MODES, MUSCLE_PATHS
+from physinv.options import ASSEMBLY_MODES, MUSCLE_PATHS, OPTIONS
 
 __all__ = ["import_trial", "CoordinateActuatorSpec", "clean_environment", "opensim_available",
-           "save_bundle", "OUTPUT_KEYS"]
+           "save_bundle", "OUTPUT_KEYS", "MOCOINVERSE_EQUIVALENT"]
 
 #: keys of the reference bundle (README.txt array dictionary) that import_trial returns
 REFERENCE_KEYS = (
@@ -406,7 +406,12 @@ def opensim_version() -> str | None:
 
 #: request entries that change the processed model (and so the per-model cache key)
 MODEL_OPTIONS = ("model_processing", "residuals", "reserves_optimal_force", "extra_coordinate_actuators",
-                 "actuator_file", "active_force_width_scale", "ignore_passive_fiber_force", "ignore_tendon_compliance")
+                 "actuator_file", "active_force_width_scale", "excitation_floor", "ignore_passive_fiber_force",
+                 "ignore_tendon_compliance")
+
+#: the import options that make physinv's processing exampleMocoInverse's (its widened force-length
+#: curve, OpenSim's min_control as excitation bound): for side-by-side runs with MocoInverse
+MOCOINVERSE_EQUIVALENT: dict[str, Any] = {"active_force_width_scale": 1.5, "excitation_floor": "model"}
 
 
 def _cache_request(cache, model_p: Path, fbp_p: Path | None, req: Mapping[str, Any]) -> dict:
@@ -439,7 +444,8 @@ def import_trial(
     sample_rate: float | None = None,
     lowpass_hz: float | None = None,
     model_processing: str = "mocoinverse",
-    active_force_width_scale: float = 1.5,
+    active_force_width_scale: float = 1.0,
+    excitation_floor: str | float = "auto",
     passive_fiber_forces: bool = False,
     tendon_compliance: bool = False,
     reserves_optimal_force: float = 1.0,
@@ -493,8 +499,9 @@ def import_trial(
         first resampled linearly at its median step (reported), since OpenSim's filter would
         resample it at the smallest step.
     model_processing : ``"mocoinverse"`` = exampleMocoInverse's operators (weld mtp_r/mtp_l if present,
-        residuals, rigid tendon, DeGrooteFregly2016, no passive fiber force, active force width x1.5,
-        function-based paths if given, reserves) done by `physinv.io.opensim.processing`: residuals
+        residuals, rigid tendon, DeGrooteFregly2016, no passive fiber force, active force width scaled
+        (x1.5 there, x1 by default here: ``active_force_width_scale``), function-based paths if given,
+        reserves) done by `physinv.io.opensim.processing`: residuals
         on the root joint's coordinates of any motion type (Gait2392's *Coupled* pelvis translations
         too) and every muscle class converted (docs/model_processing.md), or ``"none"`` (the model as
         is, plus the optional paths/actuators).
@@ -505,10 +512,16 @@ def import_trial(
         ``"auto"``: each sized from the trial's own inverse dynamics, `AUTO_RESIDUAL_FACTOR` × peak
         |generalized force| on the grid (bound 1; recorded in the provenance as ``residual_actuators``).
     active_force_width_scale, passive_fiber_forces, tendon_compliance : with ``"mocoinverse"``
-        processing: the width factor of the active force-length curve (MocoInverse 1.5; 1.0 = the
-        curve as published), whether passive fiber forces stay in and whether tendons keep the
+        processing: the width factor of the active force-length curve (1.0, the default = the curve
+        as published; MocoInverse 1.5, `MOCOINVERSE_EQUIVALENT`), whether passive fiber forces stay in and whether tendons keep the
         model's compliance (MocoInverse: both off; compliant tendons need the solve's
         ``contraction="exact"``).
+    excitation_floor : lower bound of the muscles' excitations. ``"auto"`` (default): OpenSim's
+        min_control, except for Millard/Thelen muscles converted to DeGrooteFregly2016 whose file does
+        not set min_control: theirs is only the class's minimum_activation (0.01, a floor of their
+        fiber-equilibrium solve, dropped with it) and becomes DeGrooteFregly's own 0. ``"model"``:
+        OpenSim's min_control always (as MocoInverse). A number in [0, 1): that bound for every
+        muscle. Why the default: docs/knee_loads.md (GC5 in-vivo knee loads).
     extra_coordinate_actuators : CoordinateActuators added before the reserves, as
         `CoordinateActuatorSpec` or tuples ``(coordinate, optimal_force, min, max[, name])``.
     actuator_file : OpenSim actuator set (.xml ForceSet, e.g. gait2354_CMC_Actuators.xml): its
@@ -556,6 +569,7 @@ def import_trial(
         emg_data = read_emg(inputs["emg"])
     if not (math.isfinite(float(active_force_width_scale)) and float(active_force_width_scale) > 0):
         raise PhysinvInputError(f"active_force_width_scale must be > 0, got {active_force_width_scale!r}")
+    excitation_floor = OPTIONS["excitation_floor"].constraint.parse(excitation_floor, "excitation_floor")
     if ground_forces not in GROUND_FORCES:
         raise PhysinvInputError(f"ground_forces must be one of {GROUND_FORCES}, got {ground_forces!r}")
     if lowpass_hz is not None and not (math.isfinite(float(lowpass_hz)) and float(lowpass_hz) > 0):
@@ -662,7 +676,7 @@ def import_trial(
             external_loads=str(prepared.xml) if prepared else None,
             function_based_paths=str(fbp_p) if fbp_p else None,
             model_processing=model_processing, residuals=[float(x) for x in residuals],
-            active_force_width_scale=float(active_force_width_scale),
+            active_force_width_scale=float(active_force_width_scale), excitation_floor=excitation_floor,
             ignore_passive_fiber_force=not passive_fiber_forces,
             ignore_tendon_compliance=not tendon_compliance,
             reserves_optimal_force=float(reserves_optimal_force),
@@ -752,7 +766,7 @@ def import_trial(
                   uniform=uniform, sample_rate=sr_out, dt=None if sr_out is None else 1.0 / sr_out),
         settings=dict(model_processing=model_processing,
                       residuals="auto" if auto_residuals else list(map(float, residuals)),
-                      active_force_width_scale=float(active_force_width_scale),
+                      active_force_width_scale=float(active_force_width_scale), excitation_floor=excitation_floor,
                       passive_fiber_forces=bool(passive_fiber_forces), tendon_compliance=bool(tendon_compliance),
                       residual_actuators=residual_acts, cycle=cycle_info, muscle_conversion=info.get("muscle_conversion"),
                       actuator_file=info.get("actuator_file"),

@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import os
 
+from physinv.options import EXCITATION_FLOORS
+
 RESIDUAL_PREFIX = "residual_"
 """Residual actuators are named ``residual_<coordinate path>`` as OpenSim's ModOpAddResiduals names
 them (``residual_jointset_ground_pelvis_pelvis_tx``)."""
@@ -59,6 +61,11 @@ NO_DAMPING_CLASSES = ("Thelen2003Muscle", "RigidTendonMuscle")
 COMMON_PROPERTIES = ("appliesForce", "min_control", "max_control", "path", "max_isometric_force",
                      "optimal_fiber_length", "tendon_slack_length", "pennation_angle_at_optimal",
                      "max_contraction_velocity", "ignore_tendon_compliance", "ignore_activation_dynamics")
+
+# Classes whose min_control, when the file does not set it, is their own minimum_activation (0.01): a
+# numerical floor of their fiber-equilibrium solve, which a DeGrooteFregly2016Muscle with a rigid tendon
+# does not need (its own default min_control is 0). excitation_floor "auto" drops it with minimum_activation.
+FLOOR_CLASSES = ("Millard2012EquilibriumMuscle", "Millard2012AccelerationMuscle", "Thelen2003Muscle")
 
 # What a conversion cannot carry over, per source class (listed once in the warning).
 CLASS_APPROXIMATIONS = {
@@ -171,17 +178,21 @@ def add_residuals(osim, model, rotational_Nm: float, translational_N: float, bou
 
 
 # ----------------------------------------------------------------------------- muscles
-def convert_muscles(osim, model) -> dict:
+def convert_muscles(osim, model, excitation_floor: str = "model") -> dict:
     """Replace every muscle that is not a DeGrooteFregly2016Muscle by one, in place (same name and order).
 
     The base-class properties (`COMMON_PROPERTIES`: forces, lengths, pennation, velocity, controls,
     the path with its wrapping) are copied unchanged; the DGF-specific ones come from `DGF_SOURCES`,
-    else `DGF_DEFAULTS`. Returns {"classes": {class: count}, "defaulted": {parameter: [classes]},
-    "approximated": [text per class]} for the one warning the caller prints.
+    else `DGF_DEFAULTS`. With ``excitation_floor="auto"`` a `FLOOR_CLASSES` muscle whose file does not
+    set min_control gets DeGrooteFregly's own 0 instead of its class's minimum_activation (dropped
+    with it). Returns {"classes": {class: count}, "defaulted": {parameter: [classes]},
+    "approximated": [text per class], "floor_dropped": {class: count}} for the one warning the caller
+    prints.
     """
     muscles = model.getMuscles()
     classes: dict[str, int] = {}
     defaulted: dict[str, set] = {}
+    floor_dropped: dict[str, int] = {}
     converted = []
     for i in range(muscles.getSize()):
         mu = muscles.get(i)
@@ -205,10 +216,13 @@ def convert_muscles(osim, model) -> dict:
                 if not (par == "fiber_damping" and cls in NO_DAMPING_CLASSES) and par != "active_force_width_scale":
                     defaulted.setdefault(par, set()).add(cls)
             osim.PropertyHelper.setValueDouble(float(val), dgf.updPropertyByName(par))
+        if excitation_floor == "auto" and cls in FLOOR_CLASSES and _property(mu, "min_control").getValueIsDefault():
+            dgf.setMinControl(0.0)
+            floor_dropped[cls] = floor_dropped.get(cls, 0) + 1
         dgf.setName(mu.getName())
         converted.append((mu.getName(), dgf))
     if not converted:
-        return dict(classes={}, defaulted={}, approximated=[])
+        return dict(classes={}, defaulted={}, approximated=[], floor_dropped={})
     # rebuild the force set in its order: each converted muscle takes the place of the original
     fs = model.updForceSet()
     new = dict(converted)
@@ -223,7 +237,8 @@ def convert_muscles(osim, model) -> dict:
     model.finalizeFromProperties()
     model.finalizeConnections()
     approx = [f"{c}: {CLASS_APPROXIMATIONS.get(c, 'its own curves replaced by DeGroote–Fregly’s')}" for c in classes]
-    return dict(classes=classes, defaulted={k: sorted(v) for k, v in defaulted.items()}, approximated=approx)
+    return dict(classes=classes, defaulted={k: sorted(v) for k, v in defaulted.items()}, approximated=approx,
+                floor_dropped=floor_dropped)
 
 
 def conversion_warning(conv: dict) -> str | None:
@@ -237,6 +252,10 @@ def conversion_warning(conv: dict) -> str | None:
     if conv["defaulted"]:
         msg += "; DeGroote–Fregly defaults used for " + ", ".join(
             f"{p} ({'/'.join(c)})" for p, c in conv["defaulted"].items())
+    if conv.get("floor_dropped"):
+        n_f = sum(conv["floor_dropped"].values())
+        msg += (f"; excitation floor 0 for {n_f} muscle(s) whose min_control was only their class's minimum_activation "
+                "(excitation_floor auto; --excitation-floor model keeps OpenSim's min_control, as MocoInverse)")
     return msg + ". Mapping: docs/model_processing.md."
 
 
@@ -305,8 +324,8 @@ def build_model(osim, req: dict, info: dict, warns: list):
     """The processed model of an import request (external loads NOT added); see the module docstring.
 
     Request keys: model, model_processing ("mocoinverse" | "none"), residuals [rot N·m, trans N,
-    bound], reserves_optimal_force, active_force_width_scale, function_based_paths,
-    extra_coordinate_actuators, actuator_file. Fills ``info`` with welded_joints, residuals,
+    bound], reserves_optimal_force, active_force_width_scale, excitation_floor ("auto", "model" or a
+    number: `EXCITATION_FLOORS`), function_based_paths, extra_coordinate_actuators, actuator_file. Fills ``info`` with welded_joints, residuals,
     muscle_conversion and actuator_file records; appends warnings to ``warns``.
     """
     path = req["model"]
@@ -330,7 +349,7 @@ def build_model(osim, req: dict, info: dict, warns: list):
         rot, trans, bound = (float(x) for x in req["residuals"])
         info["residuals"] = add_residuals(osim, model, rot, trans, bound)
         residual_coords = {r["coordinate"] for r in info["residuals"]}
-        conv = convert_muscles(osim, model)
+        conv = convert_muscles(osim, model, str(req.get("excitation_floor", "model")))
         info["muscle_conversion"] = conv
         w = conversion_warning(conv)
         if w:
@@ -360,6 +379,12 @@ def build_model(osim, req: dict, info: dict, warns: list):
         mp = osim.ModelProcessor(model)
         mp.append(osim.ModOpAddReserves(float(req["reserves_optimal_force"])))
         model = mp.process()
+    floor = req.get("excitation_floor", "model")
+    if floor not in EXCITATION_FLOORS:  # one number for every muscle
+        muscles = model.updMuscles()
+        for i in range(muscles.getSize()):
+            muscles.get(i).setMinControl(float(floor))
+        info["excitation_floor_set"] = muscles.getSize()
     model.finalizeConnections()
     return model
 
