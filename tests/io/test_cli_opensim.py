@@ -20,7 +20,9 @@ def test_same_results_from_opensim_inputs_problem_file_and_demo(tmp_path):
     inputs = ["--model", str(d / "subject_walk_scaled.osim"), "--coordinates", str(d / "coordinates.sto"),
               "--external-loads", str(d / "grf_walk.xml"),
               "--function-based-paths", str(d / "subject_walk_scaled_FunctionBasedPathSet.xml"),
-              "--import-rate", "100", "--t0", "0.48", "--t1", "1.61"]
+              "--import-rate", "100", "--t0", "0.48", "--t1", "1.61",
+              # the embedded trial's processing: exampleMocoInverse's (MOCOINVERSE_EQUIVALENT)
+              "--active-force-width", "1.5", "--excitation-floor", "model"]
     common = ["--quiet", "--phases", "phase1,phase2"]
     problem_file = tmp_path / "walk.npz"
     # --assembly opensim: MocoInverse's assembler, as the embedded demo trial was built
