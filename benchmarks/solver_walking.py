@@ -61,7 +61,8 @@ def time_blocks(problem: Problem, settings: Settings, repeat: int) -> list[dict]
             t0, q0 = time.perf_counter(), time.process_time()
             fresh = PreparedBlock(b.block, settings)  # build the programs anew in every repeat
             tr, model = fresh.transcription, fresh.activation
-            ph1 = phase1_program(tr, lin_models, initial=settings.initial).solve()
+            # as solve() builds it when Phase II follows: the hot-start tolerances (PreparedBlock.phase1)
+            ph1 = phase1_program(tr, lin_models, initial=settings.initial, hot_start=True).solve()
             t1, q1 = time.perf_counter(), time.process_time()
             ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial)
             sol = ph2.solve(ph1.a, ph1.u, ph1.c)

@@ -105,12 +105,25 @@ with the stress3, excitation and EMG-tracking costs the same Phase I iterations 
 objective to the last digit; the precise solves keep Clarabel's refinement)."""
 
 
-def clarabel_options(precise: bool = False) -> dict[str, Any]:
+CLARABEL_HOT_START_GAP = 1e-1
+"""Clarabel's duality-gap tolerances (tol_gap_abs, tol_gap_rel) for a Phase I that only hot-starts
+Phase II (``Phase1(hot_start=True)``: the pipeline's strict Phase I when Phase II follows; not a
+Phase I that is the answer, the elastic program, a windowed Phase I, the classical inverse or a
+precise solve); its feasibility tolerance stays the default one. Phase II reaches the same optimum
+from there in as many or fewer iterations (every effort cost on the default trial, MocoInverse's
+grid, gait10dof, compliant plantarflexors with the exact contraction: module docstring, "hot-start
+gap"). The feasibility tolerance must stay: at 1e-3 the exact compliant Phase II went to another
+local optimum (33 instead of 23 iterations)."""
+
+
+def clarabel_options(precise: bool = False, hot_start: bool = False) -> dict[str, Any]:
     """Clarabel settings of a Phase I solve (``precise``: its default tolerances 1e-8 and iterative
-    refinement; else the loose tolerance without refinement, ``CLARABEL_FAST_OPTIONS``)."""
+    refinement; else the loose tolerance without refinement, ``CLARABEL_FAST_OPTIONS``; ``hot_start``
+    (ignored when ``precise``): the looser gap ``CLARABEL_HOT_START_GAP``)."""
     tol = CLARABEL_TOLERANCES["precise" if precise else "default"]
     fast = {} if precise else CLARABEL_FAST_OPTIONS
-    return {**CLARABEL_BASE_OPTIONS, **fast, "tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol}
+    gap = CLARABEL_HOT_START_GAP if hot_start and not precise else tol
+    return {**CLARABEL_BASE_OPTIONS, **fast, "tol_gap_abs": gap, "tol_gap_rel": gap, "tol_feas": tol}
 
 
 def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int, J: int
@@ -169,7 +182,9 @@ def _model_dict(model: Any) -> Any:
         return None
     if isinstance(model, LinearModel):
         return model.to_dict()
-    return model[0].to_dict() if len({repr(m) for m in model}) == 1 else [m.to_dict() for m in model]
+    # one model when all print alike (repr, 4 significant digits); repr only the distinct ones
+    # (LinearModel hashes exactly): 40 reprs of equal models were ~2 ms of a walking leg's Phase I
+    return model[0].to_dict() if len({repr(m) for m in set(model)}) == 1 else [m.to_dict() for m in model]
 
 
 def _cvx_wsum(w: np.ndarray, x: Any, p: int) -> Any:
@@ -392,13 +407,16 @@ class Phase1:
     infeasible; the identified linear model's activation rises more slowly than the exact dynamics).
     ``start``: fix the first samples' (a, u) (a window continuing an earlier one).
     ``precise``: Clarabel's own tolerances (1e-8) instead of the measured defaults.
+    ``hot_start``: the solution only hot-starts Phase II: the looser gap ``CLARABEL_HOT_START_GAP``
+    (no effect with ``precise``).
     """
 
     def __init__(self, tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *,
                  initial: InitialCondition = "steady", dynamics: bool = True, elastic: float | None = None,
-                 start: Start | None = None, precise: bool = False) -> None:
+                 start: Start | None = None, precise: bool = False, hot_start: bool = False) -> None:
         t0 = time.perf_counter()
         self.tr, self.model, self.initial, self.dynamics, self.precise = tr, model, initial, dynamics, precise
+        self.hot_start = hot_start and not precise
         if tr.weights.metabolic is None or SUBSTITUTE_METABOLIC:
             quadratics, self._substituted_terms = diagonal_quadratics(tr, dynamics)
         else:  # metabolic costs keep the program as written (see SUBSTITUTE_METABOLIC)
@@ -455,7 +473,7 @@ class Phase1:
                 raise PhysinvInputError(f"joint_moments must have shape {(tr.K, tr.N)}, got {jm.shape}")
             passive = moment_sum(tr.problem.moment_arms, tr.contraction.offset)
             self.rhs.value = ((jm - passive).ravel() * tr.row_scale)
-        opts: dict[str, Any] = clarabel_options(self.precise)
+        opts: dict[str, Any] = clarabel_options(self.precise, self.hot_start)
         if time_limit_s is not None:
             opts["time_limit"] = float(time_limit_s)
         # A program solved once (the pipeline's) is compiled with the moments as constants: cvxpy's
@@ -479,7 +497,7 @@ class Phase1:
         hit_clock = time_limit_s is not None and wall >= 0.9 * float(time_limit_s)
         status = from_cvxpy(raw, "MaxTime" if hit_clock else "")
         stats = self.problem.solver_stats
-        n_cons = sum(int(np.prod(c.shape)) for c in self.problem.constraints)
+        n_cons = sum(int(c.size) for c in self.problem.constraints)
         report = PhaseReport(
             phase="phase1", status=status, solver_status=str(raw), message=message,
             iterations=sum(mm["iterations"]) if mm else int(getattr(stats, "num_iters", 0) or 0) if stats else 0,
@@ -489,7 +507,8 @@ class Phase1:
             details={"compile_s": float(getattr(self.problem, "compilation_time", 0.0) or 0.0),
                      "solver_s": float(getattr(stats, "solve_time", 0.0) or 0.0) if stats else 0.0,
                      "model": _model_dict(self.model),
-                     "initial": self.initial, "dynamics": self.dynamics, "precise": self.precise},
+                     "initial": self.initial, "dynamics": self.dynamics, "precise": self.precise,
+                     "hot_start_tolerances": self.hot_start},
         )
         if mm:
             report.details["metabolic_majorize_minimize"] = mm

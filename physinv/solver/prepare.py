@@ -102,8 +102,12 @@ class PreparedBlock:
         # (nonconvex, indefinite Hessian) from the loose hot start hit 3000 IPOPT iterations where the
         # tight one needs 870 (synthetic 8-muscle case, umberger2003), so that hot start stays tight.
         precise = s.precise or s.objective.metabolic > 0
+        # The strict program's solution only hot-starts Phase II when Phase II follows (the elastic one
+        # can become the result): the looser hot-start tolerances (physinv.solver.phase1).
+        hot_start = elastic is None and "phase2" in s.phases
         return self._built(f"phase1-{elastic}", lambda: phase1_program(
-            self.transcription, self.identified()[0], initial=s.initial, elastic=elastic, precise=precise))
+            self.transcription, self.identified()[0], initial=s.initial, elastic=elastic, precise=precise,
+            hot_start=hot_start))
 
     def phase2(self) -> Any:
         """The Phase II program (IPOPT options, scheme, initial condition and contraction of the settings)."""

@@ -50,11 +50,14 @@ def _order(model: Any) -> int:
 
 
 def phase1_program(tr: Transcription, model: Any, *, initial: InitialCondition = "steady",
-                   elastic: float | None = None, precise: bool = False) -> "Phase1 | WindowedPhase1":
-    """The Phase I program of a block: one program, or overlapping windows when the block is long."""
+                   elastic: float | None = None, precise: bool = False,
+                   hot_start: bool = False) -> "Phase1 | WindowedPhase1":
+    """The Phase I program of a block: one program, or overlapping windows when the block is long.
+    ``hot_start``: the solution only hot-starts Phase II (``Phase1``'s looser tolerances; windows
+    keep the default ones: their stitched optimum is documented above and was not measured so)."""
     if windowed(tr, initial):
         return WindowedPhase1(tr, model, initial=initial, elastic=elastic, precise=precise)
-    return Phase1(tr, model, initial=initial, elastic=elastic, precise=precise)
+    return Phase1(tr, model, initial=initial, elastic=elastic, precise=precise, hot_start=hot_start)
 
 
 def solve_phase1(tr: Transcription, model: Any, *, initial: InitialCondition = "steady",

@@ -131,3 +131,53 @@ def test_phase1_hands_clarabel_no_auxiliary_variables_and_keeps_its_optimum(redu
         terms = evaluate(tr, sol.a, sol.u, sol.c, tr.force(sol.a).ravel())
         assert sol.report.objective == pytest.approx(sum(terms.values()), rel=1e-6)
         assert set(sol.terms) == set(terms)
+
+
+def test_hot_start_tolerances_loosen_only_the_gap_and_never_a_precise_solve():
+    from physinv.solver.phase1 import CLARABEL_HOT_START_GAP, CLARABEL_TOLERANCES
+
+    hot, default = clarabel_options(hot_start=True), clarabel_options()
+    assert hot["tol_gap_abs"] == hot["tol_gap_rel"] == CLARABEL_HOT_START_GAP > default["tol_gap_rel"]
+    assert hot["tol_feas"] == default["tol_feas"] == CLARABEL_TOLERANCES["default"]
+    assert clarabel_options(precise=True, hot_start=True) == clarabel_options(precise=True)
+
+
+def test_pipeline_uses_hot_start_tolerances_only_when_phase2_follows(redundant):
+    s = Settings(activation="he")
+    blk = PreparedBlock.whole(redundant.problem, s)
+    assert blk.phase1().hot_start
+    assert not blk.phase1(elastic=1e4).hot_start  # the elastic solution can become the result
+    assert not PreparedBlock.whole(redundant.problem, s.replace(phases=("phase1",))).phase1().hot_start
+    assert not PreparedBlock.whole(redundant.problem, s.replace(precise=True)).phase1().hot_start
+
+
+def test_phase2_from_the_hot_start_point_reaches_the_same_optimum():
+    """Right leg of the default trial (0.5-0.9 s): Phase I stops earlier at the hot-start gap and
+    Phase II from that point reaches the optimum it reaches from the default-tolerance Phase I."""
+    from physinv.datasets import default_trial_path
+    from physinv.problem import Problem
+    from physinv.solver.prepare import prepare
+
+    blk = prepare(Problem.load(default_trial_path()).time_slice(0.5, 0.9), Settings()).block("right")
+    tr, lin = blk.transcription, blk.identified()[0]
+    out = {}
+    for hot in (False, True):
+        ph1 = Phase1(tr, lin, hot_start=hot).solve()
+        assert ph1.report.success and ph1.report.details["hot_start_tolerances"] is hot
+        ph2 = blk.phase2().solve(ph1.a, ph1.u, ph1.c)
+        assert ph2.report.success
+        out[hot] = (ph1.report.iterations, ph2.report.iterations, ph2.report.objective)
+    assert out[True][0] < out[False][0]
+    assert out[True][1] <= out[False][1] + 1
+    assert out[True][2] == pytest.approx(out[False][2], rel=1e-8)
+
+
+def test_model_dict_is_one_model_when_all_print_alike():
+    from identification import LinearModel
+    from physinv.solver.phase1 import _model_dict
+
+    m = LinearModel([0.4], [1.0, -0.6], ts=0.01)
+    assert _model_dict([m, LinearModel([0.4], [1.0, -0.6], ts=0.01)]) == m.to_dict()
+    assert _model_dict([m, LinearModel([0.4 + 1e-9], [1.0, -0.6 - 1e-9], ts=0.01)]) == m.to_dict()  # repr: 4 digits
+    two = _model_dict([m, LinearModel([0.5], [1.0, -0.5], ts=0.01)])
+    assert isinstance(two, list) and len(two) == 2
