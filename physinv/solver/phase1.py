@@ -146,13 +146,14 @@ def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int,
     r, j = np.divmod(row, J)
 
     def banded(coef: np.ndarray, order: int) -> sp.csr_matrix:
-        """Σ_i coef[i, j] x((r + order − i)·J + j) in row r·J + j (one CSR build, no Kronecker sums)."""
-        lags = np.arange(order + 1)
-        cols = ((r[:, None] + order - lags[None, :]) * J + j[:, None])  # [rows*J, order+1]
-        vals = coef.T[j]  # [rows*J, order+1]
+        """Σ_i coef[i, j] x((r + order − i)·J + j) in row r·J + j (one CSR build, no Kronecker sums;
+        lags from the highest, so each row's columns come out sorted)."""
+        lags = np.arange(order, -1, -1)
+        cols = ((r[:, None] + order - lags[None, :]) * J + j[:, None])  # [rows*J, order+1], increasing
+        vals = coef[lags].T[j]  # [rows*J, order+1]
         indptr = np.arange(0, rows * J * (order + 1) + 1, order + 1)
         out = sp.csr_matrix((vals.ravel(), cols.ravel(), indptr), shape=(rows * J, K * J))
-        out.sort_indices()
+        out.has_sorted_indices = True
         return out
 
     return banded(c, n), banded(d, m)
@@ -168,13 +169,13 @@ def _bounds_implied(model: Any) -> bool:
     """True when every muscle's model is first order with nonnegative coefficients (and unit DC
     gain): then a(i+1) = −c1 a(i) + d·u is a convex combination and 0 ≤ u ≤ 1 keeps a in [0, 1]."""
     models = [model] if isinstance(model, LinearModel) else list(model or [])
-    if not models:
+    if not models or any(len(m.denominator) != 2 for m in models):
         return False
-    for m in models:
-        c, d = np.asarray(m.denominator, float), np.asarray(m.numerator, float)
-        if len(c) != 2 or -c[1] < 0 or np.any(d < 0) or abs(d.sum() - (1 + c[1])) > 1e-9:
-            return False
-    return True
+    if len({len(m.numerator) for m in models}) > 1:
+        return all(_bounds_implied(m) for m in models)
+    c = np.array([m.denominator for m in models], float)  # [J, 2]
+    d = np.array([m.numerator for m in models], float)  # [J, m+1]
+    return bool(np.all(-c[:, 1] >= 0) and np.all(d >= 0) and np.all(np.abs(d.sum(1) - (1 + c[:, 1])) <= 1e-9))
 
 
 def _model_dict(model: Any) -> Any:
@@ -317,7 +318,9 @@ class _Program:
             if name not in sub:
                 return M @ self.vars[name]
             s = sub[name]
-            return (M @ sp.diags(s.scale)) @ self.vars[name] + M @ s.shift
+            scaled = M.tocsr(copy=True)  # M @ diag(scale): each stored entry times its column's scale
+            scaled.data *= s.scale[scaled.indices]
+            return scaled @ self.vars[name] + M @ s.shift
 
         def bounded(name: str, idx: slice | np.ndarray, lo: np.ndarray, hi: np.ndarray) -> list[Any]:
             """lo ≤ x[idx] ≤ hi (infinite sides dropped) as bounds on the variable."""

@@ -181,3 +181,14 @@ def test_model_dict_is_one_model_when_all_print_alike():
     assert _model_dict([m, LinearModel([0.4 + 1e-9], [1.0, -0.6 - 1e-9], ts=0.01)]) == m.to_dict()  # repr: 4 digits
     two = _model_dict([m, LinearModel([0.5], [1.0, -0.5], ts=0.01)])
     assert isinstance(two, list) and len(two) == 2
+
+
+def test_bounds_implied_needs_every_model_first_order_nonnegative_with_unit_gain():
+    from identification import LinearModel
+    from physinv.solver.phase1 import _bounds_implied
+
+    ok, ok2 = LinearModel([0.4], [1.0, -0.6], ts=0.01), LinearModel([0.3, 0.1], [1.0, -0.6], ts=0.01)
+    gain, sign = LinearModel([0.5], [1.0, -0.6], ts=0.01), LinearModel([0.7], [1.0, 0.3], ts=0.01)
+    second = LinearModel([0.2, 0.1], [1.0, -0.9, 0.2], ts=0.01)
+    assert _bounds_implied(ok) and _bounds_implied([ok, ok]) and _bounds_implied([ok, ok2])
+    assert not any(_bounds_implied(m) for m in ([ok, gain], [ok, sign], [ok, second], second, None, []))
