@@ -7,7 +7,8 @@
 CPU seconds (the machine is shared: the two checkouts alternate, so both see the same load), each
 in its own interpreter with that checkout first on ``sys.path``:
 * per leg of the embedded default trial (114 samples, default settings, identification excluded):
-  Phase I (transcription + build + compile + solve, the program ``solve`` runs) and the classical
+  Phase I (transcription + build + compile + solve, the program ``solve`` runs when Phase II follows:
+  ``hot_start=True`` in a checkout that has it) and the classical
   inverse, minimum and median of ``--repeat``;
 * Phase I of the right leg resampled to 1000 Hz (1131 samples) and tiled to 10 cycles (1140), the
   best of two (windowed above ``WINDOWED_ABOVE`` samples);
@@ -40,14 +41,17 @@ from physinv.solver.classical import solve_classical
 from physinv.solver.prepare import PreparedBlock, prepare
 from physinv.solver.windows import solve_phase1
 
+import inspect
 p0, s = Problem.load(default_trial_path()), Settings()
+# what solve runs when Phase II follows: the hot-start tolerances, in a checkout that has them
+hot = {"hot_start": True} if "hot_start" in inspect.signature(solve_phase1).parameters else {}
 out = {}
 for b in prepare(p0, s).blocks:
     lin = b.identified()[0]
     t1, tc = [], []
     for _ in range(repeat):
         c0 = time.process_time()
-        sol = solve_phase1(PreparedBlock(b.block, s).transcription, lin, initial=s.initial)
+        sol = solve_phase1(PreparedBlock(b.block, s).transcription, lin, initial=s.initial, **hot)
         c1 = time.process_time()
         cl = solve_classical(PreparedBlock(b.block, s).transcription)
         t1.append(c1 - c0)
@@ -61,7 +65,7 @@ for label, p in () if smoke else (("1131 samples (1000 Hz)", p0.resample(1000.0)
     best = []
     for _ in range(2):
         c0 = time.process_time()
-        sol = solve_phase1(PreparedBlock(blk, s).transcription, lin, initial=s.initial)
+        sol = solve_phase1(PreparedBlock(blk, s).transcription, lin, initial=s.initial, **hot)
         best.append(time.process_time() - c0)
     out[label] = {"phase1_cpu_s": min(best), "phase1_iterations": sol.report.iterations}
 print(json.dumps(out))

@@ -9,7 +9,22 @@ every repeat: Phase I CPU seconds (transcription + build + compile + solve, as
 and feasibility tolerances 1e-4) and True (gap ``CLARABEL_HOT_START_GAP``), Clarabel's iterations
 and Phase I objective, then Phase II (default settings) from that point: its iterations, CPU seconds
 and objective. Medians and ranges over ``--repeat``; the relative Phase II objective difference of
-the hot-start variant. Asserts nothing about time.
+the hot-start variant; Phase I's stages (``stage_timers``: transcription, build, cvxpy's compile,
+Clarabel's setup and solve, cvxpy's unpacking, the rest of ``Phase1.solve``). Asserts nothing about time.
+
+    python benchmarks/phase1_hot_start.py --models [--candidates 1e-4:1e-4,1e-1:1e-4,1e-1:1e-3] [--out ...]
+
+Whole serial solves (Phase I then Phase II, ``physinv.solve``) of every case in ``CASES`` (each
+effort cost on the embedded default trial, EMG tracking, MocoInverse's cost on its grid, gait10dof,
+the right leg with compliant plantarflexors under the exact and the affine contraction) for each
+candidate GAP:FEAS (``CLARABEL_HOT_START_GAP`` and the feasibility tolerance it keeps,
+``CLARABEL_TOLERANCES["default"]``; the first candidate is the reference): Phase I and Phase II
+iterations per block, the objective and its difference relative to the first candidate's.
+
+    python benchmarks/phase1_hot_start.py --clarabel [--repeat 5]
+
+Clarabel alone on each leg's Phase I data at the hot-start tolerances, with settings and data
+variants (``clarabel_sweep``): iterations, setup and solve CPU, bound violation, nnz of the factor.
 """
 from __future__ import annotations
 
@@ -36,28 +51,227 @@ from physinv.solver.windows import phase1_program  # noqa: E402
 VARIANTS = {"default_tolerances": False, "hot_start_tolerances": True}
 
 
+def stage_timers() -> dict[str, list[float]]:
+    """CPU seconds of cvxpy's compile (``get_problem_data``), Clarabel's setup (its constructor) and
+    solve, and cvxpy's ``unpack_results``, appended per call to the returned dict (wrappers installed
+    on cvxpy's Problem and on the ``clarabel`` module cvxpy's interface calls)."""
+    import clarabel
+    from cvxpy.problems.problem import Problem as CvxProblem
+
+    times: dict[str, list[float]] = {}
+    solver_class = clarabel.DefaultSolver
+
+    class Timed:
+        def __init__(self, *args: object) -> None:
+            c0 = time.process_time()
+            self._solver = solver_class(*args)
+            times.setdefault("clarabel setup", []).append(time.process_time() - c0)
+
+        def solve(self) -> object:
+            c0 = time.process_time()
+            out = self._solver.solve()
+            times.setdefault("clarabel solve", []).append(time.process_time() - c0)
+            return out
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(self._solver, name)
+
+    clarabel.DefaultSolver = Timed
+    for method, label in (("get_problem_data", "cvxpy compile"), ("unpack_results", "cvxpy unpack")):
+        original = getattr(CvxProblem, method)
+
+        def timed(self: object, *a: object, _f: object = original, _k: str = label, **kw: object) -> object:
+            c0 = time.process_time()
+            out = _f(self, *a, **kw)  # type: ignore[operator]
+            times.setdefault(_k, []).append(time.process_time() - c0)
+            return out
+        setattr(CvxProblem, method, timed)
+    return times
+
+
+def cases(export: Path) -> list[tuple[str, Problem, Settings]]:
+    """(name, problem, settings) of the model sweep."""
+    import dataclasses
+
+    from physinv.datasets import default_trial_path
+    from physinv.emg_tracking import EmgTracking
+    from physinv.objective import Objective
+    from physinv.solver.blocks import decompose
+
+    dt = Problem.load(default_trial_path())
+    right = decompose(Problem.load(export / "3dwalking_dt0.01" / "bundle.npz"))[0][0].problem
+    flags = np.array(right.muscles.ignore_tendon_compliance)
+    flags[[j for j, m in enumerate(right.muscle_names) if m.startswith(("soleus", "gasmed", "gaslat"))]] = False
+    right = right.replace(muscles=dataclasses.replace(right.muscles, ignore_tendon_compliance=flags))
+    g10 = Problem.load(export / "gait10dof_dt0.01" / "bundle.npz", name="gait10dof_dt0.01")
+    emg = Objective(force=0.0, activation=1.0, emg_tracking=50.0,
+                    emg=EmgTracking(track=("soleus", "gastrocnemius", "tibialis_anterior")))
+    return [("default trial, activation (default)", dt, Settings()),
+            ("default trial, stress2", dt, Settings(objective=Objective())),
+            ("default trial, stress3", dt, Settings(objective=Objective(force_power=3))),
+            ("default trial, excitation", dt, Settings(objective=Objective(force=0.0, excitation=1.0))),
+            ("default trial, mocoinverse", dt, Settings(objective=Objective.mocoinverse())),
+            ("default trial, activation + EMG tracking 50", dt, Settings(objective=emg)),
+            ("3dwalking mocogrid, mocoinverse", Problem.load(export / "3dwalking_mocogrid" / "bundle.npz",
+                                                             name="3dwalking_mocogrid"),
+             Settings(objective=Objective.mocoinverse())),
+            ("gait10dof, activation (default)", g10, Settings()),
+            ("gait10dof, stress2", g10, Settings(objective=Objective())),
+            ("right leg, compliant plantarflexors, exact contraction", right, Settings(contraction="exact")),
+            ("right leg, compliant plantarflexors, affine contraction", right, Settings(contraction="affine"))]
+
+
+def sweep(export: Path, candidates: list[tuple[float, float]]) -> list[dict]:
+    """The model sweep (module docstring); restores the tolerance tables."""
+    from physinv.solver import phase1
+    from physinv.solver.pipeline import solve
+
+    gap0, feas0 = phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_TOLERANCES["default"]
+    rows = []
+    try:
+        for name, prob, st in cases(export):
+            row: dict = {"case": name, "candidates": []}
+            for gap, feas in candidates:
+                phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_TOLERANCES["default"] = gap, feas
+                c0 = time.process_time()
+                r = solve(prob, st.replace(parallel=False, phases=("phase1", "phase2")))
+                cpu = time.process_time() - c0
+                ref = row["candidates"][0]["objective"] if row["candidates"] else r.objective
+                it = lambda ph: [b.phases[ph].iterations for b in r.blocks]  # noqa: E731
+                row["candidates"].append({
+                    "gap": gap, "feas": feas, "status": r.status, "objective": r.objective,
+                    "rel_objective_diff": abs(r.objective - ref) / abs(ref),
+                    "phase1_iterations": it("phase1"), "phase2_iterations": it("phase2"), "solve_cpu_s": cpu,
+                    "max_equilibrium_residual": max(b.max_equilibrium_residual for b in r.blocks),
+                    "max_dynamics_residual": max(b.max_dynamics_residual for b in r.blocks)})
+                c = row["candidates"][-1]
+                print(f"{name:<56} gap {gap:.0e} feas {feas:.0e}: {r.status}, Phase I it {c['phase1_iterations']}, "
+                      f"Phase II it {c['phase2_iterations']}, objective {r.objective:.12g} "
+                      f"(rel {c['rel_objective_diff']:.1e})", flush=True)
+            rows.append(row)
+    finally:
+        phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_TOLERANCES["default"] = gap0, feas0
+    return rows
+
+
+def clarabel_sweep(export: Path, repeat: int) -> list[dict]:
+    """Clarabel alone on each walking leg's Phase I data (cvxpy's ``get_problem_data`` of the hot-start
+    program), settings and data variants at the hot-start tolerances: iterations, setup and solve CPU
+    seconds (medians of ``repeat``), the largest bound-row violation at the returned point, and the
+    LDLᵀ factor's nonzeros under QDLDL's AMD (the ``qdldl`` package) for the row and column orders."""
+    import clarabel
+    import cvxpy as cp
+    import qdldl
+    import scipy.sparse as sp
+
+    from physinv.solver.phase1 import clarabel_options
+
+    s = Settings()
+    out = []
+    for b in prepare(Problem.load(export / "3dwalking_dt0.01" / "bundle.npz"), s).blocks:
+        tr, lin = b.transcription, b.identified()[0]
+        prog = phase1_program(tr, lin, initial=s.initial, hot_start=True)
+        data = prog.problem.get_problem_data(cp.CLARABEL, ignore_dpp=True)[0]
+        P, q, A, rhs = sp.triu(data["P"]).tocsc(), data["c"], data["A"].tocsr(), data["b"]
+        nz, K, J, N = data["dims"].zero, tr.K, tr.J, tr.N
+        n, m = A.shape[1], A.shape[0]
+        # orders: columns a, u, c sample-major as built; rows eq (K·N), dynamics ((K−1)·J), steady (J),
+        # then u ≥ lo (K·J), u ≤ hi (K·J), a(0) bounds
+        ka = np.arange(K * J).reshape(K, J)
+        kc = 2 * K * J + np.arange(K * N).reshape(K, N)
+        cols = np.concatenate([np.r_[ka[k], K * J + ka[k], kc[k]] for k in range(K)])
+        eq, dyn = np.arange(K * N).reshape(K, N), K * N + np.arange((K - 1) * J).reshape(K - 1, J)
+        zrows = np.concatenate([np.r_[eq[k], dyn[k] if k < K - 1 else [], np.arange(K * N + (K - 1) * J, nz) if k == 0
+                                      else []] for k in range(K)]).astype(int)
+        lo = nz + ka
+        irows = np.r_[np.concatenate([np.r_[lo[k], lo[k] + K * J] for k in range(K)]), np.arange(nz + 2 * K * J, m)]
+        assert m - nz == 2 * K * J + 2 * J and sorted(zrows) == list(range(nz))
+        keep_no_upper = np.r_[0:nz + K * J, nz + 2 * K * J:m]
+        variants = {"hot start": ({}, None, None), "max_step_fraction 0.995": ({"max_step_fraction": 0.995}, None, None),
+                    "max_step_fraction 0.999": ({"max_step_fraction": 0.999}, None, None),
+                    "tol_feas 2e-4": ({"tol_feas": 2e-4}, None, None),
+                    "equilibration off": ({"equilibrate_enable": False}, None, None),
+                    "u <= 1 rows dropped": ({}, None, keep_no_upper),
+                    "sample-interleaved columns and rows": ({}, cols, np.r_[zrows, irows])}
+        rows = []
+        for name, (opts, cperm, rperm) in variants.items():
+            cperm = np.arange(n) if cperm is None else cperm
+            rperm = np.arange(m) if rperm is None else rperm
+            A2, P2, q2, b2 = A[rperm][:, cperm].tocsc(), P[cperm][:, cperm].tocsc(), q[cperm], rhs[rperm]
+            st = clarabel.DefaultSettings()
+            for k, v in {**clarabel_options(False, True), **opts}.items():
+                setattr(st, k, v)
+            st.verbose = False
+            t = []
+            for _ in range(repeat):
+                c0 = time.process_time()
+                solver = clarabel.DefaultSolver(P2, q2, A2, b2, [clarabel.ZeroConeT(nz), clarabel.NonnegativeConeT(len(rperm) - nz)], st)
+                c1 = time.process_time()
+                r = solver.solve()
+                t.append((c1 - c0, time.process_time() - c1))
+            x = np.empty(n)
+            x[cperm] = np.asarray(r.x)
+            viol = float(np.max(A[nz:] @ x - rhs[nz:]))
+            W = sp.diags(np.r_[np.full(nz, -1e-7), np.full(len(rperm) - nz, -1.0)])
+            kkt = sp.bmat([[P2 + 1e-8 * sp.identity(n), A2.T], [None, W]]).tocsc()
+            L = qdldl.Solver(kkt).factors()[0]
+            med = np.median(np.array(t), axis=0)
+            rows.append({"variant": name, "iterations": int(r.iterations), "setup_cpu_s": float(med[0]),
+                         "solve_cpu_s": float(med[1]), "objective": float(r.obj_val), "max_bound_violation": viol,
+                         "nnz_L": int(L.nnz)})
+            print(f"{b.label:<6} {name:<38} it {r.iterations:>2}  setup {med[0]:.4f} s  solve {med[1]:.4f} s  "
+                  f"bound violation {viol:.1e}  nnz(L) {L.nnz}", flush=True)
+        out.append({"block": b.label, "variants": rows})
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shared", default=str(HERE.parent.parent / "shared"))
     ap.add_argument("--repeat", type=int, default=7)
-    ap.add_argument("--out", default=str(HERE / "results" / "phase1_hot_start.json"))
+    ap.add_argument("--models", action="store_true", help="the model sweep instead of the timing")
+    ap.add_argument("--clarabel", action="store_true", help="Clarabel settings and data variants instead of the timing")
+    ap.add_argument("--candidates", default="1e-4:1e-4,1e-1:1e-4,1e-1:1e-3", help="GAP:FEAS pairs, comma-separated")
+    ap.add_argument("--out", default=None, help="default benchmarks/results/phase1_hot_start[_models].json")
     args = ap.parse_args()
     machine = machine_info()
-    bundle = Path(args.shared) / "reference" / "export" / "3dwalking_dt0.01" / "bundle.npz"
+    export = Path(args.shared) / "reference" / "export"
+    if args.models:
+        cands = [tuple(float(x) for x in c.split(":")) for c in args.candidates.split(",")]
+        rows = sweep(export, cands)
+        out = {"command": f"python benchmarks/phase1_hot_start.py --models --candidates {args.candidates}",
+               "machine": machine, "candidates": cands, "cases": rows, "loadavg_at_end": list(os.getloadavg())}
+        print(f"wrote {write_json(Path(args.out or HERE / 'results' / 'phase1_hot_start_models.json'), out)}")
+        return
+    if args.clarabel:
+        out = {"command": f"python benchmarks/phase1_hot_start.py --clarabel --repeat {args.repeat}", "machine": machine,
+               "blocks": clarabel_sweep(export, args.repeat), "loadavg_at_end": list(os.getloadavg())}
+        print(f"wrote {write_json(Path(args.out or HERE / 'results' / 'phase1_hot_start_clarabel.json'), out)}")
+        return
+    bundle = export / "3dwalking_dt0.01" / "bundle.npz"
     if not bundle.exists():
         sys.exit(f"shared data not found at {args.shared} (use --shared)")
     s = Settings()
     blocks = prepare(Problem.load(bundle, name="3dwalking_dt0.01"), s).blocks
     models = [b.identified()[0] for b in blocks]
     raw: dict[tuple[str, str], list[tuple[float, ...]]] = {}
+    stages = stage_timers()
     for rep in range(args.repeat + 1):  # the first round warms up
         for b, lin in zip(blocks, models):
             for name, hot in VARIANTS.items():
+                stages.clear()
                 c0 = time.process_time()
                 fresh = PreparedBlock(b.block, s)
                 tr = fresh.transcription
-                ph1 = phase1_program(tr, lin, initial=s.initial, hot_start=hot).solve()
+                ct = time.process_time()
+                prog = phase1_program(tr, lin, initial=s.initial, hot_start=hot)
+                cb = time.process_time()
+                ph1 = prog.solve()
                 c1 = time.process_time()
+                if rep:
+                    st = {"transcription": ct - c0, "build": cb - ct, **{k: sum(v) for k, v in stages.items()}}
+                    st["rest of solve"] = (c1 - cb) - sum(v for k, v in st.items() if k not in ("transcription", "build"))
+                    raw.setdefault((b.label, name, "stages"), []).append(st)
                 ph2 = Phase2(tr, fresh.activation, scheme=s.scheme, initial=s.initial).solve(ph1.a, ph1.u, ph1.c)
                 c2 = time.process_time()
                 if rep:
@@ -68,13 +282,16 @@ def main() -> None:
     for b in blocks:
         row: dict = {"block": b.label}
         for name in VARIANTS:
+            st = raw[(b.label, name, "stages")]
+            stage_s = {k: float(np.median([x[k] for x in st])) for k in st[0]}
             r = np.array(raw[(b.label, name)])
             row[name] = {"phase1_cpu_s": float(np.median(r[:, 0])), "phase1_cpu_s_range": [r[:, 0].min(), r[:, 0].max()],
                          "clarabel_iterations": sorted({int(x) for x in r[:, 2]}),
                          "phase1_objective": float(r[-1, 5]),
                          "phase2_cpu_s": float(np.median(r[:, 1])),
                          "phase2_iterations": sorted({int(x) for x in r[:, 3]}),
-                         "phase2_objective": float(r[-1, 4]), "phase2_all_success": bool(r[:, 6].all())}
+                         "phase2_objective": float(r[-1, 4]), "phase2_all_success": bool(r[:, 6].all()),
+                         "phase1_stages_cpu_s": stage_s}
         ref, new = row["default_tolerances"]["phase2_objective"], row["hot_start_tolerances"]["phase2_objective"]
         row["phase2_rel_objective_diff"] = abs(new - ref) / abs(ref)
         rows.append(row)
@@ -82,10 +299,11 @@ def main() -> None:
         print(f"{b.label:<6} Phase I CPU {d['phase1_cpu_s']:.4f} -> {h['phase1_cpu_s']:.4f} s, Clarabel it "
               f"{d['clarabel_iterations']} -> {h['clarabel_iterations']}; Phase II it {d['phase2_iterations']} -> "
               f"{h['phase2_iterations']}, objective {ref:.12g} -> {new:.12g} (rel {row['phase2_rel_objective_diff']:.1e})")
+        print("       hot-start Phase I stages (CPU s): " + ", ".join(f"{k} {v:.4f}" for k, v in h["phase1_stages_cpu_s"].items()))
     out = {"command": f"python benchmarks/phase1_hot_start.py --repeat {args.repeat}", "machine": machine,
            "hot_start_gap": CLARABEL_HOT_START_GAP, "repeat": args.repeat, "blocks": rows,
            "loadavg_at_end": list(os.getloadavg())}
-    print(f"wrote {write_json(Path(args.out), out)}")
+    print(f"wrote {write_json(Path(args.out or HERE / 'results' / 'phase1_hot_start.json'), out)}")
 
 
 if __name__ == "__main__":

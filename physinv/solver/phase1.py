@@ -52,6 +52,43 @@ Measured and not kept (``--variants`` of phase1_kkt.py, same run):
   12.3 ms, setup 0.016–0.019 s: within the machine's noise; cvxpy's ``canon_backend`` "SCIPY" or
   "CPP": within noise too (not in the script).
 
+Hot-start gap (issue 13, third session of 2026-12-18, ``python benchmarks/phase1_hot_start.py
+--repeat 7``: both variants interleaved in one process, CPU, load 5–8; benchmarks/results/
+phase1_hot_start*.json). A Phase I that Phase II follows stops at a duality gap of 1e-1, its
+feasibility tolerance still 1e-4 (``CLARABEL_HOT_START_GAP``, ``Phase1(hot_start=True)``, set by
+``PreparedBlock.phase1``): per walking leg Clarabel 9 → 7 iterations, Phase I CPU right/left 0.178/0.175
+→ 0.154/0.155 s, Phase II the same 18/18 iterations and optimum (3.5e-14/1.7e-13 relative). Where a
+hot-start leg's Phase I goes (same run, CPU s): transcription 0.0024, building 0.0052, cvxpy's compile
+0.026, Clarabel's setup 0.021 and solve 0.095 (the start and 7 iterations), cvxpy's unpacking 0.0025,
+the rest of ``solve`` 0.0015 (the report's model dictionary had taken ~2 ms: 40 reprs of equal
+models; ``_model_dict`` now reprs only the distinct ones). Whole serial solves of every case
+(``--models``; Phase I iterations per block, then Phase II's, default tolerances → hot start):
+default trial with Σa² (the default) 9,9 → 7,7 and 18,18 → 18,18; stress2 9,9 → 6,6 and 19,19 →
+18,19; stress3 13,14 → 9,10 and 23,23 → 23,23; excitation 9,9 → 6,6 and 17,17 → 17,17; MocoInverse's
+cost 13,12 → 7,7 and 25,26 → 24,24; Σa² + EMG tracking 9,9 → 7,7 and 19,18 → 19,18; the 3-D walking
+trial on MocoInverse's grid with its cost 13,13 → 7,7 and 25,26 → 24,24; gait10dof Σa² 9,10 → 8,8
+and 15,17 → 15,17, stress2 8,9 → 6,7 and 17,16 → 17,16; the right leg with compliant plantarflexors,
+exact contraction 10 → 7 and 28 → 23, affine 10 → 7 and 19 → 19; every objective within 1.4e-11
+relative (the exact compliant case; 1.1e-12 or less for the others). Measured and not kept:
+* feasibility 1e-3 as well (6 iterations per walking leg): the exact compliant Phase II then went
+  to another local optimum (33 iterations, objective 2.7e-4 relative lower, the soleus' first-sample
+  force 1133 instead of 287 N); the gap is what sets the iterations at feasibility 1e-4 (gaps 1e-1
+  and 1 alike);
+* at the hot-start tolerances, Clarabel alone on the legs' data (``--clarabel --repeat 5``):
+  max_step_fraction 0.995/0.999 6 iterations on the right leg, 7 on the left, bound violations at the
+  returned point ~10× larger (5e-5); tol_feas 2e-4: 6 iterations on both, bound violations 5–6e-5
+  (and at feasibility 1e-3 the compliant case above failed: too close to keep); equilibration off:
+  the same 7 iterations, setup 0.023–0.025 → 0.018–0.019 s but the solve within the noise; the u ≤ 1
+  rows dropped (never active on these legs, so the optimum is the same; it would need a check and
+  a re-solve): nnz(L) 186250 → 181690, 6/7 iterations; a sample-interleaved column and row order:
+  nnz(L) 186225, the same iterations (AMD finds the same fill whatever the order: the equilibrium
+  rows' Schur complement over all samples is the factor, see above);
+* the substitution's shifts gathered on one side of each equality and the bounds without their ±1
+  products: the same Clarabel data, compile within the noise (main and this code alternated).
+Kept, with the same Clarabel data to the bit: the substitution's column scales multiplied into the
+stored entries (no sparse product with a diagonal matrix), the dynamics matrices built with sorted
+columns, ``_bounds_implied`` vectorized; building a leg's program ~6 → ~5 ms CPU.
+
 The constraints are built once (``_Program``) for the three programs that share them: the strict
 Phase I, the elastic one (equilibrium slack with a heavy quadratic penalty, the hot start when the
 strict one is infeasible) and the infeasibility diagnosis (minimum Σ|slack|).

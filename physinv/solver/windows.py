@@ -61,10 +61,11 @@ def phase1_program(tr: Transcription, model: Any, *, initial: InitialCondition =
 
 
 def solve_phase1(tr: Transcription, model: Any, *, initial: InitialCondition = "steady",
-                 elastic: float | None = None, precise: bool = False,
+                 elastic: float | None = None, precise: bool = False, hot_start: bool = False,
                  time_limit_s: float | None = None) -> Phase1Solution:
     """Build and solve :func:`phase1_program`."""
-    return phase1_program(tr, model, initial=initial, elastic=elastic, precise=precise).solve(time_limit_s=time_limit_s)
+    return phase1_program(tr, model, initial=initial, elastic=elastic, precise=precise,
+                          hot_start=hot_start).solve(time_limit_s=time_limit_s)
 
 
 class WindowedPhase1:
