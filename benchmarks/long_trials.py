@@ -67,7 +67,8 @@ def run_size(p: Problem, whole: bool) -> dict:
         def phase1():
             fresh = PreparedBlock(block, s)  # programs built anew, timed
             tr, model = fresh.transcription, fresh.activation
-            return tr, model, solve_phase1(tr, lin, initial=s.initial, precise=s.precise)
+            # as solve() builds it when Phase II follows (hot-start gap unless precise)
+            return tr, model, solve_phase1(tr, lin, initial=s.initial, precise=s.precise, hot_start=True)
 
         (tr, model, ph1), w1, c1 = timed(phase1)
         ph2, w2, c2 = timed(lambda: Phase2(tr, model, scheme=s.scheme, initial=s.initial, precise=s.precise

@@ -25,6 +25,11 @@ iterations per block, the objective and its difference relative to the first can
 
 Clarabel alone on each leg's Phase I data at the hot-start tolerances, with settings and data
 variants (``clarabel_sweep``): iterations, setup and solve CPU, bound violation, nnz of the factor.
+
+    python benchmarks/phase1_hot_start.py --windows [--repeat 2]
+
+The windowed Phase I of long trials (the default trial's right leg tiled to 10 cycles and resampled
+to 1000 Hz) without and with the hot-start gap, interleaved, and Phase II from each (``windows_sweep``).
 """
 from __future__ import annotations
 
@@ -225,12 +230,49 @@ def clarabel_sweep(export: Path, repeat: int) -> list[dict]:
     return out
 
 
+def windows_sweep(repeat: int) -> list[dict]:
+    """The windowed Phase I (``WindowedPhase1``) of the default trial's right leg tiled to 10 cycles
+    and resampled to 1000 Hz, without and with the hot-start gap (interleaved), and Phase II from it."""
+    from benchmarks.long_trials import tile_cycles
+    from physinv.datasets import default_trial_path
+    from physinv.solver.windows import WindowedPhase1
+
+    p0, s = Problem.load(default_trial_path()), Settings()
+    out = []
+    for label, p in (("10 cycles", tile_cycles(p0, 10)), ("1000 Hz", p0.resample(1000.0))):
+        blk = prepare(p, s).blocks[0].block
+        lin = PreparedBlock(blk, s).identified()[0]
+        runs: dict[str, list[dict]] = {}
+        for _ in range(repeat):
+            for name, hot in VARIANTS.items():
+                fresh = PreparedBlock(blk, s)
+                tr = fresh.transcription
+                c0 = time.process_time()
+                ph1 = WindowedPhase1(tr, lin, initial=s.initial, hot_start=hot).solve()
+                c1 = time.process_time()
+                ph2 = Phase2(tr, fresh.activation, scheme=s.scheme, initial=s.initial).solve(ph1.a, ph1.u, ph1.c)
+                runs.setdefault(name, []).append({
+                    "phase1_cpu_s": c1 - c0, "phase1_iterations": ph1.report.iterations,
+                    "phase1_objective": ph1.report.objective, "windows": ph1.report.details.get("windows"),
+                    "phase2_cpu_s": time.process_time() - c1, "phase2_iterations": ph2.report.iterations,
+                    "phase2_objective": ph2.report.objective, "phase2_status": ph2.report.status})
+                r = runs[name][-1]
+                print(f"{label:<10} {tr.K:>5} {name:<21} Phase I CPU {r['phase1_cpu_s']:.3f} s, {r['phase1_iterations']} it "
+                      f"({r['windows']} windows), objective {r['phase1_objective']:.8g}; Phase II {r['phase2_iterations']} it, "
+                      f"objective {r['phase2_objective']:.13g}", flush=True)
+        ref, new = runs["default_tolerances"][-1]["phase2_objective"], runs["hot_start_tolerances"][-1]["phase2_objective"]
+        out.append({"trial": label, "samples": int(prepare(p, s).blocks[0].block.problem.n_samples), "runs": runs,
+                    "phase2_rel_objective_diff": abs(new - ref) / abs(ref)})
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--shared", default=str(HERE.parent.parent / "shared"))
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--models", action="store_true", help="the model sweep instead of the timing")
     ap.add_argument("--clarabel", action="store_true", help="Clarabel settings and data variants instead of the timing")
+    ap.add_argument("--windows", action="store_true", help="the windowed Phase I of long trials instead of the timing")
     ap.add_argument("--candidates", default="1e-4:1e-4,1e-1:1e-4,1e-1:1e-3", help="GAP:FEAS pairs, comma-separated")
     ap.add_argument("--out", default=None, help="default benchmarks/results/phase1_hot_start[_models].json")
     args = ap.parse_args()
@@ -242,6 +284,11 @@ def main() -> None:
         out = {"command": f"python benchmarks/phase1_hot_start.py --models --candidates {args.candidates}",
                "machine": machine, "candidates": cands, "cases": rows, "loadavg_at_end": list(os.getloadavg())}
         print(f"wrote {write_json(Path(args.out or HERE / 'results' / 'phase1_hot_start_models.json'), out)}")
+        return
+    if args.windows:
+        out = {"command": f"python benchmarks/phase1_hot_start.py --windows --repeat {args.repeat}", "machine": machine,
+               "trials": windows_sweep(args.repeat), "loadavg_at_end": list(os.getloadavg())}
+        print(f"wrote {write_json(Path(args.out or HERE / 'results' / 'phase1_hot_start_windows.json'), out)}")
         return
     if args.clarabel:
         out = {"command": f"python benchmarks/phase1_hot_start.py --clarabel --repeat {args.repeat}", "machine": machine,

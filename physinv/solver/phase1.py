@@ -69,7 +69,9 @@ cost 13,12 → 7,7 and 25,26 → 24,24; Σa² + EMG tracking 9,9 → 7,7 and 19,
 trial on MocoInverse's grid with its cost 13,13 → 7,7 and 25,26 → 24,24; gait10dof Σa² 9,10 → 8,8
 and 15,17 → 15,17, stress2 8,9 → 6,7 and 17,16 → 17,16; the right leg with compliant plantarflexors,
 exact contraction 10 → 7 and 28 → 23, affine 10 → 7 and 19 → 19; every objective within 1.4e-11
-relative (the exact compliant case; 1.1e-12 or less for the others). Measured and not kept:
+relative (the exact compliant case; 1.1e-12 or less for the others). Windowed blocks stop every
+window at the gap too (``physinv.solver.windows``: 1140 samples 72 → 54 iterations, Phase II the same).
+Measured and not kept:
 * feasibility 1e-3 as well (6 iterations per walking leg): the exact compliant Phase II then went
   to another local optimum (33 iterations, objective 2.7e-4 relative lower, the soleus' first-sample
   force 1133 instead of 287 N); the gap is what sets the iterations at feasibility 1e-4 (gaps 1e-1
@@ -145,8 +147,8 @@ objective to the last digit; the precise solves keep Clarabel's refinement)."""
 CLARABEL_HOT_START_GAP = 1e-1
 """Clarabel's duality-gap tolerances (tol_gap_abs, tol_gap_rel) for a Phase I that only hot-starts
 Phase II (``Phase1(hot_start=True)``: the pipeline's strict Phase I when Phase II follows; not a
-Phase I that is the answer, the elastic program, a windowed Phase I, the classical inverse or a
-precise solve); its feasibility tolerance stays the default one. Phase II reaches the same optimum
+Phase I that is the answer, the elastic program, the classical inverse or a precise solve; each
+window of a windowed one, ``physinv.solver.windows``); its feasibility tolerance stays the default one. Phase II reaches the same optimum
 from there in as many or fewer iterations (every effort cost on the default trial, MocoInverse's
 grid, gait10dof, compliant plantarflexors with the exact contraction: module docstring, "hot-start
 gap"). The feasibility tolerance must stay: at 1e-3 the exact compliant Phase II went to another

@@ -11,6 +11,14 @@ feasible Phase I point of the whole block. Its cost is within ±5e-5 of the whol
 (benchmarks/results/long_trials.json); it is only Phase II's hot start, and Phase II solves the
 whole block (from either start to the same objective, to 1e-15, in the same iterations).
 
+When Phase II follows, every window stops at the hot-start gap (``CLARABEL_HOT_START_GAP``;
+``python benchmarks/phase1_hot_start.py --windows --repeat 2``, interleaved, load ~4): the right leg
+of the default trial tiled to 10 cycles (1140 samples, 8 windows) / resampled to 1000 Hz (1131):
+Clarabel 72 → 54 / 84 → 58 iterations in all, Phase I CPU 1.77–1.78 → 1.60–1.65 / 2.29–2.52 →
+1.81–1.90 s, the stitched Phase I objective 708.55 → 709.72 / 698.85 → 701.24 (+0.16 / +0.34 %),
+Phase II the same 18 / 21 iterations and objective (to 1e-13 relative). ``benchmarks/long_trials.py``
+measures its "default" this way.
+
 Windows are used above ``WINDOWED_ABOVE`` samples (a block that fits in two windows is solved at
 once: 0.35–0.47 s CPU at 227–228 samples in benchmarks/results/long_trials.json), not for periodic
 initial conditions (they tie the last sample to the first) and not with an EMG term (its scale
@@ -53,10 +61,9 @@ def phase1_program(tr: Transcription, model: Any, *, initial: InitialCondition =
                    elastic: float | None = None, precise: bool = False,
                    hot_start: bool = False) -> "Phase1 | WindowedPhase1":
     """The Phase I program of a block: one program, or overlapping windows when the block is long.
-    ``hot_start``: the solution only hot-starts Phase II (``Phase1``'s looser tolerances; windows
-    keep the default ones: their stitched optimum is documented above and was not measured so)."""
+    ``hot_start``: the solution only hot-starts Phase II (``Phase1``'s looser gap, in every window)."""
     if windowed(tr, initial):
-        return WindowedPhase1(tr, model, initial=initial, elastic=elastic, precise=precise)
+        return WindowedPhase1(tr, model, initial=initial, elastic=elastic, precise=precise, hot_start=hot_start)
     return Phase1(tr, model, initial=initial, elastic=elastic, precise=precise, hot_start=hot_start)
 
 
@@ -74,12 +81,13 @@ class WindowedPhase1:
 
     def __init__(self, tr: Transcription, model: Any, *, initial: InitialCondition = "steady",
                  elastic: float | None = None, precise: bool = False, window_samples: int = WINDOW_SAMPLES,
-                 overlap: int = WINDOW_OVERLAP) -> None:
+                 overlap: int = WINDOW_OVERLAP, hot_start: bool = False) -> None:
         self.order = _order(model)
         if not 0 <= overlap < window_samples - self.order:
             raise ValueError(f"overlap {overlap} must leave kept samples in a window of {window_samples}")
         self.tr, self.model, self.initial, self.elastic, self.precise = tr, model, initial, elastic, precise
         self.window_samples, self.overlap = window_samples, overlap
+        self.hot_start = hot_start and not precise
 
     def solve(self, *, time_limit_s: float | None = None) -> Phase1Solution:
         """Solve the windows in time order; the first failure ends it and is the status."""
@@ -95,7 +103,7 @@ class WindowedPhase1:
                 k1 = K
             left = None if t_end is None else max(t_end - time.perf_counter(), 1e-3)
             sol = Phase1(window(tr, k0, k1), self.model, initial=self.initial, elastic=self.elastic, start=start,
-                         precise=self.precise).solve(time_limit_s=left)
+                         precise=self.precise, hot_start=self.hot_start).solve(time_limit_s=left)
             reports.append(sol.report)
             if not sol.report.success:
                 return _merged(tr, a, u, c, reports, ok=False, windows=(W, O))

@@ -105,6 +105,14 @@ def test_windowed_phase1_is_a_feasible_point_close_to_the_whole_optimum():
     assert win.u.min() > -1e-6 and win.u.max() < 1 + 1e-6
     excess = (win.report.objective - whole.report.objective) / whole.report.objective
     assert -1e-6 < excess < 0.01
+    # what solve runs when Phase II follows: every window at the hot-start gap, fewer iterations, still
+    # a feasible point (phase1_hot_start.py --windows: Phase II then reaches the same optimum)
+    assert blk.phase1().hot_start
+    hot = solve_phase1(tr, lin, hot_start=True)
+    assert hot.report.success and hot.report.iterations < win.report.iterations
+    assert np.max(np.abs(tr.equilibrium_residual(hot.a, hot.c))) < 1e-4
+    assert np.max(np.abs(Da @ hot.a - Du @ hot.u)) < 1e-6
+    assert -1e-6 < (hot.report.objective - whole.report.objective) / whole.report.objective < 0.02
 
 
 def _objective_vs_precise(problem: Problem, settings: Settings) -> tuple[float, float]:
