@@ -89,7 +89,10 @@ Measured and not kept:
   products: the same Clarabel data, compile within the noise (main and this code alternated).
 Kept, with the same Clarabel data to the bit: the substitution's column scales multiplied into the
 stored entries (no sparse product with a diagonal matrix), the dynamics matrices built with sorted
-columns, ``_bounds_implied`` vectorized; building a leg's program ~6 → ~5 ms CPU.
+columns, ``_bounds_implied`` vectorized; building a leg's program ~6 → ~5 ms CPU. The classical
+inverse (always precise, no hot start) gets the same Clarabel data to the bit and the same 11
+iterations per leg; its CPU (build + solve, median of 14 solves, main and this code alternated in
+three pairs of processes, load 3–5) 0.065/0.095/0.104 s before and 0.083/0.066/0.076 s after: the noise.
 
 The constraints are built once (``_Program``) for the three programs that share them: the strict
 Phase I, the elastic one (equilibrium slack with a heavy quadratic penalty, the hot start when the
