@@ -1,6 +1,6 @@
 """Phase I with the default and with the hot-start tolerances, and Phase II from each, side by side.
 
-    python benchmarks/phase1_hot_start.py [--repeat 7] [--shared ../shared] [--out benchmarks/results/phase1_hot_start.json]
+    python benchmarks/phase1_hot_start.py [--repeat 7] [--shared ../shared] [--out FILE.json]
 
 Per leg of the 3-D walking trial at 114 samples (../shared/reference/export/3dwalking_dt0.01, the
 embedded default trial; default settings), in this one process, the two variants interleaved in
@@ -192,7 +192,8 @@ def clarabel_sweep(export: Path, repeat: int) -> list[dict]:
         irows = np.r_[np.concatenate([np.r_[lo[k], lo[k] + K * J] for k in range(K)]), np.arange(nz + 2 * K * J, m)]
         assert m - nz == 2 * K * J + 2 * J and sorted(zrows) == list(range(nz))
         keep_no_upper = np.r_[0:nz + K * J, nz + 2 * K * J:m]
-        variants = {"hot start": ({}, None, None), "max_step_fraction 0.995": ({"max_step_fraction": 0.995}, None, None),
+        variants = {"hot start": ({}, None, None),
+                    "max_step_fraction 0.995": ({"max_step_fraction": 0.995}, None, None),
                     "max_step_fraction 0.999": ({"max_step_fraction": 0.999}, None, None),
                     "tol_feas 2e-4": ({"tol_feas": 2e-4}, None, None),
                     "equilibration off": ({"equilibrate_enable": False}, None, None),
@@ -210,7 +211,8 @@ def clarabel_sweep(export: Path, repeat: int) -> list[dict]:
             t = []
             for _ in range(repeat):
                 c0 = time.process_time()
-                solver = clarabel.DefaultSolver(P2, q2, A2, b2, [clarabel.ZeroConeT(nz), clarabel.NonnegativeConeT(len(rperm) - nz)], st)
+                cones = [clarabel.ZeroConeT(nz), clarabel.NonnegativeConeT(len(rperm) - nz)]
+                solver = clarabel.DefaultSolver(P2, q2, A2, b2, cones, st)
                 c1 = time.process_time()
                 r = solver.solve()
                 t.append((c1 - c0, time.process_time() - c1))
@@ -257,10 +259,12 @@ def windows_sweep(repeat: int) -> list[dict]:
                     "phase2_cpu_s": time.process_time() - c1, "phase2_iterations": ph2.report.iterations,
                     "phase2_objective": ph2.report.objective, "phase2_status": ph2.report.status})
                 r = runs[name][-1]
-                print(f"{label:<10} {tr.K:>5} {name:<21} Phase I CPU {r['phase1_cpu_s']:.3f} s, {r['phase1_iterations']} it "
-                      f"({r['windows']} windows), objective {r['phase1_objective']:.8g}; Phase II {r['phase2_iterations']} it, "
+                print(f"{label:<10} {tr.K:>5} {name:<21} Phase I CPU {r['phase1_cpu_s']:.3f} s, "
+                      f"{r['phase1_iterations']} it ({r['windows']} windows), objective {r['phase1_objective']:.8g}; "
+                      f"Phase II {r['phase2_iterations']} it, "
                       f"objective {r['phase2_objective']:.13g}", flush=True)
-        ref, new = runs["default_tolerances"][-1]["phase2_objective"], runs["hot_start_tolerances"][-1]["phase2_objective"]
+        ref = runs["default_tolerances"][-1]["phase2_objective"]
+        new = runs["hot_start_tolerances"][-1]["phase2_objective"]
         out.append({"trial": label, "samples": int(prepare(p, s).blocks[0].block.problem.n_samples), "runs": runs,
                     "phase2_rel_objective_diff": abs(new - ref) / abs(ref)})
     return out
@@ -346,7 +350,8 @@ def main() -> None:
         print(f"{b.label:<6} Phase I CPU {d['phase1_cpu_s']:.4f} -> {h['phase1_cpu_s']:.4f} s, Clarabel it "
               f"{d['clarabel_iterations']} -> {h['clarabel_iterations']}; Phase II it {d['phase2_iterations']} -> "
               f"{h['phase2_iterations']}, objective {ref:.12g} -> {new:.12g} (rel {row['phase2_rel_objective_diff']:.1e})")
-        print("       hot-start Phase I stages (CPU s): " + ", ".join(f"{k} {v:.4f}" for k, v in h["phase1_stages_cpu_s"].items()))
+        print("       hot-start Phase I stages (CPU s): "
+              + ", ".join(f"{k} {v:.4f}" for k, v in h["phase1_stages_cpu_s"].items()))
     out = {"command": f"python benchmarks/phase1_hot_start.py --repeat {args.repeat}", "machine": machine,
            "hot_start_gap": CLARABEL_HOT_START_GAP, "repeat": args.repeat, "blocks": rows,
            "loadavg_at_end": list(os.getloadavg())}

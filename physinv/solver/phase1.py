@@ -74,8 +74,9 @@ window at the gap too (``physinv.solver.windows``: 1140 samples 72 → 54 iterat
 Measured and not kept:
 * feasibility 1e-3 as well (6 iterations per walking leg): the exact compliant Phase II then went
   to another local optimum (33 iterations, objective 2.7e-4 relative lower, the soleus' first-sample
-  force 1133 instead of 287 N); the gap is what sets the iterations at feasibility 1e-4 (gaps 1e-1
-  and 1 alike);
+  force 1133 instead of 287 N); at feasibility 1e-4 a gap of 1 gave the same Phase I iterations
+  as 1e-1 on every case (``--models --candidates 1e-1:1e-4,1:1e-4``): the feasibility then ends
+  the solve;
 * at the hot-start tolerances, Clarabel alone on the legs' data (``--clarabel --repeat 5``):
   max_step_fraction 0.995/0.999 6 iterations on the right leg, 7 on the left, bound violations at the
   returned point ~10× larger (5e-5); tol_feas 2e-4: 6 iterations on both, bound violations 5–6e-5
@@ -149,13 +150,13 @@ objective to the last digit; the precise solves keep Clarabel's refinement)."""
 
 CLARABEL_HOT_START_GAP = 1e-1
 """Clarabel's duality-gap tolerances (tol_gap_abs, tol_gap_rel) for a Phase I that only hot-starts
-Phase II (``Phase1(hot_start=True)``: the pipeline's strict Phase I when Phase II follows; not a
-Phase I that is the answer, the elastic program, the classical inverse or a precise solve; each
-window of a windowed one, ``physinv.solver.windows``); its feasibility tolerance stays the default one. Phase II reaches the same optimum
-from there in as many or fewer iterations (every effort cost on the default trial, MocoInverse's
-grid, gait10dof, compliant plantarflexors with the exact contraction: module docstring, "hot-start
-gap"). The feasibility tolerance must stay: at 1e-3 the exact compliant Phase II went to another
-local optimum (33 instead of 23 iterations)."""
+Phase II (``Phase1(hot_start=True)``: the pipeline's strict Phase I when Phase II follows, each
+window of a windowed one too, ``physinv.solver.windows``; not a Phase I that is the answer, the
+elastic program, the classical inverse or a precise solve); its feasibility tolerance stays the
+default one. Phase II reaches the same optimum from there in as many or fewer iterations (every
+effort cost on the default trial, MocoInverse's grid, gait10dof, compliant plantarflexors with the
+exact contraction: module docstring, "hot-start gap"). The feasibility tolerance must stay: at 1e-3
+the exact compliant Phase II went to another local optimum (33 instead of 23 iterations)."""
 
 
 def clarabel_options(precise: bool = False, hot_start: bool = False) -> dict[str, Any]:

@@ -40,7 +40,7 @@ def test_help_of_every_script():
     # the OpenSim runners parse their arguments before importing opensim: --help needs no OpenSim
     for script in ("peers.py", "random_starts.py", "scaling.py", "physiology_comparison.py",
                    "opensim_runners/run_mocoinverse.py", "opensim_runners/run_so.py", "emg_tracking.py",
-                   "fatrop_phase2.py", "phase2_options.py", "objective_gap.py"):
+                   "fatrop_phase2.py", "phase2_options.py", "objective_gap.py", "phase1_hot_start.py"):
         r = subprocess.run([sys.executable, str(BENCH / script), "--help"], capture_output=True, text=True,
                            timeout=120, cwd=str(REPO))
         assert r.returncode == 0 and "--out" in r.stdout, script
