@@ -8,7 +8,9 @@ problem files given with --problems) and every candidate (IPOPT tol, Clarabel to
 ``solve`` (serial, both phases) is compared with ``precise=True`` (IPOPT tol 1e-8, Clarabel 1e-8):
 relative objective difference, max equilibrium / dynamics residuals and bound violation, Phase I
 and Phase II CPU seconds and iterations. The candidates are set through the module tables
-(``IPOPT_TOLERANCES``, ``CLARABEL_TOLERANCES``), i.e. exactly what the default settings use.
+(``IPOPT_TOLERANCES``, ``CLARABEL_TOLERANCES``), i.e. exactly what the default settings use; since
+Phase I stops at ``CLARABEL_HOT_START_GAP`` when Phase II follows (every solve here), the Clarabel
+candidate sets its feasibility tolerance (benchmarks/phase1_hot_start.py --models varies both).
 No timing is asserted; the machine is shared.
 """
 from __future__ import annotations
