@@ -72,7 +72,7 @@ def run_size(p: Problem, whole: bool) -> dict:
 
         (tr, model, ph1), w1, c1 = timed(phase1)
         ph2, w2, c2 = timed(lambda: Phase2(tr, model, scheme=s.scheme, initial=s.initial, precise=s.precise
-                                           ).solve(ph1.a, ph1.u, ph1.c))
+                                           ).solve(ph1.a, ph1.u, ph1.c, multipliers=ph1.multipliers))
         out[label] = {"phase1_s": w1, "phase1_cpu_s": c1, "phase2_s": w2, "phase2_cpu_s": c2,
                       "phase1_iterations": ph1.report.iterations, "phase2_iterations": ph2.report.iterations,
                       "phase1_status": ph1.report.status, "phase2_status": ph2.report.status,

@@ -1,12 +1,14 @@
 """Phase II option sets side by side: CPU per block, iterations and objective, interleaved in one process.
 
     python benchmarks/phase2_options.py [--problem demo|moco|g10|FILE.npz] [--repeat 7] [--configs JSON]
-                                        [--smoke] [--out benchmarks/results/phase2_options.json]
+                                        [--objective PRESET] [--smoke] [--out benchmarks/results/phase2_options.json]
 
 Every block of the problem is solved by Phase I once; then, ``--repeat`` times, every option set in
 turn builds ``Phase2`` anew and solves it from that Phase I optimum (so the sets share the
 machine's load). ``--configs`` is a JSON object
-``{label: {"ipopt": {...}, "hot": {...}, "blas": n, "heap": 0|1}}``: ``ipopt`` = IPOPT options (they
+``{label: {"ipopt": {...}, "hot": {...}, "warm": 0|1, "warm_options": {...}, "blas": n, "heap": 0|1}}``:
+``warm`` 1 = pass Phase I's multipliers (``Phase2.warm_start``; ``warm_options`` replaces
+``WARM_START_OPTIONS``), 0 = the primal hot start alone; ``ipopt`` = IPOPT options (they
 win over the module's defaults and hot-start options; ``"mumps_pivot_order": "metis above
 threshold"`` is the former METIS-above-``METIS_THRESHOLD`` rule), ``hot`` = replaces
 ``HOT_START_OPTIONS``, ``blas`` = threads of CasADi's OpenBLAS, ``heap`` 0 = solve without
@@ -46,15 +48,17 @@ MUMPS_OLD = {"mumps_permuting_scaling": 7, "mumps_pivot_order": "metis above thr
 above ``METIS_THRESHOLD`` muscle-samples that Phase II used before AMD."""
 OLD = {"mumps_mem_percent": 1000, "min_refinement_steps": 1, "constr_mult_init_max": 1000, **MUMPS_OLD}
 DEFAULT_CONFIGS = {
-    "IPOPT's MUMPS defaults": {"blas": 2, "heap": 0, "ipopt": OLD},
-    "+ mumps_mem_percent 20": {"blas": 2, "heap": 0,
+    "IPOPT's MUMPS defaults": {"blas": 2, "heap": 0, "warm": 0, "ipopt": OLD},
+    "+ mumps_mem_percent 20": {"blas": 2, "heap": 0, "warm": 0,
                                "ipopt": {"min_refinement_steps": 1, "constr_mult_init_max": 1000, **MUMPS_OLD}},
-    "+ min_refinement_steps 0": {"blas": 2, "heap": 0, "ipopt": {"constr_mult_init_max": 1000, **MUMPS_OLD}},
-    "+ no multiplier estimate": {"blas": 2, "heap": 0, "ipopt": MUMPS_OLD},
-    "+ one BLAS thread": {"blas": 1, "heap": 0, "ipopt": MUMPS_OLD},
-    "+ no matching, AMD": {"blas": 1, "heap": 0, "ipopt": {"mumps_scaling": 77}},
-    "+ no MUMPS scaling": {"blas": 1, "heap": 0},
-    "+ heap reused (today)": {"blas": 1},
+    "+ min_refinement_steps 0": {"blas": 2, "heap": 0, "warm": 0,
+                                 "ipopt": {"constr_mult_init_max": 1000, **MUMPS_OLD}},
+    "+ no multiplier estimate": {"blas": 2, "heap": 0, "warm": 0, "ipopt": MUMPS_OLD},
+    "+ one BLAS thread": {"blas": 1, "heap": 0, "warm": 0, "ipopt": MUMPS_OLD},
+    "+ no matching, AMD": {"blas": 1, "heap": 0, "warm": 0, "ipopt": {"mumps_scaling": 77}},
+    "+ no MUMPS scaling": {"blas": 1, "heap": 0, "warm": 0},
+    "+ heap reused": {"blas": 1, "warm": 0},
+    "+ warm start from Phase I's multipliers (today)": {"blas": 1},
 }
 
 
@@ -79,6 +83,7 @@ def main() -> None:
     ap.add_argument("--problem", default="demo")
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--objective", default=None, help="objective preset instead of the problem's (e.g. stress2)")
     ap.add_argument("--configs", default=None, help="JSON object of option sets (module docstring)")
     ap.add_argument("--smoke", action="store_true", help="one repeat, two option sets")
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results" / "phase2_options.json"),
@@ -99,15 +104,20 @@ def main() -> None:
     blas = ctypes.CDLL(blas_path) if os.path.isfile(blas_path) else None
     load0 = list(os.getloadavg())
     problem, settings = problem_and_settings(args.problem, Path(args.shared))
+    if args.objective:
+        settings = Settings(objective=Objective.preset(args.objective))
     hots = [(b, b.phase1().solve()) for b in prepare(problem, settings).blocks]
     hot_default = dict(P2.HOT_START_OPTIONS)
+    warm_default = dict(P2.WARM_START_OPTIONS)
     heap_reused = P2.heap_reused
-    rows = {k: {"cpu_s": [], "wall_s": [], "iterations": None, "objective": None} for k in configs}
+    rows = {k: {"cpu_s": [], "wall_s": [], "iterations": None, "objective": None, "objectives": None} for k in configs}
     try:
         for _ in range(args.repeat):
             for label, cfg in configs.items():
                 P2.HOT_START_OPTIONS.clear()
                 P2.HOT_START_OPTIONS.update(cfg.get("hot", hot_default))
+                P2.WARM_START_OPTIONS.clear()
+                P2.WARM_START_OPTIONS.update(cfg.get("warm_options", warm_default))
                 P2.single_threaded_casadi_blas()  # once per process; then the set's own count
                 if blas is not None and "blas" in cfg:
                     blas.openblas_set_num_threads(int(cfg["blas"]))
@@ -120,29 +130,38 @@ def main() -> None:
                         ipopt["mumps_pivot_order"] = 5 if tr.K * tr.J > METIS_THRESHOLD else 7
                     w, q = time.perf_counter(), time.process_time()
                     sol = P2.Phase2(b.transcription, b.activation, scheme=settings.scheme, initial=settings.initial,
-                                    ipopt_options=ipopt).solve(ph1.a, ph1.u, ph1.c, s0=ph1.s)
+                                    ipopt_options=ipopt).solve(
+                        ph1.a, ph1.u, ph1.c, s0=ph1.s, multipliers=ph1.multipliers if cfg.get("warm", 1) else None)
                     rows[label]["cpu_s"].append(time.process_time() - q)
                     rows[label]["wall_s"].append(time.perf_counter() - w)
                     its.append(sol.report.iterations)
                     objs.append(sol.report.objective)
                 rows[label]["iterations"], rows[label]["objective"] = its, float(np.sum(objs))
+                rows[label]["objectives"] = [float(o) for o in objs]
     finally:
         P2.heap_reused = heap_reused
         P2.HOT_START_OPTIONS.clear()
         P2.HOT_START_OPTIONS.update(hot_default)
+        P2.WARM_START_OPTIONS.clear()
+        P2.WARM_START_OPTIONS.update(warm_default)
     ref = rows[next(iter(configs))]["objective"]
+    refs = rows[next(iter(configs))]["objectives"]
     table = []
     for label, r in rows.items():
         row = {"config": label, "options": configs[label], "cpu_s_per_block_median": float(np.median(r["cpu_s"])),
                "cpu_s_per_block_range": [min(r["cpu_s"]), max(r["cpu_s"])],
                "wall_s_per_block_median": float(np.median(r["wall_s"])), "iterations": r["iterations"],
-               "objective": r["objective"], "rel_objective_diff_vs_first": abs(r["objective"] - ref) / abs(ref)}
+               "objective": r["objective"], "rel_objective_diff_vs_first": abs(r["objective"] - ref) / abs(ref),
+               "block_objectives": r["objectives"],
+               "max_block_rel_objective_diff_vs_first": max(abs(o - q) / abs(q) for o, q in zip(r["objectives"], refs))}
         table.append(row)
         print(f"{label:30s} CPU/block {row['cpu_s_per_block_median']:.3f} s [{row['cpu_s_per_block_range'][0]:.3f}–"
               f"{row['cpu_s_per_block_range'][1]:.3f}]  wall {row['wall_s_per_block_median']:.3f} s"
               f"  it {r['iterations']}"
-              f"  objective {r['objective']:.10f} ({row['rel_objective_diff_vs_first']:.1e})", flush=True)
+              f"  objective {r['objective']:.10f} ({row['rel_objective_diff_vs_first']:.1e}; per block "
+              f"≤ {row['max_block_rel_objective_diff_vs_first']:.1e})", flush=True)
     out = {"command": "python benchmarks/phase2_options.py " + " ".join(sys.argv[1:]), "problem": args.problem,
+           "objective": settings.objective.to_dict(),
            "blocks": [b.label for b, _ in hots], "repeat": args.repeat, "machine": machine_info(),
            "versions": python_versions(), "loadavg_at_start": load0, "loadavg_at_end": list(os.getloadavg()),
            "configs": table}

@@ -14,7 +14,7 @@ the RSS of a process that only imports physinv is measured too and subtracted as
 using the lower-level API to time the phases separately, each ``--repeat`` times (median and range):
 ``PreparedBlock.transcription`` (transcription), ``PreparedBlock.identified`` (once: it does not depend on K or J beyond
 the number of distinct time constants), ``Phase1(tr, lin_models).solve()`` (build + compile + solve),
-``Phase2(tr, model).solve(ph1.a, ph1.u, ph1.c)`` (build + solve), ``solve_classical(tr)``.
+``Phase2(tr, model).solve(ph1.a, ph1.u, ph1.c, multipliers=ph1.multipliers)`` (build + solve), ``solve_classical(tr)``.
 
 Growth exponents: least-squares slope of log(time) on log(K) (or log(J)), and the local slopes
 between consecutive sizes, for wall time and (less sensitive to other load) the process CPU time of
@@ -73,7 +73,8 @@ def worker(J: int, K: int, N: int, repeat: int, out: Path) -> None:
         t1, c1 = time.perf_counter(), time.process_time()
         ph1 = Phase1(tr, lin_models, initial=settings.initial).solve()
         t2, c2 = time.perf_counter(), time.process_time()
-        ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial).solve(ph1.a, ph1.u, ph1.c)
+        ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial).solve(
+            ph1.a, ph1.u, ph1.c, multipliers=ph1.multipliers)
         t3, c3 = time.perf_counter(), time.process_time()
         cl = solve_classical(tr)
         t4, c4 = time.perf_counter(), time.process_time()

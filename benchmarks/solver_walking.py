@@ -65,7 +65,7 @@ def time_blocks(problem: Problem, settings: Settings, repeat: int) -> list[dict]
             ph1 = phase1_program(tr, lin_models, initial=settings.initial, hot_start=True).solve()
             t1, q1 = time.perf_counter(), time.process_time()
             ph2 = Phase2(tr, model, scheme=settings.scheme, initial=settings.initial)
-            sol = ph2.solve(ph1.a, ph1.u, ph1.c)
+            sol = ph2.solve(ph1.a, ph1.u, ph1.c, multipliers=ph1.multipliers)  # as the pipeline does
             t2, q2 = time.perf_counter(), time.process_time()
             p1.append(t1 - t0)
             p2.append(t2 - t1)

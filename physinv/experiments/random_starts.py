@@ -116,7 +116,7 @@ def run_random_starts(problem: Problem, settings: Settings | None = None, *, blo
     if not ph1.report.success:
         hot = StartOutcome(-1, ph1.report.status, float("nan"), 0, 0.0, float("nan"))
     else:
-        h = ph2.solve(ph1.a, ph1.u, ph1.c, hot=True, time_limit_s=time_limit_s)
+        h = ph2.solve(ph1.a, ph1.u, ph1.c, hot=True, time_limit_s=time_limit_s, multipliers=ph1.multipliers)
         hot = StartOutcome(-1, h.report.status, h.report.objective, h.report.iterations, h.report.wall_s,
                            nervousness(h.u, K, J) if h.report.success else float("nan"))
     study = RandomStartStudy(blk.label, J, K, blk.problem.sample_rate, ph1.report.wall_s + ph1.report.build_s, hot,

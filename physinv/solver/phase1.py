@@ -350,6 +350,10 @@ class _Program:
         sub = substitute or {}
         self.substitution = sub
         self.vars: dict[str, Any] = {}
+        # (constraint, quantity, entries, sign) of every bound row: sign·x[entries] ≥ sign·bound
+        self.bound_rows: list[tuple[Any, str, np.ndarray, float]] = []
+        self.dynamics_rows: list[tuple[Any, Any]] = []  # (constraint, its u-Jacobian as a matrix)
+        self.initial_row: Any = None
 
         def quantity(name: str, n: int) -> Any:
             v = cp.Variable(n, name=name)  # the scaled variable y when substituted
@@ -368,6 +372,7 @@ class _Program:
         def bounded(name: str, idx: slice | np.ndarray, lo: np.ndarray, hi: np.ndarray) -> list[Any]:
             """lo ≤ x[idx] ≤ hi (infinite sides dropped) as bounds on the variable."""
             v = self.vars[name][idx]
+            pos = np.arange(self.vars[name].size)[idx]
             if name in sub:
                 s = sub[name]
                 lo, hi = (lo - s.shift[idx]) / s.scale[idx], (hi - s.shift[idx]) / s.scale[idx]
@@ -376,8 +381,10 @@ class _Program:
                 f = np.isfinite(bound)
                 if f.all():
                     out.append(sign * v >= sign * bound)
+                    self.bound_rows.append((out[-1], name, pos, sign))
                 elif f.any():
                     out.append(sign * v[np.flatnonzero(f)] >= sign * bound[f])
+                    self.bound_rows.append((out[-1], name, pos[f], sign))
             return out
 
         self.a = quantity("a", K * J)
@@ -390,6 +397,7 @@ class _Program:
         self.slack = cp.Variable(K * tr.N, name="slack") if slack else None
         eq_lhs = times(tr.eq_a, "a") + (times(tr.eq_c, "c") if A else 0) + (self.slack if slack else 0)
         cons = [eq_lhs == self.rhs]
+        self.equilibrium_row = cons[0]
         everything = slice(None)
         if not dynamics:  # u = a: one set of bounds, the tighter of both
             cons += bounded("a", everything, np.maximum(b["a"][0], b["u"][0]), np.minimum(b["a"][1], b["u"][1]))
@@ -405,16 +413,45 @@ class _Program:
         if dynamics:
             Da, Du = linear_dynamics_matrices(model, K, J)
             cons.append(times(Da, "a") == times(Du, "u"))
+            self.dynamics_rows.append((cons[-1], -Du))
             if _delay(model):  # u(K-1) acts on no activation: hold it (it is unique then)
                 cons.append(self.u[(K - 1) * J:] == self.u[(K - 2) * J:(K - 1) * J])
+                hold = sp.hstack([sp.csr_matrix((J, (K - 2) * J)), -sp.identity(J), sp.identity(J)])
+                self.dynamics_rows.append((cons[-1], hold))
             if start is not None:
                 n0 = np.size(start[0])
                 cons += [self.a[:n0] == start[0], self.u[:n0] == start[1]]
             elif initial == "steady":
                 cons.append(self.a[:J] == self.u[:J])
+                self.initial_row = cons[-1]
             elif initial == "periodic":
                 cons.append(self.a[:J] == self.a[(K - 1) * J:])
+                self.initial_row = cons[-1]
         self.constraints = cons
+
+    def multipliers(self) -> dict[str, np.ndarray] | None:
+        """The solved program's Lagrange multipliers in CasADi's convention (∇f + Σ λ ∇g + λx = 0, λx
+        > 0 at an upper bound), on the unsubstituted quantities: ``a``, ``u``, ``c`` (bounds),
+        ``equilibrium`` [K*N] (the scaled rows of ``Transcription.eq_a``), ``initial`` [J] (a(0) − u(0)
+        or a(0) − a(K−1); absent when a start is fixed) and ``dynamics_u`` [K*J], the dynamics rows'
+        (and the held excitation's) share of the gradient in u, Σ λ ∂g/∂u. None when unsolved or
+        without dynamics (u = a).
+        cvxpy writes ``lhs == rhs`` as lhs − rhs = 0 and ``lo ≤ x`` as lo − x ≤ 0 with a dual ≥ 0."""
+        rows = [self.equilibrium_row, self.initial_row, *(c for c, *_ in self.bound_rows),
+                *(c for c, _ in self.dynamics_rows)]
+        if not self.dynamics_rows or any(c is not None and c.dual_value is None for c in rows):
+            return None
+        out = {k: np.zeros(v.size) for k, v in self.vars.items()}
+        for con, name, pos, sign in self.bound_rows:
+            mu = np.asarray(con.dual_value, float).ravel()
+            scale = self.substitution[name].scale[pos] if name in self.substitution else 1.0
+            out[name][pos] -= sign * mu / scale
+        out["equilibrium"] = np.asarray(self.equilibrium_row.dual_value, float).ravel()
+        if self.initial_row is not None:
+            out["initial"] = np.asarray(self.initial_row.dual_value, float).ravel()
+        if self.dynamics_rows:
+            out["dynamics_u"] = sum(M.T @ np.asarray(con.dual_value, float).ravel() for con, M in self.dynamics_rows)
+        return out if all(np.all(np.isfinite(v)) for v in out.values()) else None
 
     def substituted_cost(self) -> Any:
         """Σ over the substituted quantities of their cost in their variables (0 without any)."""
@@ -431,6 +468,9 @@ class Phase1Solution:
     report: PhaseReport
     terms: dict[str, float]
     s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [G] EMG scale factors
+    # Lagrange multipliers of the strict program (``_Program.multipliers``), Phase II's warm start;
+    # None when not available (failed, elastic, windowed, no dynamics, an EMG term).
+    multipliers: dict[str, np.ndarray] | None = None
 
 
 def emg_pieces(emg: Any, u: Any) -> tuple[Any, Any, list[Any]]:
@@ -568,7 +608,10 @@ class Phase1:
         if ok and self.slack is not None:
             slack = np.asarray(self.slack.value) / tr.row_scale
             report.details["elastic_max_slack_Nm"] = float(np.max(np.abs(slack)))
-        return Phase1Solution(np.clip(a, 0, 1) if ok else a, u, c, report, terms, s)
+        mult = None
+        if ok and self.slack is None and self.s is None:  # cvxpy has set the duals already
+            mult = self._prog.multipliers()
+        return Phase1Solution(np.clip(a, 0, 1) if ok else a, u, c, report, terms, s, mult)
 
 
 def diagnose_infeasibility(tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *,

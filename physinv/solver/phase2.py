@@ -12,8 +12,50 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
   as variable bounds, linear equilibrium as a sparse matrix product;
 * exact Hessian (limited-memory was 12–15× slower), MUMPS (SPRAL 4× slower) without its matching,
   AMD ordering (``MUMPS_OPTIONS``: linear fill in the trial length; every cost);
-* no IPOPT warm-start mode (it needed 154 iterations); the hot start is the primal point only,
-  with a smaller initial barrier parameter (``HOT_START_OPTIONS``).
+* effort costs start from Phase I's primal point and multipliers (``Phase2.warm_start``, IPOPT's
+  warm-start mode, ``WARM_START_OPTIONS``; measured below); metabolic costs, schemes other than
+  backward Euler, the exact contraction and EMG terms from the primal point only, with a smaller
+  initial barrier parameter (``HOT_START_OPTIONS``). (METHOD.md's prototype measured IPOPT's
+  warm-start mode at 154 iterations, with multipliers it does not describe.)
+
+Warm start from Phase I's multipliers (issue 13). Phase I has the same objective, equilibrium rows,
+initial condition and bounds, so cvxpy's duals of those (``_Program.multipliers``, read after the
+solve: 0.13 ms of a 0.19 s Phase I) are Phase II's multipliers up to the linear-vs-exact dynamics;
+its dynamics rows' multipliers are mapped through their share of the gradient in u, and the
+excitations are recomputed from Phase I's activations through the exact dynamics so that the start
+is feasible. On the walking right leg the mapped multipliers are 8–10 % (equilibrium, dynamics,
+excitation bounds; left leg 5–15 %) from IPOPT's at Phase II's optimum. Phase II's own optimal
+multipliers with Phase I's point would take 9/9 iterations (``mu_init`` 1e-6) down to 6/5 (1e-8):
+the floor of this idea; Phase I's take 13/12 instead of 18/18. Steps, IPOPT iterations right/left
+leg of the default trial (Σa²): Phase I's multipliers with Phase I's excitations, IPOPT's pushes and
+``mu_init`` 1e-4 17/16, 1e-5 18/15, 1e-6 19/16 (a least-squares fit of all constraint multipliers to
+Phase II's stationarity at the start, or Phase I solved at 1e-8: within one iteration); with the
+excitations from the exact dynamics 13/15, 14/13, 14/12; keeping Phase I's excitations where they
+are at a bound: 15/13. Pushes (``warm_start_bound_push`` × ``warm_start_mult_bound_push`` ∈ {1e-2,
+1e-3, 1e-4}², ``mu_init`` ∈ {3e-6, 1e-5, 3e-5}) over both legs of the demo, MocoInverse-cost and
+gait10dof problems and the gc5 ss1 trial: 31–42 of their 139 iterations saved, one setting (3e-6,
+1e-2 × 1e-3) with one block at another stopping point (> 1e-8 relative), the others all at today's;
+kept 1e-4 × 1e-2 with 1e-5 (−40; IPOPT's 1e-3 × 1e-3: −35), then confirmed on costs not in that grid
+(iterations today → IPOPT's pushes → kept): stress2 on the demo 19/19 → 15/13 → 14/13, on gait10dof
+17/16 → 15/15 → 13/13, on the MocoInverse grid 19/19 → 14/15 → 14/13; excitation 17/17 → 15/13 →
+13/12; stress3 23/23 → 15/16 → 16/16; gait10dof MocoInverse cost 21/21 → 13/15 → 14/17; gc5 stress2
+20 → 19 → 16; periodic and free initial conditions (demo) 20/24 → 14/18 and 18/18 → 13/12. The
+objective moved by ≤ 1.5e-10 relative everywhere, the same status. On the MocoInverse grid
+``mu_init`` 1e-4 and 1e-6 (IPOPT's pushes) ended the left leg 3.5e-7 relative higher: IPOPT at tol
+1e-8 stops 3.4e-6 above that cost's optimum either way (0.679417447 at tol 1e-11, where the warm
+start takes 19 iterations instead of 30), so those are two stopping points of one optimum; 1e-5
+stops where today's start does (9e-11). CPU per block of build + solve (``python
+benchmarks/phase2_options.py --problem P --repeat R --configs '{"primal hot start (before)":
+{"blas": 1, "warm": 0}, "warm start (after)": {"blas": 1}}'``, interleaved in one process, median,
+load 2–4 on 2 cores, benchmarks/results/phase2_warm_start_*.json): demo (R 9) 0.305 → 0.252 s, 18/18
+→ 13/12 iterations, objective 2.5e-11 relative; demo with stress2 (``--objective stress2``, R 5)
+0.334 → 0.262 s, 19/19 → 14/13; MocoInverse grid (R 5) 0.444 → 0.325 s, 25/26 → 18/16, 9.2e-11;
+gait10dof (R 5) 0.088 → 0.075 s, 15/17 → 11/13, 9.5e-12; gc5 ss1 (the problem ``physinv validate
+knee-loads`` imports, one 132-sample block, R 5, load 3–4) 1.260 → 0.975 s, 20 → 16, 6.8e-12. The
+synthetic 12-muscle He problem of tests/core/test_phases.py, whose Phase I is further from Phase II
+(activations 0.14 apart), gains nothing: 28 → 29 iterations (stress2), 30 → 31 (Σa²), 51 → 47
+(excitation). Windowed Phase I (blocks over 320 samples) has no multipliers for the whole block, so
+long trials keep the primal hot start.
 
 Where the time goes (issue 13; one walking leg of the default trial: 40 muscles, 114 samples,
 9690 variables, 5130 equality constraints, 19 iterations from Phase I). IPOPT never regularizes the
@@ -140,7 +182,8 @@ solve of one walking leg); IPOPT doubles it by itself whenever MUMPS asks for mo
 iterate (same iterations and objectives to the last digit, metabolic costs included)."""
 HOT_START_OPTIONS: dict[str, Any] = {"mu_init": 1e-3}
 """From the Phase I optimum a smaller initial barrier parameter saves iterations (walking, right
-leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50)."""
+leg, stress cost: 19 instead of 23; smaller bound_push/mu_init such as 1e-6 cost 26–50). The primal
+hot start's options: a warm start from Phase I's multipliers uses ``WARM_START_OPTIONS`` instead."""
 MUMPS_OPTIONS: dict[str, Any] = {"mumps_permuting_scaling": 0, "mumps_pivot_order": 0, "mumps_scaling": 0}
 """MUMPS without its maximum-weight matching (ICNTL(6) 0) ordered by AMD (ICNTL(7) 0, at every
 size: no METIS) and without scaling (ICNTL(8) 0: every variable and row is O(1) already, and MUMPS'
@@ -166,6 +209,13 @@ EFFORT_HOT_START_OPTIONS: dict[str, Any] = {"constr_mult_init_max": 0}
 """Added to a hot start when the cost has no metabolic term: the constraint multipliers start at
 zero instead of IPOPT's least-squares estimate (one more factorization, of another matrix, with its
 own symbolic analysis): same iterations and objectives on the problems above."""
+WARM_START_OPTIONS: dict[str, Any] = {"warm_start_init_point": "yes", "mu_init": 1e-5, "warm_start_bound_push": 1e-4,
+                                      "warm_start_mult_bound_push": 1e-2}
+"""Replace ``HOT_START_OPTIONS`` and ``EFFORT_HOT_START_OPTIONS`` when Phase II is warm-started with
+Phase I's multipliers (``Phase2.warm_start``): IPOPT starts from them instead of zero constraint
+multipliers and unit bound multipliers, so a smaller barrier parameter fits; the start is pushed
+1e-4 into the bounds and the bound multipliers at least 1e-2 from zero (IPOPT's defaults 1e-3, 1e-3:
+a few iterations more over the measured problems; grid and numbers in the module docstring)."""
 UMBERGER_HOT_START_OPTIONS: dict[str, Any] = {"bound_push": 1e-4, "bound_frac": 1e-4}
 """Added to a hot start when the cost's only muscle term is an Umberger metabolic energy (2010 or 2003;
 EID). Phase I's optimum then has most excitations at their lower bound (85 % of them on the right
@@ -498,14 +548,60 @@ class Phase2:
                                             "no_nlp_grad": True})
         return self._solvers[key]
 
+    @property
+    def warm_startable(self) -> bool:
+        """Whether Phase I's multipliers can start this program (``warm_start``): an effort cost,
+        backward Euler, affine contraction, no EMG term."""
+        return (self.effort and self.scheme == "backward_euler" and not self.compliant.size and not self.n_scales
+                and self.tr.weights.emg is None)
+
+    def warm_start(self, a0: np.ndarray, u0: np.ndarray, c0: np.ndarray, multipliers: dict[str, np.ndarray]
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(u0, lam_g0, lam_x0): the start's excitations made consistent with the exact dynamics and
+        Phase I's multipliers (``Phase1Solution.multipliers``) mapped onto this program's rows.
+
+        The excitations are recomputed from Phase I's activations through the exact backward-Euler
+        dynamics (u(k+1) with a(k+1) = a(k) + ts·rate(a(k+1), u(k+1)), clipped to [0, 1]; u(0) kept),
+        so the start satisfies equilibrium and dynamics. Phase I's equilibrium, initial-condition
+        and bound multipliers are the same rows and bounds here. Its dynamics rows C a = D u are not:
+        their multipliers λ_k here are chosen so that both programs' dynamics rows contribute the same
+        gradient in u, λ_k ∂g_k/∂u(k+1) = (Σ λ ∂g/∂u)_I(k+1) (backward Euler: row k holds u(k+1) only).
+        """
+        tr = self.tr
+        K, J, A = tr.K, tr.J, tr.A
+        ts = tr.problem.sample_period
+        aK = np.asarray(a0, float).reshape(K, J)
+        u = np.asarray(u0, float).reshape(K, J).copy()
+        u[1:], _ = self.model.invert(aK[1:], np.diff(aK, axis=0) / ts, return_feasible=True)
+        du = -ts * np.asarray(self.model.d_rate_du(aK[1:], u[1:]), float).ravel()  # ∂g_k/∂u(k+1)
+        dyn_u = multipliers["dynamics_u"][J:]
+        lam_dyn = np.divide(dyn_u, du, out=np.zeros_like(dyn_u), where=np.abs(du) > 1e-12)
+        parts = [lam_dyn, multipliers["equilibrium"]]
+        if self.initial != "free":
+            parts.append(multipliers["initial"])
+        lam_g = np.concatenate(parts)
+        lam_x = np.concatenate([multipliers["a"], multipliers["u"], multipliers.get("c", np.zeros(K * A))])
+        if lam_g.size != self.ng or lam_x.size != self.nx:
+            raise ValueError(f"Phase I multipliers of {lam_g.size} rows and {lam_x.size} variables for a Phase II "
+                             f"of {self.ng} and {self.nx}")
+        return u.ravel(), lam_g, lam_x
+
     def solve(self, a0: np.ndarray, u0: np.ndarray, c0: np.ndarray | None = None, *, hot: bool = True,
               time_limit_s: float | None = None, max_iter: int | None = None,
-              s0: np.ndarray | None = None) -> Phase2Solution:
+              s0: np.ndarray | None = None, multipliers: dict[str, np.ndarray] | None = None) -> Phase2Solution:
         """Solve from the start (a0, u0, c0) (flat) and EMG scales s0 (default mid-bounds, geometric);
-        ``hot`` uses the hot-start IPOPT options."""
+        ``hot`` uses the hot-start IPOPT options; ``multipliers`` (Phase I's, ``Phase1Solution``)
+        warm-start a hot start where ``warm_startable`` (``warm_start``, ``WARM_START_OPTIONS``)."""
         tr = self.tr
         K, J, A = tr.K, tr.J, tr.A
         c0 = np.zeros(K * A) if c0 is None else np.asarray(c0, float)
+        warm = hot and multipliers is not None and self.warm_startable
+        lam: dict[str, np.ndarray] = {}
+        if warm:
+            uw, lam_g0, lam_x0 = self.warm_start(a0, u0, c0, multipliers)
+            warm = all(np.all(np.isfinite(v)) for v in (uw, lam_g0, lam_x0))  # else the primal hot start
+            if warm:
+                u0, lam = uw, {"lam_g0": lam_g0, "lam_x0": lam_x0}
         parts = [np.ravel(a0), np.ravel(u0), np.ravel(c0)]
         if self.compliant.size:
             parts.append(self.initial_tendon_force(np.ravel(a0)))
@@ -515,6 +611,8 @@ class Phase2:
         x0 = np.clip(np.concatenate(parts), self.lbx, self.ubx)
         hot_options = {**HOT_START_OPTIONS, **(EFFORT_HOT_START_OPTIONS if self.effort else {}),
                        **(UMBERGER_HOT_START_OPTIONS if self.umberger else {})}
+        if warm:
+            hot_options = dict(WARM_START_OPTIONS)
         extra: dict[str, Any] = {k: v for k, v in hot_options.items() if k not in self._user_options} if hot else {}
         if time_limit_s is not None:
             extra["max_wall_time"] = float(time_limit_s)
@@ -527,7 +625,7 @@ class Phase2:
             build = time.perf_counter() - t_build
             w0, c0t = time.perf_counter(), time.process_time()
             with heap_reused():
-                sol = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg)
+                sol = solver(x0=x0, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=self.ubg, **lam)
             wall, cpu = time.perf_counter() - w0, time.process_time() - c0t
             stats = solver.stats()
             raw = str(stats.get("return_status", "unknown"))
@@ -546,7 +644,8 @@ class Phase2:
             phase="phase2", status=status, solver_status=raw, message=message, iterations=iters,
             wall_s=wall, cpu_s=cpu, build_s=self.build_s + build, n_variables=self.nx, n_constraints=self.ng,
             objective=fval if status.success else float("nan"),
-            details={"scheme": self.scheme, "initial": self.initial, "hot_start": hot, "tol": self.ipopt_options["tol"],
+            details={"scheme": self.scheme, "initial": self.initial, "hot_start": hot, "warm_start": warm,
+                     "tol": self.ipopt_options["tol"],
                      "activation_model": type(self.model).__name__, "contraction": self.contraction},
         )
         a, u, c = xs[: K * J], xs[K * J: 2 * K * J], xs[2 * K * J: 2 * K * J + K * A]

@@ -75,7 +75,8 @@ def _phase1(blk: PreparedBlock, sols: dict, reports: dict) -> tuple[Any, list[di
 def _phase2(blk: PreparedBlock, hot: Any, sols: dict, reports: dict) -> Any:
     ph2_problem, tr, time_limit_s = blk.phase2(), blk.transcription, blk.settings.time_limit_s
     if hot.report.success:
-        ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=time_limit_s, s0=hot.s)
+        ph2 = ph2_problem.solve(hot.a, hot.u, hot.c, hot=True, time_limit_s=time_limit_s, s0=hot.s,
+                                multipliers=hot.multipliers)
         if hot.report.details.get("elastic_max_slack_Nm") is not None:
             ph2.report.details["start"] = "elastic Phase I (strict Phase I infeasible)"
     else:  # no hot start to be had: start mid-bounds and say so

@@ -106,6 +106,6 @@ def test_fatrop_phase2_smoke(tmp_path):
 def test_phase2_options_smoke(tmp_path):
     run("phase2_options.py", tmp_path)
     d = load(tmp_path / "phase2_options.json")
-    first, last = d["configs"]
-    assert first["iterations"] == last["iterations"]  # the kept options change no iterate ...
-    assert last["rel_objective_diff_vs_first"] < 1e-12  # ... nor the optimum beyond rounding
+    first, last = d["configs"]  # IPOPT's MUMPS defaults and a primal hot start; today's options and warm start
+    assert all(w < c for c, w in zip(first["iterations"], last["iterations"]))  # fewer iterations per block ...
+    assert last["max_block_rel_objective_diff_vs_first"] < 1e-8  # ... to the same optimum
