@@ -555,10 +555,11 @@ class Phase2:
         return (self.effort and self.scheme == "backward_euler" and not self.compliant.size and not self.n_scales
                 and self.tr.weights.emg is None)
 
-    def warm_start(self, a0: np.ndarray, u0: np.ndarray, c0: np.ndarray, multipliers: dict[str, np.ndarray]
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def warm_start(self, a0: np.ndarray, u0: np.ndarray, multipliers: dict[str, np.ndarray]
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """(u0, lam_g0, lam_x0): the start's excitations made consistent with the exact dynamics and
-        Phase I's multipliers (``Phase1Solution.multipliers``) mapped onto this program's rows.
+        Phase I's multipliers (``Phase1Solution.multipliers``) mapped onto this program's rows; None
+        when they do not fit this program (another layout, non-finite values).
 
         The excitations are recomputed from Phase I's activations through the exact backward-Euler
         dynamics (u(k+1) with a(k+1) = a(k) + ts·rate(a(k+1), u(k+1)), clipped to [0, 1]; u(0) kept),
@@ -570,6 +571,9 @@ class Phase2:
         tr = self.tr
         K, J, A = tr.K, tr.J, tr.A
         ts = tr.problem.sample_period
+        needed = ("dynamics_u", "equilibrium", "a", "u") + (("initial",) if self.initial != "free" else ())
+        if not all(k in multipliers for k in needed):
+            return None
         aK = np.asarray(a0, float).reshape(K, J)
         u = np.asarray(u0, float).reshape(K, J).copy()
         u[1:], _ = self.model.invert(aK[1:], np.diff(aK, axis=0) / ts, return_feasible=True)
@@ -582,9 +586,9 @@ class Phase2:
         lam_g = np.concatenate(parts)
         lam_x = np.concatenate([multipliers["a"], multipliers["u"], multipliers.get("c", np.zeros(K * A))])
         if lam_g.size != self.ng or lam_x.size != self.nx:
-            raise ValueError(f"Phase I multipliers of {lam_g.size} rows and {lam_x.size} variables for a Phase II "
-                             f"of {self.ng} and {self.nx}")
-        return u.ravel(), lam_g, lam_x
+            return None
+        out = u.ravel(), lam_g, lam_x
+        return out if all(np.all(np.isfinite(v)) for v in out) else None
 
     def solve(self, a0: np.ndarray, u0: np.ndarray, c0: np.ndarray | None = None, *, hot: bool = True,
               time_limit_s: float | None = None, max_iter: int | None = None,
@@ -598,10 +602,10 @@ class Phase2:
         warm = hot and multipliers is not None and self.warm_startable
         lam: dict[str, np.ndarray] = {}
         if warm:
-            uw, lam_g0, lam_x0 = self.warm_start(a0, u0, c0, multipliers)
-            warm = all(np.all(np.isfinite(v)) for v in (uw, lam_g0, lam_x0))  # else the primal hot start
+            started = self.warm_start(a0, u0, multipliers)
+            warm = started is not None  # else the primal hot start
             if warm:
-                u0, lam = uw, {"lam_g0": lam_g0, "lam_x0": lam_x0}
+                u0, lam = started[0], {"lam_g0": started[1], "lam_x0": started[2]}
         parts = [np.ravel(a0), np.ravel(u0), np.ravel(c0)]
         if self.compliant.size:
             parts.append(self.initial_tendon_force(np.ravel(a0)))

@@ -37,7 +37,7 @@ def test_phase1_multipliers_are_phase2s_with_ipopts_signs(walking_right_leg):
     cold = ph2.solve(ph1.a, ph1.u, ph1.c)
     assert cold.report.success
     lam_g, lam_x = _optimal_multipliers(ph2, cold.x)
-    _, mg, mx = ph2.warm_start(ph1.a, ph1.u, ph1.c, ph1.multipliers)
+    _, mg, mx = ph2.warm_start(ph1.a, ph1.u, ph1.multipliers)
     K, J, N = ph2.tr.K, ph2.tr.J, ph2.tr.N
     groups = {"dynamics": slice(0, (K - 1) * J), "equilibrium": slice((K - 1) * J, (K - 1) * J + K * N)}
     for name, rows in groups.items():
@@ -69,6 +69,10 @@ def test_warm_start_only_where_it_was_measured(walking_right_leg):
     assert not Phase2(tr, blk.activation, scheme="trapezoidal").warm_startable
     met = prepare(blk.problem, Settings(objective=Objective.preset("metabolic"))).blocks[0]
     assert not Phase2(met.transcription, met.activation).warm_startable
+    ph2 = Phase2(tr, blk.activation)
+    assert ph2.warm_start(ph1.a, ph1.u, {k: v for k, v in ph1.multipliers.items() if k != "initial"}) is None
+    sol = ph2.solve(ph1.a, ph1.u, ph1.c, multipliers={"a": ph1.multipliers["a"]})  # not Phase II's layout
+    assert sol.report.success and not sol.report.details["warm_start"]
 
 
 def test_pipeline_warm_starts_phase2():
