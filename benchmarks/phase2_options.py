@@ -15,7 +15,7 @@ threshold"`` is the former METIS-above-``METIS_THRESHOLD`` rule), ``hot`` = repl
 ``phase2.heap_reused``. The default sets walk from IPOPT's MUMPS defaults to today's
 (``physinv.solver.phase2``'s docstring quotes runs). Problems: ``demo`` the embedded default trial
 (stress cost), ``demoN`` that trial tiled to N cycles (``benchmarks/long_trials.py``: 114·N
-samples), ``moco`` ../shared 3dwalking_mocogrid with the MocoInverse cost, ``g10`` ../shared
+samples), ``demo@R`` that trial resampled to R Hz, ``moco`` ../shared 3dwalking_mocogrid with the MocoInverse cost, ``g10`` ../shared
 gait10dof_dt0.01. CPU = ``time.process_time`` of build + solve, per block; no timing is asserted.
 """
 from __future__ import annotations
@@ -71,6 +71,8 @@ def problem_and_settings(which: str, shared: Path) -> tuple[Problem, Settings]:
             Settings(objective=Objective.mocoinverse())
     if which == "g10":
         return Problem.load(export / "gait10dof_dt0.01" / "bundle.npz", name="gait10dof_dt0.01"), Settings()
+    if which.startswith("demo@") and which[5:].replace(".", "").isdigit():  # resampled to that rate (Hz)
+        return Problem.load(default_trial_path()).resample(float(which[5:])), Settings()
     if which.startswith("demo") and which[4:].isdigit():  # the default trial tiled to n cycles
         from benchmarks.long_trials import tile_cycles
 

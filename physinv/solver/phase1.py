@@ -468,8 +468,8 @@ class Phase1Solution:
     report: PhaseReport
     terms: dict[str, float]
     s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [G] EMG scale factors
-    # Lagrange multipliers of the strict program (``_Program.multipliers``), Phase II's warm start;
-    # None when not available (failed, elastic, windowed, no dynamics, an EMG term).
+    # Lagrange multipliers of the strict program (``_Program.multipliers``; windows: stitched),
+    # Phase II's warm start; None when not available (failed, elastic, no dynamics, an EMG term).
     multipliers: dict[str, np.ndarray] | None = None
 
 

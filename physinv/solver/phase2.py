@@ -54,8 +54,14 @@ gait10dof (R 5) 0.088 → 0.075 s, 15/17 → 11/13, 9.5e-12; gc5 ss1 (the proble
 knee-loads`` imports, one 132-sample block, R 5, load 3–4) 1.260 → 0.975 s, 20 → 16, 6.8e-12. The
 synthetic 12-muscle He problem of tests/core/test_phases.py, whose Phase I is further from Phase II
 (activations 0.14 apart), gains nothing: 28 → 29 iterations (stress2), 30 → 31 (Σa²), 51 → 47
-(excitation). Windowed Phase I (blocks over 320 samples) has no multipliers for the whole block, so
-long trials keep the primal hot start.
+(excitation). Long blocks: a windowed Phase I (over 320 samples) stitches its windows' multipliers
+(``physinv.solver.windows``; on the walking right leg cut into 2 windows of 60 samples they are within
+1.2 % of the one program's, into 3 of 50 or 40 within 0.1 %), and per block, one run each (``--repeat 1``, load 8–9): the default
+trial tiled to 10 cycles (``--problem demo10``, 1140 samples, windowed) 4.13 → 2.91 s CPU, 18/18 →
+13/13 iterations, objective 1.9e-11 relative; resampled (``--problem demo@R``) to 200 Hz (227
+samples, one program) 0.716 → 0.555 s, 20/19 → 15/16; 400 Hz (453, windowed) 1.43 → 1.26 s, 19/19 →
+17/17 (the right leg's Phase I as one program: the same 17); 1000 Hz (1131, windowed) 4.71 → 4.09 s,
+21/20 → 20/19; objectives within 2.4e-11.
 
 Where the time goes (issue 13; one walking leg of the default trial: 40 muscles, 114 samples,
 9690 variables, 5130 equality constraints, 19 iterations from Phase I). IPOPT never regularizes the

@@ -10,6 +10,8 @@ activation anticipates later demand); the next window starts at the last kept sa
 feasible Phase I point of the whole block. Its cost is within ±5e-5 of the whole-block optimum
 (benchmarks/results/long_trials.json); it is only Phase II's hot start, and Phase II solves the
 whole block (from either start to the same objective, to 1e-15, in the same iterations).
+Phase I's multipliers of the whole block (Phase II's warm start) are stitched the same way: each
+sample's from the window that keeps it, past the samples a window's start fixes.
 
 When Phase II follows, every window stops at the hot-start gap (``CLARABEL_HOT_START_GAP``;
 ``python benchmarks/phase1_hot_start.py --windows --repeat 2``, interleaved, load ~4): the right leg
@@ -96,6 +98,7 @@ class WindowedPhase1:
         a, u, c = np.zeros((K, J)), np.zeros((K, J)), np.zeros((K, A))
         t_end = None if time_limit_s is None else time.perf_counter() + time_limit_s
         reports: list[PhaseReport] = []
+        mult = _StitchedMultipliers(K, J, tr.N, A)
         k0, start = 0, None
         while True:
             k1 = min(K, k0 + W)
@@ -111,14 +114,39 @@ class WindowedPhase1:
             a[k0:keep] = sol.a.reshape(-1, J)[: keep - k0]
             u[k0:keep] = sol.u.reshape(-1, J)[: keep - k0]
             c[k0:keep] = sol.c.reshape(-1, A)[: keep - k0] if A else 0.0
+            mult.add(sol.multipliers, k0, keep, 0 if start is None else n)
             if k1 == K:
-                return _merged(tr, a, u, c, reports, ok=True, windows=(W, O))
+                return _merged(tr, a, u, c, reports, ok=True, windows=(W, O), multipliers=mult.result())
             k0 = keep - n  # the next window continues from the last n kept samples
             start = (a[k0:keep].ravel(), u[k0:keep].ravel())
 
 
+class _StitchedMultipliers:
+    """Phase I's multipliers of the whole block (``Phase1Solution.multipliers``) from the windows':
+    each sample's from the window that keeps it, past the samples a window's start fixes (whose rows
+    are degenerate there). Phase II's warm start; None if a window has none."""
+
+    def __init__(self, K: int, J: int, N: int, A: int) -> None:
+        self.per_sample = {"a": J, "u": J, "c": A, "equilibrium": N, "dynamics_u": J}
+        self.out: dict[str, np.ndarray] | None = {k: np.zeros((K, w)) for k, w in self.per_sample.items()}
+
+    def add(self, m: dict[str, np.ndarray] | None, k0: int, keep: int, fixed: int) -> None:
+        """The window from sample k0 keeps samples k0..keep-1, its first ``fixed`` samples fixed."""
+        if self.out is None or m is None or not all(k in m for k in self.per_sample if self.per_sample[k]):
+            self.out = None
+            return
+        for k, w in self.per_sample.items():
+            if w:
+                self.out[k][k0 + fixed: keep] = m[k].reshape(-1, w)[fixed: keep - k0]
+        if fixed == 0 and "initial" in m:
+            self.out["initial"] = m["initial"]
+
+    def result(self) -> dict[str, np.ndarray] | None:
+        return None if self.out is None else {k: v.ravel() for k, v in self.out.items()}
+
+
 def _merged(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, reports: list[PhaseReport], *,
-            ok: bool, windows: tuple[int, int]) -> Phase1Solution:
+            ok: bool, windows: tuple[int, int], multipliers: dict[str, np.ndarray] | None = None) -> Phase1Solution:
     """One Phase I solution and report from the windows' (the last report carries a failure)."""
     last = reports[-1]
     nan = float("nan")
@@ -137,4 +165,4 @@ def _merged(tr: Transcription, a: np.ndarray, u: np.ndarray, c: np.ndarray, repo
         build_s=sum(r.build_s for r in reports), n_variables=sum(r.n_variables for r in reports),
         n_constraints=sum(r.n_constraints for r in reports),
         objective=float(sum(terms.values())) if ok else nan, details=details)
-    return Phase1Solution(a, u, c, report, terms)
+    return Phase1Solution(a, u, c, report, terms, multipliers=multipliers if ok else None)
