@@ -54,7 +54,14 @@ gait10dof (R 5) 0.088 → 0.075 s, 15/17 → 11/13, 9.5e-12; gc5 ss1 (the proble
 knee-loads`` imports, one 132-sample block, R 5, load 3–4) 1.260 → 0.975 s, 20 → 16, 6.8e-12. The
 synthetic 12-muscle He problem of tests/core/test_phases.py, whose Phase I is further from Phase II
 (activations 0.14 apart), gains nothing: 28 → 29 iterations (stress2), 30 → 31 (Σa²), 51 → 47
-(excitation). Long blocks: a windowed Phase I (over 320 samples) stitches its windows' multipliers
+(excitation). Not with a zero excitation floor (``warm_startable``): the gc5 ss1 trial imported
+with physinv's import defaults (``excitation_floor`` auto: 0 for its converted muscles, active
+force-length width 1), where activations reach 0 with their excitations, took 22 → 24 iterations
+(1.167 → 1.276 s CPU, R 5, load 3.5–4); the grid above gave 19–26 there, splitting Phase I's
+excitation-bound multipliers between the activation and excitation bounds (Phase II's pattern at its
+optimum) 21–22, Phase II's own excitation-bound multipliers 15. (With the redundant activation bound
+a ≥ 0 relaxed to −0.1 that trial's primal hot start took 18 instead of 22 iterations, objective
+1.25e-8 relative lower; the other problems unchanged: a reformulation not made here.) Long blocks: a windowed Phase I (over 320 samples) stitches its windows' multipliers
 (``physinv.solver.windows``; on the walking right leg cut into 2 windows of 60 samples they are within
 1.2 % of the one program's, into 3 of 50 or 40 within 0.1 %), and per block, one run each (``--repeat 1``, load 8–9): the default
 trial tiled to 10 cycles (``--problem demo10``, 1140 samples, windowed) 4.13 → 2.91 s CPU, 18/18 →
@@ -557,9 +564,16 @@ class Phase2:
     @property
     def warm_startable(self) -> bool:
         """Whether Phase I's multipliers can start this program (``warm_start``): an effort cost,
-        backward Euler, affine contraction, no EMG term."""
+        backward Euler, affine contraction, no EMG term, and every excitation's lower bound above 0.
+
+        With a zero excitation floor activations reach their own bound 0 where the excitations rest
+        at theirs; Phase I has no activation bounds there (implied by the excitations'), Phase II
+        splits the multiplier between both bounds, and Phase I's were a poor start: the gc5 ss1 trial
+        imported with the zero floor (``excitation_floor`` auto) took 24 instead of 22 iterations
+        (module docstring)."""
+        K, J = self.tr.K, self.tr.J
         return (self.effort and self.scheme == "backward_euler" and not self.compliant.size and not self.n_scales
-                and self.tr.weights.emg is None)
+                and self.tr.weights.emg is None and bool(np.all(self.lbx[K * J: 2 * K * J] > 0)))
 
     def warm_start(self, a0: np.ndarray, u0: np.ndarray, multipliers: dict[str, np.ndarray]
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:

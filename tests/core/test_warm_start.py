@@ -101,3 +101,16 @@ def test_windowed_phase1_stitches_the_windows_multipliers(walking_right_leg):
     warm = ph2.solve(win.a, win.u, win.c, multipliers=win.multipliers)
     assert warm.report.details["warm_start"] and warm.report.iterations <= cold.report.iterations - 3
     assert warm.report.objective == pytest.approx(cold.report.objective, rel=1e-8)
+
+
+def test_no_warm_start_with_a_zero_excitation_floor(walking_right_leg):
+    """With excitations allowed down to 0 Phase I's multipliers start Phase II worse (module
+    docstring): the primal hot start then."""
+    import dataclasses
+
+    blk, ph1, _ = walking_right_leg
+    p = blk.problem
+    floor0 = dataclasses.replace(p, min_excitation=np.zeros_like(np.asarray(p.min_excitation, float)))
+    b0 = prepare(floor0, Settings()).block("right")
+    assert not Phase2(b0.transcription, b0.activation).warm_startable
+    assert Phase2(blk.transcription, blk.activation).warm_startable
