@@ -12,6 +12,8 @@ Formulation choices (each measured on this project's 2-core machines, METHOD.md 
   as variable bounds, linear equilibrium as a sparse matrix product;
 * exact Hessian (limited-memory was 12–15× slower), MUMPS (SPRAL 4× slower) without its matching,
   AMD ordering (``MUMPS_OPTIONS``: linear fill in the trial length; every cost);
+* with an effort cost and backward Euler, a(k ≥ 1) of muscles whose excitation floor is 0 bounded
+  at −0.1 instead of 0 (``IMPLIED_ACTIVATION_FLOOR``: u ≥ 0 implies a ≥ 0; measured below);
 * effort costs start from Phase I's primal point and multipliers (``Phase2.warm_start``, IPOPT's
   warm-start mode, ``WARM_START_OPTIONS``; measured below); metabolic costs, schemes other than
   backward Euler, the exact contraction and EMG terms from the primal point only, with a smaller
@@ -50,25 +52,38 @@ benchmarks/phase2_options.py --problem P --repeat R --configs '{"primal hot star
 load 2–4 on 2 cores, benchmarks/results/phase2_warm_start_*.json): demo (R 9) 0.305 → 0.252 s, 18/18
 → 13/12 iterations, objective 2.5e-11 relative; demo with stress2 (``--objective stress2``, R 5)
 0.334 → 0.262 s, 19/19 → 14/13; MocoInverse grid (R 5) 0.444 → 0.325 s, 25/26 → 18/16, 9.2e-11;
-gait10dof (R 5) 0.088 → 0.075 s, 15/17 → 11/13, 9.5e-12; gc5 ss1 (the problem ``physinv validate
-knee-loads`` imports, one 132-sample block, R 5, load 3–4) 1.260 → 0.975 s, 20 → 16, 6.8e-12. The
-synthetic 12-muscle He problem of tests/core/test_phases.py, whose Phase I is further from Phase II
-(activations 0.14 apart), gains nothing: 28 → 29 iterations (stress2), 30 → 31 (Σa²), 51 → 47
-(excitation). Not with a zero excitation floor (``warm_startable``): the gc5 ss1 trial imported
-with physinv's import defaults (``excitation_floor`` auto: 0 for its converted muscles, active
-force-length width 1), where activations reach 0 with their excitations, took 22 → 24 iterations
-(1.167 → 1.276 s CPU, R 5, load 3.5–4); the grid above gave 19–26 there, splitting Phase I's
-excitation-bound multipliers between the activation and excitation bounds (Phase II's pattern at its
-optimum) 21–22, Phase II's own excitation-bound multipliers 15. (With the redundant activation bound
-a ≥ 0 relaxed to −0.1 that trial's primal hot start took 18 instead of 22 iterations, objective
-1.25e-8 relative lower; the other problems unchanged: a reformulation not made here.) Long blocks: a windowed Phase I (over 320 samples) stitches its windows' multipliers
-(``physinv.solver.windows``; on the walking right leg cut into 2 windows of 60 samples they are within
-1.2 % of the one program's, into 3 of 50 or 40 within 0.1 %), and per block, one run each (``--repeat 1``, load 8–9): the default
+gait10dof (R 5) 0.088 → 0.075 s, 15/17 → 11/13, 9.5e-12; gc5 ss1 (as ``physinv validate knee-loads``
+imported it before the import defaults of 88b5336: force-length width 1.5, excitation floor 0.01;
+one 132-sample block, R 5, load 3–4) 1.260 → 0.975 s, 20 → 16, 6.8e-12. The synthetic 12-muscle He
+problem of tests/core/test_phases.py, whose Phase I is further from Phase II (activations 0.14
+apart), gains nothing: 28 → 29 iterations (stress2), 30 → 31 (Σa²), 51 → 47 (excitation). Not with a
+zero excitation floor (``warm_startable``): the gc5 ss1 trial imported with physinv's import
+defaults (``excitation_floor`` auto: 0 for its converted muscles, active force-length width 1),
+where activations reach 0 with their excitations, took 22 → 24 iterations (1.167 → 1.276 s CPU, R 5,
+load 3.5–4; with the bound a ≥ 0, 18 and 18 with ``IMPLIED_ACTIVATION_FLOOR``); the grid above gave
+19–26 there, splitting Phase I's excitation-bound multipliers between the activation and excitation
+bounds (Phase II's pattern at its optimum) 21–22, Phase II's own excitation-bound multipliers 15.
+(There the redundant bound a ≥ 0 costs more: ``IMPLIED_ACTIVATION_FLOOR``.) Long blocks: a windowed
+Phase I (over 320 samples) stitches its windows' multipliers (``physinv.solver.windows``; on the
+walking right leg cut into 2 windows of 60 samples they are within 1.2 % of the one program's, into
+3 of 50 or 40 within 0.1 %), and per block, one run each (``--repeat 1``, load 8–9): the default
 trial tiled to 10 cycles (``--problem demo10``, 1140 samples, windowed) 4.13 → 2.91 s CPU, 18/18 →
 13/13 iterations, objective 1.9e-11 relative; resampled (``--problem demo@R``) to 200 Hz (227
 samples, one program) 0.716 → 0.555 s, 20/19 → 15/16; 400 Hz (453, windowed) 1.43 → 1.26 s, 19/19 →
 17/17 (the right leg's Phase I as one program: the same 17); 1000 Hz (1131, windowed) 4.71 → 4.09 s,
 21/20 → 20/19; objectives within 2.4e-11.
+
+The implied activation bound (``IMPLIED_ACTIVATION_FLOOR``), per block, iterations and CPU of
+build + solve, the bound a ≥ 0 against a ≥ −0.1 interleaved in one process (median of 3, load 5–6;
+/tmp-style script on ``benchmarks.phase2_options.problem_and_settings``; "floor 0" = the problem with
+its excitation floor set to 0, as physinv's import default does for converted muscles): gc5 ss1 /
+ss3 / ss8 imported with physinv's defaults 22 → 18 (1.63 → 1.30 s), 22 → 19 (1.72 → 1.54 s), 21 → 19
+(1.54 → 1.38 s, median of 5); gc5 ss1 stress2 22 → 19; the demo floor 0 20/19 → 17/17 (Σa²) and
+20/19 → 18/17 (stress2); MocoInverse grid floor 0 26/23 → 24/22 (0.623 → 0.521 s); gait10dof floor 0
+17/17 → 15/15. Every objective lower, by 0.9–3.2e-8 relative (MocoInverse cost 2.6e-6, whose tol-1e-8
+stopping point lies ~3e-6 above its optimum): the same optimum, approached closer (gc5 ss1 at tol
+1e-11: 192.3278091324 with either bound). The demo as shipped (floor 0.01) is unchanged (the same
+iterations and objective to the last digit).
 
 Where the time goes (issue 13; one walking leg of the default trial: 40 muscles, 114 samples,
 9690 variables, 5130 equality constraints, 19 iterations from Phase I). IPOPT never regularizes the
@@ -397,6 +412,16 @@ class Phase2Solution:
     s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [G] EMG scale factors
 
 
+IMPLIED_ACTIVATION_FLOOR = -0.1
+"""Lower bound of a(k), k ≥ 1, of muscles whose excitation floor is 0, with an effort cost and
+backward Euler: a(k) = a(k−1) + ts·rate(a(k), u(k)) with rate = (u − a)·c, c > 0 (every model
+here) makes a(k) a convex combination of a(k−1) and u(k), so u ≥ 0 implies a ≥ 0 and the bound
+a ≥ 0 is redundant at any solution. Kept at 0, it is nearly active wherever an excitation rests at
+0 and IPOPT's barrier holds both away from their bounds; relaxed to −0.1 (above DeGrooteFregly's
+−1/3, where its rate constant fails; models with a floor above it keep 0): gc5 ss1 imported with
+physinv's defaults (zero floor) 22 → 18 iterations, objective 192.3278139261 → 192.3278115148
+(1.2e-8 lower; the optimum at tol 1e-11 is 192.3278091324 either way); more in the module docstring.
+Metabolic costs keep 0 (their path is sensitive)."""
 FT_BOUNDS = (-0.2, 5.0)
 """Bounds of the normalized tendon force F~T of compliant muscles (damping may pull slightly)."""
 
@@ -527,7 +552,13 @@ class Phase2:
         free = np.full(K * Jc, np.inf)
         s_lo, s_hi = (emg.lower, emg.upper) if emg is not None else (np.zeros(0), np.zeros(0))
         self.n_scales = G
-        self.lbx = np.concatenate([b["a"][0], b["u"][0], b["c"][0], ft_lo, -free, s_lo])
+        a_lo = b["a"][0]
+        if self.effort and scheme == "backward_euler" and activation_model.activation_floor < IMPLIED_ACTIVATION_FLOOR:
+            # a(k) ≥ 0 is implied where the excitation floor is 0 (see IMPLIED_ACTIVATION_FLOOR)
+            zero = np.tile(np.asarray(tr.problem.min_excitation, float) <= 0.0, K)
+            zero[:J] = False  # a(0): its own bound (the initial condition need not imply it)
+            a_lo = np.where(zero, IMPLIED_ACTIVATION_FLOOR, a_lo)
+        self.lbx = np.concatenate([a_lo, b["u"][0], b["c"][0], ft_lo, -free, s_lo])
         self.ubx = np.concatenate([b["a"][1], b["u"][1], b["c"][1], ft_hi, free, s_hi])
         self.build_s = time.perf_counter() - t0
 

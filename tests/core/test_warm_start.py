@@ -114,3 +114,28 @@ def test_no_warm_start_with_a_zero_excitation_floor(walking_right_leg):
     b0 = prepare(floor0, Settings()).block("right")
     assert not Phase2(b0.transcription, b0.activation).warm_startable
     assert Phase2(blk.transcription, blk.activation).warm_startable
+
+
+def test_implied_activation_bound_relaxed_only_with_a_zero_floor(walking_right_leg):
+    """a ≥ 0 is implied by u ≥ 0 under backward Euler: with a zero excitation floor Phase II bounds
+    a(k ≥ 1) at IMPLIED_ACTIVATION_FLOOR instead (fewer iterations, module docstring), and the
+    solution still has a ≥ 0 (to IPOPT's tolerance) and meets the exact dynamics; a(0) and the
+    demo's 0.01-floor legs keep a ≥ 0; metabolic costs keep it too."""
+    import dataclasses
+
+    from physinv.solver.phase2 import IMPLIED_ACTIVATION_FLOOR
+
+    blk, ph1, ph2 = walking_right_leg
+    K, J = blk.transcription.K, blk.transcription.J
+    assert np.all(ph2.lbx[: K * J] == 0.0)
+    p = blk.problem
+    floor0 = dataclasses.replace(p, min_excitation=np.zeros_like(np.asarray(p.min_excitation, float)))
+    b0 = prepare(floor0, Settings()).block("right")
+    relaxed = Phase2(b0.transcription, b0.activation)
+    assert np.all(relaxed.lbx[:J] == 0.0) and np.all(relaxed.lbx[J: K * J] == IMPLIED_ACTIVATION_FLOOR)
+    p1 = b0.phase1().solve()
+    sol = relaxed.solve(p1.a, p1.u, p1.c)
+    assert sol.report.success and sol.a.min() > -1e-8 and sol.u.min() > -1e-8
+    assert np.max(np.abs(relaxed.dynamics_residual(sol.a, sol.u))) < 1e-8
+    met = prepare(floor0, Settings(objective=Objective.preset("metabolic"))).block("right")
+    assert np.all(Phase2(met.transcription, met.activation).lbx[: K * J] == 0.0)
