@@ -49,29 +49,33 @@ start takes 19 iterations instead of 30), so those are two stopping points of on
 stops where today's start does (9e-11). CPU per block of build + solve (``python
 benchmarks/phase2_options.py --problem P --repeat R --configs '{"primal hot start (before)":
 {"blas": 1, "warm": 0}, "warm start (after)": {"blas": 1}}'``, interleaved in one process, median,
-load 2–4 on 2 cores, benchmarks/results/phase2_warm_start_*.json): demo (R 9) 0.305 → 0.252 s, 18/18
-→ 13/12 iterations, objective 2.5e-11 relative; demo with stress2 (``--objective stress2``, R 5)
-0.334 → 0.262 s, 19/19 → 14/13; MocoInverse grid (R 5) 0.444 → 0.325 s, 25/26 → 18/16, 9.2e-11;
-gait10dof (R 5) 0.088 → 0.075 s, 15/17 → 11/13, 9.5e-12; gc5 ss1 (as ``physinv validate knee-loads``
-imported it before the import defaults of 88b5336: force-length width 1.5, excitation floor 0.01;
-one 132-sample block, R 5, load 3–4) 1.260 → 0.975 s, 20 → 16, 6.8e-12. The synthetic 12-muscle He
-problem of tests/core/test_phases.py, whose Phase I is further from Phase II (activations 0.14
-apart), gains nothing: 28 → 29 iterations (stress2), 30 → 31 (Σa²), 51 → 47 (excitation). Not with a
-zero excitation floor (``warm_startable``): the gc5 ss1 trial imported with physinv's import
-defaults (``excitation_floor`` auto: 0 for its converted muscles, active force-length width 1),
-where activations reach 0 with their excitations, took 22 → 24 iterations (1.167 → 1.276 s CPU, R 5,
-load 3.5–4; with the bound a ≥ 0, 18 and 18 with ``IMPLIED_ACTIVATION_FLOOR``); the grid above gave
-19–26 there, splitting Phase I's excitation-bound multipliers between the activation and excitation
-bounds (Phase II's pattern at its optimum) 21–22, Phase II's own excitation-bound multipliers 15.
-(There the redundant bound a ≥ 0 costs more: ``IMPLIED_ACTIVATION_FLOOR``.) Long blocks: a windowed
-Phase I (over 320 samples) stitches its windows' multipliers (``physinv.solver.windows``; on the
-walking right leg cut into 2 windows of 60 samples they are within 1.2 % of the one program's, into
-3 of 50 or 40 within 0.1 %), and per block, one run each (``--repeat 1``, load 8–9): the default
-trial tiled to 10 cycles (``--problem demo10``, 1140 samples, windowed) 4.13 → 2.91 s CPU, 18/18 →
-13/13 iterations, objective 1.9e-11 relative; resampled (``--problem demo@R``) to 200 Hz (227
-samples, one program) 0.716 → 0.555 s, 20/19 → 15/16; 400 Hz (453, windowed) 1.43 → 1.26 s, 19/19 →
-17/17 (the right leg's Phase I as one program: the same 17); 1000 Hz (1131, windowed) 4.71 → 4.09 s,
-21/20 → 20/19; objectives within 2.4e-11.
+load 2–4 on 2 cores; before main's hot-start-gap Phase I): demo (R 9) 0.305 → 0.252 s, 18/18 → 13/12
+iterations, objective 2.5e-11 relative; demo with stress2 (``--objective stress2``, R 5) 0.334 →
+0.262 s, 19/19 → 14/13; MocoInverse grid (R 5) 0.444 → 0.325 s, 25/26 → 18/16, 9.2e-11; gait10dof (R
+5) 0.088 → 0.075 s, 15/17 → 11/13, 9.5e-12; gc5 ss1 (as ``physinv validate knee-loads`` imported it
+before the import defaults of 88b5336: force-length width 1.5, excitation floor 0.01; one 132-sample
+block, R 5, load 3–4) 1.260 → 0.975 s, 20 → 16, 6.8e-12. Rerun after main's hot-start-gap Phase I
+(Clarabel stopping at a gap of 1e-1, 7 instead of 9 iterations; load 3–5,
+benchmarks/results/phase2_warm_start_*.json): demo 0.479 → 0.373 s, 18/18 → 13/12; stress2 0.469 →
+0.385 s, 18/19 → 13/12; MocoInverse grid 0.583 → 0.421 s, 24/24 → 17/15; gait10dof 0.091 → 0.084 s,
+15/17 → 11/13; the demo tiled to 10 cycles (R 1) 4.90 → 2.97 s, 18/18 → 14/12; objectives within
+9.2e-11 relative. The synthetic 12-muscle He problem of tests/core/test_phases.py, whose Phase I is
+further from Phase II (activations 0.14 apart), gains nothing: 28 → 29 iterations (stress2), 30 → 31
+(Σa²), 51 → 47 (excitation). Not with a zero excitation floor (``warm_startable``): the gc5 ss1
+trial imported with physinv's import defaults (``excitation_floor`` auto: 0 for its converted
+muscles, active force-length width 1), where activations reach 0 with their excitations, took 22 →
+24 iterations (1.167 → 1.276 s CPU, R 5, load 3.5–4; with the bound a ≥ 0, 18 and 18 with
+``IMPLIED_ACTIVATION_FLOOR``); the grid above gave 19–26 there, splitting Phase I's excitation-bound
+multipliers between the activation and excitation bounds (Phase II's pattern at its optimum) 21–22,
+Phase II's own excitation-bound multipliers 15. (There the redundant bound a ≥ 0 costs more:
+``IMPLIED_ACTIVATION_FLOOR``.) Long blocks: a windowed Phase I (over 320 samples) stitches its
+windows' multipliers (``physinv.solver.windows``; on the walking right leg cut into 2 windows of 60
+samples they are within 1.2 % of the one program's, into 3 of 50 or 40 within 0.1 %), and per block,
+one run each (``--repeat 1``, load 8–9): the default trial tiled to 10 cycles (``--problem demo10``,
+1140 samples, windowed) 4.13 → 2.91 s CPU, 18/18 → 13/13 iterations, objective 1.9e-11 relative;
+resampled (``--problem demo@R``) to 200 Hz (227 samples, one program) 0.716 → 0.555 s, 20/19 →
+15/16; 400 Hz (453, windowed) 1.43 → 1.26 s, 19/19 → 17/17 (the right leg's Phase I as one program:
+the same 17); 1000 Hz (1131, windowed) 4.71 → 4.09 s, 21/20 → 20/19; objectives within 2.4e-11.
 
 The implied activation bound (``IMPLIED_ACTIVATION_FLOOR``), per block, iterations and CPU of
 build + solve, the bound a ≥ 0 against a ≥ −0.1 interleaved in one process (median of 3, load 5–6;
