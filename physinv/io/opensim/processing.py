@@ -223,17 +223,22 @@ def convert_muscles(osim, model, excitation_floor: str = "model") -> dict:
         converted.append((mu.getName(), dgf))
     if not converted:
         return dict(classes={}, defaulted={}, approximated=[], floor_dropped={})
-    # rebuild the force set in its order: each converted muscle takes the place of the original
+    # each converted muscle takes the place of the original in the force set (ForceSet.set deletes
+    # the original; the other forces stay as they are), the set's groups are dropped, then the model
+    # is finalized once: the same model as removing every force (clearAndDestroy, which drops the
+    # groups) and adding them back in order with Model.addForce, which
+    # finalizes the whole model per force (O(forces^2): 0.25 s of 80 muscles' 0.26 s). addForce's
+    # other step, prefixing connectee paths that do not resolve in the model, has nothing to do for
+    # a muscle whose path was copied from one of the same model.
     fs = model.updForceSet()
-    new = dict(converted)
-    order = [fs.get(k).getName() for k in range(fs.getSize())]
-    kept = {}
-    for name in order:
-        if name not in new:
-            kept[name] = fs.get(name).clone()
-    fs.clearAndDestroy()
-    for name in order:
-        model.addForce(new[name] if name in new else kept[name])
+    index = {fs.get(k).getName(): k for k in range(fs.getSize())}
+    for name, dgf in converted:  # the originals are deleted here: no reference to them is used after
+        fs.set(index[name], dgf)
+        dgf._markAdopted()  # owned by the force set now (as Model.addForce marks its adoptee)
+    groups = osim.ArrayStr()
+    fs.getGroupNames(groups)
+    for k in range(groups.getSize()):  # the force set's groups went with the removal too
+        fs.removeGroup(groups.get(k))
     model.finalizeFromProperties()
     model.finalizeConnections()
     approx = [f"{c}: {CLASS_APPROXIMATIONS.get(c, 'its own curves replaced by DeGroote–Fregly’s')}" for c in classes]
@@ -320,6 +325,21 @@ def add_actuator_file(osim, model, path: str, residual_coordinates: set, welded_
 
 
 # ----------------------------------------------------------------------------- the whole processing
+def apply_operators(model, operators) -> None:
+    """``ModelProcessor(model).append(op)...process()`` done on ``model`` itself: OpenSim's
+    ``ModelProcessor::process`` finalizes its copy of the source model (``finalizeFromProperties``,
+    ``finalizeConnections``) and calls each operator's ``operate(model, "")``; it copies the model
+    once into the processor (twice through the bindings, which pass it by value) and once more into
+    the result, each copy a full reload from the properties (~0.06 s for an 80-muscle model: with
+    the four processing steps, ~0.75 s of the 1.25 s that building moco3dwalking's model took).
+    The processed model is the same (tests/io/test_processing.py compares the printed models)."""
+    model.finalizeConnections()  # = ModelProcessor(Model): the connectee paths written to the properties
+    model.finalizeFromProperties()
+    model.finalizeConnections()
+    for op in operators:
+        op.operate(model, "")
+
+
 def build_model(osim, req: dict, info: dict, warns: list):
     """The processed model of an import request (external loads NOT added); see the module docstring.
 
@@ -343,9 +363,7 @@ def build_model(osim, req: dict, info: dict, warns: list):
             jnt = model.getJointSet().get(j)
             welded_coords |= {jnt.get_coordinates(i).getName() for i in range(jnt.numCoordinates())}
         if weld:
-            mp = osim.ModelProcessor(model)
-            mp.append(osim.ModOpReplaceJointsWithWelds(osim.StdVectorString(weld)))
-            model = mp.process()
+            apply_operators(model, [osim.ModOpReplaceJointsWithWelds(osim.StdVectorString(weld))])
         rot, trans, bound = (float(x) for x in req["residuals"])
         info["residuals"] = add_residuals(osim, model, rot, trans, bound)
         residual_coords = {r["coordinate"] for r in info["residuals"]}
@@ -355,17 +373,15 @@ def build_model(osim, req: dict, info: dict, warns: list):
         if w:
             warns.append(w)
         # OpenSim's own operators from here: they act on DeGrooteFregly2016 muscles, which all are now
-        mp = osim.ModelProcessor(model)
+        ops = []
         if req.get("ignore_tendon_compliance", True):
-            mp.append(osim.ModOpIgnoreTendonCompliance())
+            ops.append(osim.ModOpIgnoreTendonCompliance())
         if req.get("ignore_passive_fiber_force", True):
-            mp.append(osim.ModOpIgnorePassiveFiberForcesDGF())
-        mp.append(osim.ModOpScaleActiveFiberForceCurveWidthDGF(float(req.get("active_force_width_scale", 1.5))))
-        model = mp.process()
+            ops.append(osim.ModOpIgnorePassiveFiberForcesDGF())
+        ops.append(osim.ModOpScaleActiveFiberForceCurveWidthDGF(float(req.get("active_force_width_scale", 1.5))))
+        apply_operators(model, ops)
     if req.get("function_based_paths"):
-        mp = osim.ModelProcessor(model)
-        mp.append(osim.ModOpReplacePathsWithFunctionBasedPaths(req["function_based_paths"]))
-        model = mp.process()
+        apply_operators(model, [osim.ModOpReplacePathsWithFunctionBasedPaths(req["function_based_paths"])])
     if req.get("extra_coordinate_actuators"):
         add_coordinate_actuators(osim, model, req["extra_coordinate_actuators"], path)
     if req.get("actuator_file"):
@@ -376,9 +392,7 @@ def build_model(osim, req: dict, info: dict, warns: list):
                          "generalized forces through CoordinateActuators only, and the root (pelvis) dofs get their "
                          "residual actuators from the residuals option")
     if processing == "mocoinverse":
-        mp = osim.ModelProcessor(model)
-        mp.append(osim.ModOpAddReserves(float(req["reserves_optimal_force"])))
-        model = mp.process()
+        apply_operators(model, [osim.ModOpAddReserves(float(req["reserves_optimal_force"]))])
     floor = req.get("excitation_floor", "model")
     if floor not in EXCITATION_FLOORS:  # one number for every muscle
         muscles = model.updMuscles()
