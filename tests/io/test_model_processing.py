@@ -157,3 +157,29 @@ def test_excitation_floor_auto_model_and_number(tmp_path):
     assert set(floors[0.05].values()) == {0.05}
     with pytest.raises(PhysinvInputError, match="excitation_floor: expected `auto`, `model` or a number in"):
         import_trial(model, d / "subject01_walk_IK.mot", excitation_floor=1.0, **common)
+
+
+@pytest.mark.parametrize("model, fbp", [
+    (("moco3dwalking", "subject_walk_scaled.osim"), ("moco3dwalking", "subject_walk_scaled_FunctionBasedPathSet.xml")),
+    (("gait10dof18musc", "subject01.osim"), None),
+    (("gait2354", "subject01_simbody.osim"), None)])
+def test_processing_in_place_prints_the_model_opensims_copies_print(tmp_path, model, fbp):
+    """apply_operators (in place) and ModelProcessor (copies) give the same processed model: the same
+    printed .osim, up to the empty ``<groups />`` elements a copied set prints and an untouched one omits."""
+    import subprocess
+    import sys
+
+    from physinv.io.opensim.importer import clean_environment
+
+    d = shared_path("data", "opensim")
+    script = Path(__file__).parent / "opensim_scripts" / "processing_in_place.py"
+    subprocess.run([sys.executable, str(script), str(d.joinpath(*model)), str(d.joinpath(*fbp)) if fbp else "-",
+                    str(tmp_path)], env=clean_environment(), check=True, capture_output=True)
+
+    def text(name):
+        lines = (tmp_path / name).read_text().splitlines()
+        return [ln for ln in lines if ln.strip() != "<groups />"]
+
+    copies, in_place = text("copies.osim"), text("in_place.osim")
+    assert len(copies) > 1000 and "DeGrooteFregly2016Muscle" in "\n".join(copies)
+    assert in_place == copies

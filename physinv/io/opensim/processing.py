@@ -332,7 +332,7 @@ def apply_operators(model, operators) -> None:
     once into the processor (twice through the bindings, which pass it by value) and once more into
     the result, each copy a full reload from the properties (~0.06 s for an 80-muscle model: with
     the four processing steps, ~0.75 s of the 1.25 s that building moco3dwalking's model took).
-    The processed model is the same (tests/io/test_processing.py compares the printed models)."""
+    The processed model is the same (tests/io/test_model_processing.py compares the printed models)."""
     model.finalizeConnections()  # = ModelProcessor(Model): the connectee paths written to the properties
     model.finalizeFromProperties()
     model.finalizeConnections()
