@@ -338,10 +338,17 @@ def run(req: dict) -> dict:
 
     report_at = progress.steps(NT)
 
+    # With rigid tendons every quantity read below is a function of the path's length and speed
+    # (DeGrooteFregly2016's length info at Position, velocity info at Velocity; activation does not
+    # enter them): realizing Dynamics (every force of the model: 1 ms a frame on moco3dwalking) is
+    # needed only for a compliant tendon, whose fiber velocity comes from the state derivatives.
+    dynamics = bool(compliant)
+
     def fiber_quantities(it):  # the model is realized to Velocity at frame it
         if it in report_at:
             progress.emit("muscles", it + 1, NT)
-        model.realizeDynamics(state)
+        if dynamics:
+            model.realizeDynamics(state)
         for i, d in use_dgf:
             LMN[it, i] = d.getNormalizedFiberLength(state)
             VMN[it, i] = d.getNormalizedFiberVelocity(state)
