@@ -1,5 +1,26 @@
 """File I/O: OpenSim tables (`sto`), EMG (`emg`), ground reaction forces (`grf`) and the OpenSim
-trial importer (`physinv.io.opensim`, which runs OpenSim in its own process)."""
-from physinv.io.sto import PhysinvDataWarning, Table, read_table, to_radians, write_table
+trial importer (`physinv.io.opensim`, which runs OpenSim in its own process).
 
+The names below are imported on first use (PEP 562), so that a submodule loads only what it
+imports itself: the OpenSim worker (`physinv.io.opensim.importer.worker_command`) needs numpy and its
+own helpers, not the table reader and the importer (0.12 s of its CPU, measured with
+``time.process_time`` around ``import physinv.io.opensim.worker`` after ``import numpy``).
+"""
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {name: "physinv.io.sto" for name in ("PhysinvDataWarning", "Table", "read_table", "to_radians",
+                                                "write_table")}
 __all__ = ["PhysinvDataWarning", "Table", "read_table", "write_table", "to_radians"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'physinv.io' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(__all__) | set(globals()))

@@ -20,7 +20,10 @@ import re
 import numpy as np
 
 from physinv.io.opensim.progress import steps
-from physinv.options import ASSEMBLY_MODES
+
+#: the modes `assemble_rows` implements: physinv.options.ASSEMBLY_MODES (that module is not imported
+#: here: 28 ms of the OpenSim worker's start; tests/io/test_worker_imports.py checks they are equal)
+MODES = ("auto", "couplers", "opensim")
 
 
 def coord_of_label(label: str) -> str:
@@ -86,8 +89,8 @@ def assemble_rows(osim, model, state, kin, coords_all, mode: str = "auto", progr
     the coordinates the file lacks; ``auto``: ``couplers`` when possible, else ``opensim``.
     ``progress(done, total)`` is called now and then during the assembler's loop.
     """
-    if mode not in ASSEMBLY_MODES:
-        raise ValueError(f"assembly must be one of {ASSEMBLY_MODES}, got {mode!r}")
+    if mode not in MODES:
+        raise ValueError(f"assembly must be one of {MODES}, got {mode!r}")
     t, labels, X = table_to_numpy(kin)
     rules = coupler_rules(osim, model, state, coords_all) if mode != "opensim" else None
     if mode == "couplers" and rules is None:

@@ -1,7 +1,7 @@
 """Import an OpenSim trial into physinv's arrays (parent side; never imports ``opensim``).
 
 `import_trial` validates the inputs here (files, time range, NaN, EMG), then runs
-``python -m physinv.io.opensim.worker request.json`` in a child process with a clean
+the worker (`physinv.io.opensim.worker` on a request.json, `worker_command`) in a child process with a clean
 environment (``opensim`` and ``casadi`` cannot share a process, and ``import opensim`` edits
 ``PATH``/``LD_LIBRARY_PATH``/``SIMBODY_HOME``, which would break casadi in later children). The
 worker writes an npz; this side reads it, adds EMG, vertical GRF, body mass and provenance, and
@@ -233,8 +233,16 @@ def _tail(path: Path, n: int = 15) -> str:
     return "\n".join(lines[-n:])
 
 
-#: module run as ``python -m WORKER_MODULE request.json`` (benchmarks point it at an older worker)
+#: the worker's module (benchmarks point it at an older worker), run by `worker_command`
 WORKER_MODULE = "physinv.io.opensim.worker"
+
+
+def worker_command(req_path) -> list[str]:
+    """The worker's command line: `WORKER_MODULE` imported and its ``main([request])`` run. Imported,
+    not run with ``python -m`` (which compiles the module's source on every start, never using its
+    cached bytecode: 13-19 ms of CPU for worker.py, measured with ``compile``)."""
+    code = f"import importlib, sys; sys.exit(importlib.import_module({WORKER_MODULE!r}).main(sys.argv[1:]))"
+    return [sys.executable, "-c", code, str(req_path)]
 
 
 def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, show_log: bool,
@@ -252,7 +260,7 @@ def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, sh
     t_w = _time.perf_counter()
     progress = WorkerProgress(log, "OpenSim " + task.split(" (")[0], stream=None if show_progress else _Silent())
     with open(log, "w") as logf:
-        proc = subprocess.Popen([sys.executable, "-m", WORKER_MODULE, str(req_path)], env=clean_environment(),
+        proc = subprocess.Popen(worker_command(req_path), env=clean_environment(),
                                 cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT)
         worker_started()
         try:

@@ -1,0 +1,36 @@
+"""The OpenSim worker's own imports stay lean: the worker process starts once per import, so every
+module it loads is paid on every cold import (physinv.io and physinv.io.opensim export their names
+on first use; the constraints module keeps its own copy of the assembly modes)."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from physinv.io.opensim.constraints import MODES
+from physinv.options import ASSEMBLY_MODES
+
+
+def test_assembly_modes_are_the_options_table_modes():
+    assert MODES == ASSEMBLY_MODES
+
+
+def test_worker_module_does_not_load_the_importer_the_table_reader_or_the_options():
+    code = ("import json, sys; import physinv.io.opensim.worker; "
+            "print(json.dumps(sorted(m for m in sys.modules if m.startswith(('physinv', 'opensim', 'casadi')))))")
+    loaded = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                       check=True).stdout)
+    assert "physinv.io.opensim.worker" in loaded
+    for heavy in ("physinv.io.opensim.importer", "physinv.io.sto", "physinv.options", "physinv.io.emg", "opensim",
+                  "casadi"):
+        assert heavy not in loaded, (heavy, loaded)
+
+
+def test_package_names_still_import():
+    from physinv.io import PhysinvDataWarning, read_table  # noqa: F401
+    from physinv.io.opensim import import_trial, save_bundle  # noqa: F401
+    import physinv.io
+    import physinv.io.opensim
+
+    assert physinv.io.Table.__name__ == "Table"
+    assert callable(physinv.io.opensim.clean_environment)
