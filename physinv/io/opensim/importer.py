@@ -14,6 +14,7 @@ grid, settings, OpenSim version, warnings, created UTC).
 """
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import importlib.util
 import json
@@ -245,13 +246,86 @@ def worker_command(req_path) -> list[str]:
     return [sys.executable, "-c", code, str(req_path)]
 
 
+#: how often (s) the parent reads the worker's progress while waiting: the facts it reports (the
+#: model's time constants, `physinv.io.opensim.progress.on_worker_facts`) start the parent's
+#: identification, so they are read soon after they are written (a prestarted worker reports
+#: them as soon as it has its request)
+POLL_S = 0.05
+
+
+class PrestartedWorker:
+    """An import worker started before its request is ready (`physinv.io.opensim.worker.serve`).
+
+    Started as soon as `import_trial` has checked its model options, with the request's
+    `~physinv.io.opensim.worker.model_request`: while this process reads the kinematics, loads and
+    EMG, the worker starts Python, imports numpy and opensim (~0.45 s of CPU) and builds the model
+    (or reads it from the per-model cache), on the core that would otherwise wait for the request.
+    `run_worker` then hands it the whole request (`send`); an import that fails before that
+    `discard` s it (the worker sees the end of its input and exits without output).
+    """
+
+    def __init__(self, wd: Path, model_req: Mapping[str, Any]):
+        self.wd = Path(wd)
+        self.log = self.wd / "worker.log"
+        self._logf = open(self.log, "w")
+        code = f"import importlib, sys; sys.exit(importlib.import_module({WORKER_MODULE!r}).serve())"
+        self.proc = subprocess.Popen([sys.executable, "-c", code], env=clean_environment(), cwd=str(self.wd),
+                                     stdin=subprocess.PIPE, stdout=self._logf, stderr=subprocess.STDOUT, text=True)
+        self.sent = False
+        try:
+            self.proc.stdin.write(json.dumps(dict(model_req)) + "\n")
+            self.proc.stdin.flush()
+        except OSError:  # the worker is gone already: send() reports it
+            pass
+
+    def send(self, req_path: Path) -> subprocess.Popen:
+        """Give the worker its whole request (the file ``req_path``); returns the process."""
+        self.sent = True
+        try:
+            self.proc.stdin.write(str(req_path) + "\n")
+            self.proc.stdin.close()
+        except OSError:  # it ended early (e.g. killed): its exit code and log tell run_worker why
+            pass
+        self._logf.close()
+        return self.proc
+
+    def discard(self) -> None:
+        """End a worker that will get no request (idempotent; nothing once it was sent). It is
+        killed: before its request it has written nothing but its log (the cache entry is written
+        after the request's muscle paths are analysed)."""
+        if self.sent:
+            return
+        self.sent = True
+        self.proc.kill()
+        self.proc.wait()
+        for f in (self.proc.stdin, self._logf):
+            try:
+                f.close()
+            except OSError:  # the pipe's buffered model request could not be flushed: it is gone
+                pass
+
+
+def prestart_worker(wd: Path, req: Mapping[str, Any]) -> PrestartedWorker | None:
+    """A `PrestartedWorker` for the import request whose model entries ``req`` holds (None when the
+    worker module is not this package's, e.g. a benchmark's older worker without ``serve``)."""
+    if WORKER_MODULE != "physinv.io.opensim.worker":
+        return None
+    from physinv.io.opensim.worker import model_request  # numpy-only module; opensim is imported in run()
+
+    try:
+        return PrestartedWorker(wd, model_request(dict(req)))
+    except OSError:  # no process could be started now: run_worker starts one with the request
+        return None
+
+
 def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, show_log: bool,
-               show_progress: bool = True) -> float:
+               show_progress: bool = True, prestarted: PrestartedWorker | None = None) -> float:
     """Run the OpenSim worker on request ``req`` in folder ``wd`` with a clean environment.
 
-    Returns the worker's wall time (s). A timeout, a crash or an error the worker reports becomes a
-    PhysinvInputError that says what ``task`` failed, with the last lines of the OpenSim log.
-    ``show_progress``: follow the worker's stages on the console (one worker at a time should).
+    Returns the worker's wall time (s; from the request). A timeout, a crash or an error the worker
+    reports becomes a PhysinvInputError that says what ``task`` failed, with the last lines of the
+    OpenSim log. ``show_progress``: follow the worker's stages on the console (one worker at a time
+    should). ``prestarted``: a `PrestartedWorker` in ``wd`` to hand the request to.
     """
     req_path = wd / "request.json"
     req_path.write_text(json.dumps(req, indent=1))
@@ -259,14 +333,20 @@ def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, sh
     where = log if show_log else "worker.log"
     t_w = _time.perf_counter()
     progress = WorkerProgress(log, "OpenSim " + task.split(" (")[0], stream=None if show_progress else _Silent())
-    with open(log, "w") as logf:
-        proc = subprocess.Popen(worker_command(req_path), env=clean_environment(),
-                                cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT)
+    if prestarted is not None and prestarted.wd != Path(wd):
+        prestarted.discard()
+        prestarted = None
+    with contextlib.nullcontext() if prestarted is not None else open(log, "w") as logf:
+        if prestarted is not None:
+            proc = prestarted.send(req_path)
+        else:
+            proc = subprocess.Popen(worker_command(req_path), env=clean_environment(),
+                                    cwd=str(wd), stdout=logf, stderr=subprocess.STDOUT)
         worker_started()
         try:
             while True:
                 try:
-                    proc.wait(timeout=0.25)
+                    proc.wait(timeout=POLL_S)
                     break
                 except subprocess.TimeoutExpired:
                     progress.poll()
@@ -413,9 +493,7 @@ def opensim_version() -> str | None:
 
 
 #: request entries that change the processed model (and so the per-model cache key)
-MODEL_OPTIONS = ("model_processing", "residuals", "reserves_optimal_force", "extra_coordinate_actuators",
-                 "actuator_file", "active_force_width_scale", "excitation_floor", "ignore_passive_fiber_force",
-                 "ignore_tendon_compliance")
+MODEL_OPTIONS = model_cache.MODEL_OPTIONS
 
 #: the import options that make physinv's processing exampleMocoInverse's (its widened force-length
 #: curve, OpenSim's min_control as excitation bound): for side-by-side runs with MocoInverse
@@ -599,6 +677,54 @@ def import_trial(
         actuators_p = _file(actuator_file, "actuator set (.xml)")
         inputs["actuator_file"] = actuators_p
 
+    # ---- the model's part of the worker request, and the worker started with it (`PrestartedWorker`):
+    # it imports opensim and builds the model while the kinematics, loads and EMG are read below
+    model_req = dict(
+        model=str(model_p), function_based_paths=str(fbp_p) if fbp_p else None,
+        model_processing=model_processing, residuals=[float(x) for x in residuals],
+        active_force_width_scale=float(active_force_width_scale), excitation_floor=excitation_floor,
+        ignore_passive_fiber_force=not passive_fiber_forces,
+        ignore_tendon_compliance=not tendon_compliance,
+        reserves_optimal_force=float(reserves_optimal_force),
+        extra_coordinate_actuators=[s.as_request() for s in specs],
+        actuator_file=str(actuators_p) if actuators_p else None)
+    model_req.update(_cache_request(cache, model_p, fbp_p, model_req))
+    entry = model_req.get("cache_entry")
+    cached = bool(entry) and model_cache.is_complete(Path(entry))
+    per_frame_s = model_cache.read_costs(Path(entry)).get("per_frame_s") if cached else None
+    own_wd = keep_workdir is None
+    wd = None
+    prestarted = None
+    if opensim_available() and import_workers(1 << 30, per_frame_s, cached=cached) == 1:
+        # one worker whatever the grid (a split needs a cached model's per-frame cost): start it now
+        wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
+        wd.mkdir(parents=True, exist_ok=True)
+        prestarted = prestart_worker(wd, model_req)
+    try:
+        return _import_with_worker(msgs=msgs, model_p=model_p, coords_p=coords_p, inputs=inputs, loads_p=loads_p,
+            grf_data_p=grf_data_p, fbp_p=fbp_p, paths_source=paths_source, emg_data=emg_data, emg_map=emg_map,
+            emg_side=emg_side, cycle=cycle, grid=grid, sample_rate=sample_rate, time_range=time_range,
+            kinematics_padding=kinematics_padding, ground_forces=ground_forces, timeout_s=timeout_s,
+            keep_workdir=keep_workdir, own_wd=own_wd, wd=wd, prestarted=prestarted, model_req=model_req,
+            cached=cached, per_frame_s=per_frame_s, lowpass_hz=lowpass_hz, assembly=assembly,
+            auto_residuals=auto_residuals, residuals=residuals, active_force_width_scale=active_force_width_scale,
+            passive_fiber_forces=passive_fiber_forces, tendon_compliance=tendon_compliance,
+            reserves_optimal_force=reserves_optimal_force, specs=specs, model_processing=model_processing,
+            excitation_floor=excitation_floor,
+            muscle_paths=muscle_paths, output=output, t_start=t_start)
+    finally:
+        if prestarted is not None:
+            prestarted.discard()
+        if own_wd and wd is not None:
+            shutil.rmtree(wd, ignore_errors=True)
+
+
+def _import_with_worker(*, msgs, model_p, coords_p, inputs, loads_p, grf_data_p, fbp_p, paths_source, emg_data, emg_map,
+                        emg_side, cycle, grid, sample_rate, time_range, kinematics_padding, ground_forces, timeout_s,
+                        keep_workdir, own_wd, wd, prestarted, model_req, cached, per_frame_s, lowpass_hz, assembly,
+                        auto_residuals, residuals, active_force_width_scale, passive_fiber_forces, tendon_compliance,
+                        reserves_optimal_force, specs, model_processing, muscle_paths, output, t_start, excitation_floor):
+    """`import_trial` from the kinematics on (its checked arguments and the prestarted worker, if any)."""
     # ---- kinematics: time range, grid, NaN within the window used
     kin = read_table(coords_p, allow_nonfinite=True)
     msgs += kin.warnings
@@ -638,78 +764,63 @@ def import_trial(
         raise OpenSimUnavailableError(
             "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
             'pip install "physinv[opensim]"')
-    own_wd = keep_workdir is None
-    wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
-    wd.mkdir(parents=True, exist_ok=True)
-    try:
-        # ---- GRF and EMG on the grid (before the slow part: fail fast)
-        grf_v = np.zeros((g.size, 0))
-        grf_bodies: list[str] = []
-        prepared = None
-        if loads_p is not None:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", PhysinvDataWarning)  # re-issued below, attributed to the caller
-                prepared = prepare_external_loads(loads_p, model_p, coords_p, ground_forces=ground_forces,
-                                                  workdir=wd, run_worker=run_worker, timeout_s=timeout_s)
-            for m in prepared.messages:
-                _warn(msgs, m)
-            gtab, grf_bodies, gv = vertical_grf(loads_p, bodies=prepared.bodies)
-            msgs += gtab.warnings
-            _check_cover(gtab.time, g, "external loads", grf_data_p)
-            grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
-        if emg_data is not None:
-            msgs += emg_data.warnings
-            _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
-            emg_g = resample_emg(emg_data.time, emg_data.data, g, name=str(emg_data.path or "EMG"))
-            emg_names = list(emg_data.channel_names)
-            if emg_map:
-                unknown = [c for c in emg_map if c not in emg_names]
-                if unknown:
-                    raise PhysinvInputError(
-                        f"emg_map: channel(s) {unknown} are not in the EMG data {emg_data.path or ''}; "
-                        f"its channels are {emg_names}")
-        else:
-            if emg_map:
-                raise PhysinvInputError("emg_map given but no emg data")
-            emg_g, emg_names = np.zeros((g.size, 0)), []
+    if wd is None:
+        wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
+        wd.mkdir(parents=True, exist_ok=True)
+    # ---- GRF and EMG on the grid (before the slow part: fail fast)
+    grf_v = np.zeros((g.size, 0))
+    grf_bodies: list[str] = []
+    prepared = None
+    if loads_p is not None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PhysinvDataWarning)  # re-issued below, attributed to the caller
+            prepared = prepare_external_loads(loads_p, model_p, coords_p, ground_forces=ground_forces,
+                                              workdir=wd, run_worker=run_worker, timeout_s=timeout_s)
+        for m in prepared.messages:
+            _warn(msgs, m)
+        gtab, grf_bodies, gv = vertical_grf(loads_p, bodies=prepared.bodies)
+        msgs += gtab.warnings
+        _check_cover(gtab.time, g, "external loads", grf_data_p)
+        grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
+    if emg_data is not None:
+        msgs += emg_data.warnings
+        _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
+        emg_g = resample_emg(emg_data.time, emg_data.data, g, name=str(emg_data.path or "EMG"))
+        emg_names = list(emg_data.channel_names)
+        if emg_map:
+            unknown = [c for c in emg_map if c not in emg_names]
+            if unknown:
+                raise PhysinvInputError(
+                    f"emg_map: channel(s) {unknown} are not in the EMG data {emg_data.path or ''}; "
+                    f"its channels are {emg_names}")
+    else:
+        if emg_map:
+            raise PhysinvInputError("emg_map given but no emg data")
+        emg_g, emg_names = np.zeros((g.size, 0)), []
 
-        kin_for_worker = coords_p
-        if kin.n_dropped:
-            # OpenSim refuses repeated time stamps: give it the cleaned table (values written with
-            # 17 digits, so OpenSim parses exactly the numbers of the original file)
-            kin_for_worker = write_table(wd / ("cleaned_" + coords_p.name), kin.time, kin.columns, kin.data,
-                                         name=kin.name or "Coordinates", in_degrees=kin.in_degrees)
-        req = dict(
-            model=str(model_p), coordinates=str(kin_for_worker),
-            external_loads=str(prepared.xml) if prepared else None,
-            function_based_paths=str(fbp_p) if fbp_p else None,
-            model_processing=model_processing, residuals=[float(x) for x in residuals],
-            active_force_width_scale=float(active_force_width_scale), excitation_floor=excitation_floor,
-            ignore_passive_fiber_force=not passive_fiber_forces,
-            ignore_tendon_compliance=not tendon_compliance,
-            reserves_optimal_force=float(reserves_optimal_force),
-            extra_coordinate_actuators=[s.as_request() for s in specs],
-            actuator_file=str(actuators_p) if actuators_p else None,
-            lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
-            kinematics_window=None if kinematics_padding is None else list(window),
-            grid=[float(x) for x in g], workdir=str(wd), assembly=assembly,
-            output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
-        )
-        req.update(_cache_request(cache, model_p, fbp_p, req))
-        task = f"import the trial (model {model_p.name}, coordinates {coords_p.name})"
-        entry = req.get("cache_entry")
-        cached = bool(entry) and model_cache.is_complete(Path(entry))
-        n_workers = import_workers(g.size, model_cache.read_costs(Path(entry)).get("per_frame_s") if cached else None,
-                                   cached=cached)
-        if n_workers > 1:
-            res, worker_s = _run_parts(req, wd, n_workers, timeout_s=timeout_s, show_log=not own_wd, task=task)
-        else:
-            worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd, task=task)
-            with np.load(req["output"], allow_pickle=False) as z:
-                res = {k: z[k] for k in z.files}
-    finally:
-        if own_wd:
-            shutil.rmtree(wd, ignore_errors=True)
+    kin_for_worker = coords_p
+    if kin.n_dropped:
+        # OpenSim refuses repeated time stamps: give it the cleaned table (values written with
+        # 17 digits, so OpenSim parses exactly the numbers of the original file)
+        kin_for_worker = write_table(wd / ("cleaned_" + coords_p.name), kin.time, kin.columns, kin.data,
+                                     name=kin.name or "Coordinates", in_degrees=kin.in_degrees)
+    req = dict(
+        model_req, coordinates=str(kin_for_worker),
+        external_loads=str(prepared.xml) if prepared else None,
+        lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
+        kinematics_window=None if kinematics_padding is None else list(window),
+        grid=[float(x) for x in g], workdir=str(wd), assembly=assembly,
+        output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
+    )
+    task = f"import the trial (model {model_p.name}, coordinates {coords_p.name})"
+    n_workers = import_workers(g.size, per_frame_s, cached=cached)
+    if n_workers > 1:
+        res, worker_s = _run_parts(req, wd, n_workers, timeout_s=timeout_s, show_log=not own_wd, task=task)
+    else:
+        worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd, task=task,
+                              prestarted=prestarted)
+        with np.load(req["output"], allow_pickle=False) as z:
+            res = {k: z[k] for k in z.files}
     info = json.loads(str(res.pop("worker_info")))
     for w in info.get("warnings", []):
         _warn(msgs, w)
@@ -786,7 +897,7 @@ def import_trial(
                       external_loads=prepared.record() if prepared else None, emg_map=dict(emg_map or {}),
                       emg_side=emg_side, welded_joints=info.get("welded_joints", []), assembly=assembly,
                       assembly_method=info.get("assembly"), model_cache=info.get("cache"),
-                      import_workers=info.get("split") or dict(workers=1),
+                      import_workers=info.get("split") or dict(workers=1, prestarted=bool(info.get("prestarted"))),
                       muscle_paths=dict(option=muscle_paths, source=paths_source,
                                         function_based_paths=str(fbp_p) if fbp_p else None, **(info.get("paths") or {})),
                       inverse_dynamics="OpenSim InverseDynamicsSolver as InverseDynamicsTool (external loads, "

@@ -181,13 +181,41 @@ def _time_constant_pairs(osim, model) -> list[list[float]]:
     return sorted([list(p) for p in pairs])
 
 
-def run(req: dict) -> dict:
+#: the request entries `_model_for_request` reads: what a worker started before its request
+#: (`serve`) is given first, to build the model while the parent reads the trial's files
+MODEL_REQUEST_KEYS = ("model", "function_based_paths", *cache.MODEL_OPTIONS, "cache_root", "cache_key", "cache_entry",
+                      "cache_desc", "log_level")
+
+
+def model_request(req: dict) -> dict:
+    """The entries of ``req`` that decide its processed model (`MODEL_REQUEST_KEYS`)."""
+    return {k: req.get(k) for k in MODEL_REQUEST_KEYS}
+
+
+def _prebuild(osim, pre: dict):
+    """(model request, (model, state, meta, info, timings) or the exception the build raised)."""
+    info, timings = {}, {}
+    try:
+        return pre, (*_model_for_request(osim, pre, info, timings), info, timings)
+    except Exception as e:  # noqa: BLE001 - raised again with the request, where main reports it
+        return pre, e
+
+
+def run(req: dict, prebuilt=None) -> dict:
+    """The import request ``req``; ``prebuilt`` (`serve`): the model built from a model request
+    before ``req`` came, used when that request is ``req``'s `model_request`."""
     import opensim as osim
 
     osim.Logger.setLevelString(req.get("log_level", "error"))
     timings, info, warns = {}, {}, []
     progress.emit("model")
-    model, state, meta = _model_for_request(osim, req, info, timings)
+    if prebuilt is not None and prebuilt[0] == model_request(req):
+        if isinstance(prebuilt[1], Exception):
+            raise prebuilt[1]
+        model, state, meta, info, timings = prebuilt[1]
+        info["prestarted"] = True  # the model was built before the request came
+    else:
+        model, state, meta = _model_for_request(osim, req, info, timings)
     warns += info.get("processing_warnings", [])
     grid = np.asarray(req["grid"], dtype=float)
     # what the parent can start on now: its activation identification needs only the time constants
@@ -963,7 +991,31 @@ def run_body_origins(req: dict) -> dict:
     return dict(time=t, origins=P, worker_info=np.array(json.dumps(info)))
 
 
-def main(argv: list[str]) -> int:
+def serve(stream=None) -> int:
+    """A worker started before its request is ready (`physinv.io.opensim.importer.PrestartedWorker`):
+    Python, numpy and opensim are loaded now; the first line of ``stream`` (stdin) is a JSON
+    `model_request`, whose model is built (or read from the cache) at once, while the parent reads
+    the trial's files; the second line is the path of the whole request, run as `main` runs it
+    (with the model already built when its model request is the same). No line (the parent gave up
+    before sending it): exit 0 without output."""
+    stream = sys.stdin if stream is None else stream
+    import opensim as osim
+
+    first = stream.readline()
+    if not first.strip():
+        return 0
+    pre = json.loads(first)
+    osim.Logger.setLevelString(pre.get("log_level") or "error")
+    progress.emit("model")
+    prebuilt = _prebuild(osim, pre)
+    line = stream.readline()
+    if not line.strip():
+        return 0
+    return main([line.strip()], prebuilt=prebuilt)
+
+
+def main(argv: list[str], prebuilt=None) -> int:
+    """Run the request file ``argv[0]`` (``prebuilt``: see `serve`)."""
     if len(argv) != 1:
         print("usage: python -m physinv.io.opensim.worker request.json", file=sys.stderr)
         return 2
@@ -973,7 +1025,7 @@ def main(argv: list[str]) -> int:
     try:
         kind = req.get("kind", "import")
         if kind == "import":
-            arrays = run(req)
+            arrays = run(req, prebuilt)
         elif kind == "joint_reactions":
             arrays = run_joint_reactions(req)
         elif kind == "inverse_kinematics":
