@@ -454,10 +454,13 @@ def save_bundle(path: str | os.PathLike, arrays: Mapping[str, np.ndarray], *, co
     return p
 
 
-def _warn(msgs: list[str], msg: str, depth: int = 0) -> None:
-    """Record ``msg`` and warn, attributed to import_trial's caller (``depth`` = helper nesting)."""
+def _warn(msgs: list[str], msg: str) -> None:
+    """Record ``msg`` and warn, attributed to import_trial's caller (whatever the helper nesting)."""
     msgs.append(msg)
-    warnings.warn(msg, PhysinvDataWarning, stacklevel=3 + depth)
+    f, level = sys._getframe(1), 2  # stacklevel 2 = the caller of _warn
+    while f is not None and f.f_code is not import_trial.__code__:
+        f, level = f.f_back, level + 1
+    warnings.warn(msg, PhysinvDataWarning, stacklevel=level + 1 if f is not None else 2)
 
 
 FUNCTION_BASED_PATHS_SUFFIX = "_FunctionBasedPathSet.xml"
@@ -651,8 +654,7 @@ def import_trial(
     if isinstance(emg, EmgData):
         emg_data = emg
     elif emg is not None:
-        inputs["emg"] = _file(emg, "EMG")
-        emg_data = read_emg(inputs["emg"])
+        inputs["emg"] = _file(emg, "EMG")  # read once the worker has started
     if not (math.isfinite(float(active_force_width_scale)) and float(active_force_width_scale) > 0):
         raise PhysinvInputError(f"active_force_width_scale must be > 0, got {active_force_width_scale!r}")
     excitation_floor = OPTIONS["excitation_floor"].constraint.parse(excitation_floor, "excitation_floor")
@@ -678,7 +680,7 @@ def import_trial(
         inputs["actuator_file"] = actuators_p
 
     # ---- the model's part of the worker request, and the worker started with it (`PrestartedWorker`):
-    # it imports opensim and builds the model while the kinematics, loads and EMG are read below
+    # it imports opensim and builds the model while the EMG, kinematics and loads are read below
     model_req = dict(
         model=str(model_p), function_based_paths=str(fbp_p) if fbp_p else None,
         model_processing=model_processing, residuals=[float(x) for x in residuals],
@@ -701,6 +703,8 @@ def import_trial(
         wd.mkdir(parents=True, exist_ok=True)
         prestarted = prestart_worker(wd, model_req)
     try:
+        if emg is not None and emg_data is None:
+            emg_data = read_emg(inputs["emg"])
         return _import_with_worker(msgs=msgs, model_p=model_p, coords_p=coords_p, inputs=inputs, loads_p=loads_p,
             grf_data_p=grf_data_p, fbp_p=fbp_p, paths_source=paths_source, emg_data=emg_data, emg_map=emg_map,
             emg_side=emg_side, cycle=cycle, grid=grid, sample_rate=sample_rate, time_range=time_range,
@@ -983,7 +987,7 @@ def _report_assembly(msgs: list[str], info: dict, res: dict, coords_p: Path) -> 
         if c["dependent"]:
             ind = dep_of.get(n, "the independent coordinates")
             looks_deg = max(abs(c["file_min"]), abs(c["file_max"])) > 7 or (c["file_max"] - c["file_min"]) > 2 * math.pi
-            _warn(msgs, depth=1, msg=(
+            _warn(msgs, msg=(
                 f"{coords_p.name}: column {c['column']!r} (coupled coordinate {n!r}) was replaced by the value "
                 f"recomputed from {ind!r} when assembling the model: max change {d:.4g} (file "
                 f"{span(c['file_min'], c['file_max'], sig=4)}, assembled "
@@ -992,7 +996,7 @@ def _report_assembly(msgs: list[str], info: dict, res: dict, coords_p: Path) -> 
                    "moco3dwalking/coordinates.sto); tools that do not assemble get wrong pelvis moments."
                    if looks_deg else ".")))
         else:
-            _warn(msgs, depth=1, msg=f"{coords_p.name}: assembling the model changed free coordinate {n!r} by up to {d:.3g}: the "
+            _warn(msgs, msg=f"{coords_p.name}: assembling the model changed free coordinate {n!r} by up to {d:.3g}: the "
                         "kinematics violate the model's constraints (check the model/IK pairing).")
 
 
@@ -1025,5 +1029,5 @@ def _report_actuation(msgs: list[str], res: dict, root_coordinates: Sequence[str
         else:
             fix = (f"Add a torque actuator, e.g. {hints.coordinate_actuator(n, 100.0)}, or the CoordinateActuators "
                    f"of an actuator set ({hints.actuator_file()}).")
-        _warn(msgs, depth=1, msg=f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
+        _warn(msgs, msg=f"coordinate {n!r}: no muscle crosses it but |tau_id| reaches {tmax:.3g} {unit}, and it has "
                                  f"{have}. {fix}")
