@@ -7,6 +7,15 @@ environment (``opensim`` and ``casadi`` cannot share a process, and ``import ope
 worker writes an npz; this side reads it, adds EMG, vertical GRF, body mass and provenance, and
 reports data defects as `PhysinvDataWarning` s.
 
+The worker is started before its request is ready (`PrestartedWorker`): once the model options are
+checked, it starts Python, numpy and opensim and builds the model (or reads the per-model cache
+entry) while this side reads the EMG, kinematics and loads, on the core that would otherwise wait;
+the request follows on its stdin. With that and the worker's own cuts (`physinv.io.opensim.worker`)
+the whole cold command of the end-to-end benchmark (benchmarks/physinv_runner.py --source import,
+moco3dwalking on MocoInverse's grid, an empty PHYSINV_CACHE each run) took a median 12.0 s wall and
+7.0 s CPU against 16.8 s and 9.0 s with main 8da719c (5 interleaved runs each at load 7-9, the same
+objective); see the commit's report for a quieter machine.
+
 Output keys are those of the reference bundles (``shared/reference/export/README.txt``), plus
 ``emg``, ``emg_channel_names``, ``emg_map_channel``/``emg_map_muscle``, ``grf_vertical``,
 ``grf_body_names``, ``body_mass`` and ``provenance`` (JSON string: inputs with sha256, time range,
