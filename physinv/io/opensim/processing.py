@@ -166,13 +166,19 @@ def add_residuals(osim, model, rotational_Nm: float, translational_N: float, bou
             name = RESIDUAL_PREFIX + c.getAbsolutePathString().strip("/").replace("/", "_")
             added.append(dict(coordinate=c.getName(), name=name, kind=kind,
                               motion_type=MOTION_TYPE.get(int(c.getMotionType()), "coupled"), optimal_force=force))
+    fs = model.updForceSet()
     for a in added:
         ca = osim.CoordinateActuator(a["coordinate"])
         ca.setName(a["name"])
         ca.setOptimalForce(a["optimal_force"])
         ca.setMinControl(-float(bound))
         ca.setMaxControl(float(bound))
-        model.addForce(ca)
+        # = Model.addForce without its finalizeFromProperties per force (done once below; its
+        # connectee-path prefixing has nothing to do: a CoordinateActuator names its coordinate)
+        fs.adoptAndAppend(ca)
+        ca._markAdopted()
+    if added:
+        model.finalizeFromProperties()
     model.finalizeConnections()
     return added
 
@@ -332,8 +338,11 @@ def apply_operators(model, operators) -> None:
     once into the processor (twice through the bindings, which pass it by value) and once more into
     the result, each copy a full reload from the properties (~0.06 s for an 80-muscle model: with
     the four processing steps, ~0.75 s of the 1.25 s that building moco3dwalking's model took).
-    The processed model is the same (tests/io/test_model_processing.py compares the printed models)."""
-    model.finalizeConnections()  # = ModelProcessor(Model): the connectee paths written to the properties
+    The processed model is the same (tests/io/test_model_processing.py compares the printed models).
+    ``model``'s connections must be finalized (a model just read from its file, or after
+    ``finalizeConnections``, as every step of `build_model` leaves it): ModelProcessor's own
+    ``finalizeConnections`` before its copy, which writes the connectee paths to the properties the
+    copy is made of, then has nothing to write (15 ms a call on moco3dwalking)."""
     model.finalizeFromProperties()
     model.finalizeConnections()
     for op in operators:
