@@ -142,6 +142,13 @@ def test_import_workers_rule(monkeypatch):
     assert importer.import_workers(5000, 0.001, cached=True) == 2  # 5 s of frames, two idle cores
     monkeypatch.setattr(importer, "free_cores", lambda: 1)
     assert importer.import_workers(5000, 0.01, cached=True) == 1  # a busy machine (a batch): never split
+    # may_split (whether the worker can be started before the grid is known): True whenever a split can happen
+    assert not importer.may_split(0.01, cached=False) and not importer.may_split(None, cached=True)
+    assert importer.may_split(0.001, cached=True)
+    monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "1")
+    assert not importer.may_split(0.01, cached=True)
+    monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "3")
+    assert importer.may_split(None, cached=False) and importer.import_workers(100, None, cached=False) == 3
     monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "x")
     with pytest.raises(importer.PhysinvInputError, match="PHYSINV_IMPORT_WORKERS"):
         importer.import_workers(100, 0.01, cached=True)

@@ -405,6 +405,14 @@ SPLIT_FIXED_S = 0.82
 MAX_IMPORT_WORKERS = 4
 
 
+def may_split(per_frame_s: float | None, *, cached: bool) -> bool:
+    """Whether `import_workers` may choose more than one worker (answered without sampling the cores)."""
+    forced = os.environ.get("PHYSINV_IMPORT_WORKERS")
+    if forced:
+        return forced.strip() != "1"
+    return bool(cached and per_frame_s)
+
+
 def import_workers(n_samples: int, per_frame_s: float | None, *, cached: bool) -> int:
     """How many worker processes to split an import of ``n_samples`` grid times over (see above)."""
     forced = os.environ.get("PHYSINV_IMPORT_WORKERS")
@@ -706,7 +714,7 @@ def import_trial(
     own_wd = keep_workdir is None
     wd = None
     prestarted = None
-    if opensim_available() and import_workers(1 << 30, per_frame_s, cached=cached) == 1:
+    if opensim_available() and not may_split(per_frame_s, cached=cached):
         # one worker whatever the grid (a split needs a cached model's per-frame cost): start it now
         wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
         wd.mkdir(parents=True, exist_ok=True)
