@@ -21,7 +21,9 @@ from __future__ import annotations
 
 import os
 
-from physinv.options import EXCITATION_FLOORS
+#: the named excitation floors: physinv.options.EXCITATION_FLOORS (that module is not imported here:
+#: 28 ms of the OpenSim worker's start; tests/io/test_worker_imports.py checks they are equal)
+EXCITATION_FLOORS = ("auto", "model")
 
 RESIDUAL_PREFIX = "residual_"
 """Residual actuators are named ``residual_<coordinate path>`` as OpenSim's ModOpAddResiduals names
