@@ -11,10 +11,11 @@ The worker is started before its request is ready (`PrestartedWorker`): once the
 checked, it starts Python, numpy and opensim and builds the model (or reads the per-model cache
 entry) while this side reads the EMG, kinematics and loads, on the core that would otherwise wait;
 the request follows on its stdin. With that and the worker's own cuts (`physinv.io.opensim.worker`)
-the whole cold command of the end-to-end benchmark (benchmarks/physinv_runner.py --source import,
-moco3dwalking on MocoInverse's grid, an empty PHYSINV_CACHE each run) took a median 12.0 s wall and
-7.0 s CPU against 16.8 s and 9.0 s with main 8da719c (5 interleaved runs each at load 7-9, the same
-objective); see the commit's report for a quieter machine.
+the whole cold command of the end-to-end benchmark (``benchmarks/physinv_runner.py --source import
+--trial 3dwalking --no-classical`` on MocoInverse's grid, an empty PHYSINV_CACHE each run; old and
+new interleaved, medians of 5, the same bundle and objective) took 13.4 s wall and 8.2 s CPU
+against 19.1 s and 9.7 s with main ad5d228 at load 7-8, and 7.6 s / 6.9 s against 9.6 s / 8.1 s with
+8da719c at load 4 (no quiet machine was available: the other helpers' work is in every number).
 
 Output keys are those of the reference bundles (``shared/reference/export/README.txt``), plus
 ``emg``, ``emg_channel_names``, ``emg_map_channel``/``emg_map_muscle``, ``grf_vertical``,

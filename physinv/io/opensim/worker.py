@@ -31,19 +31,20 @@ The processing reproduces ``shared/reference/scripts/export_bundle.py`` (OpenSim
    (``tau[ind] += tau[dep] * d dep / d ind``).
 
 A cold import (empty cache) runs this module once per trial, so its fixed costs count. On
-moco3dwalking (80 muscles, MocoInverse's 115-point grid, the shipped FunctionBasedPathSet) the
-worker process took 2.79 s of CPU with main 8da719c's worker and 2.07 s with this one (median of 3
-interleaved runs of each on the same request, each with its own empty cache, machine load 5-7; the
-arrays and the cache entry are identical): the model is processed in place
-(`processing.apply_operators`; OpenSim's ModelProcessor copied the model twice per step), the
-muscle conversion finalizes the model once instead of once per force, the fiber quantities of
-rigid-tendon muscles are read without realizing Dynamics, and the process loads only what it uses
-(`physinv.io` and `physinv.io.opensim` export on first use; this module is imported from its
-bytecode, `physinv.io.opensim.importer.worker_command`). Its own timers in those runs: model 0.57 s
-(was 1.65 s), splines 0.23 s (OpenSim fits the GCV spline of each of the 1350 kinematics rows'
-columns at its first evaluation), muscle paths 0.37 s (of which 0.21 s is ``computeMomentArm`` on
-the geometric paths for the fit report, checked in a profile), inverse dynamics 0.25-0.42 s; Python,
-numpy and opensim themselves ~0.45 s. `serve` runs it before its request is ready.
+moco3dwalking (80 muscles, MocoInverse's 115-point grid, the shipped FunctionBasedPathSet; the same
+request, each run with its own empty cache, interleaved, medians of 5) the worker process took
+3.32 s of CPU with main ad5d228's worker and 2.35 s with this one at load 6-8 (2.79 s and 2.07 s,
+medians of 3 against 8da719c, at load 5-7); the arrays and the cache entry are identical. What
+changed: the model is processed in place (`processing.apply_operators`; OpenSim's ModelProcessor
+copied the model twice per step), the muscle conversion and the residuals finalize the model once
+instead of once per force, the fiber quantities of rigid-tendon muscles are read without realizing
+Dynamics, and the process loads only what it uses (`physinv.io` and `physinv.io.opensim` export on
+first use, no physinv.options; this module is imported from its bytecode,
+`physinv.io.opensim.importer.worker_command`). Its own timers in the load-5-7 runs: model 0.57 s
+(was 1.65 s), splines 0.23 s (OpenSim fits the GCV spline of each kinematics column, 1350 rows, at
+its first evaluation), muscle paths 0.37 s (of which 0.21 s is ``computeMomentArm`` on the
+geometric paths for the fit report, from a profile), inverse dynamics 0.25-0.42 s; Python, numpy
+and opensim themselves ~0.45 s. `serve` runs it before its request is ready.
 """
 from __future__ import annotations
 
