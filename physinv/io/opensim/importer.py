@@ -13,9 +13,10 @@ entry) while this side reads the EMG, kinematics and loads, on the core that wou
 the request follows on its stdin. With that and the worker's own cuts (`physinv.io.opensim.worker`)
 the whole cold command of the end-to-end benchmark (``benchmarks/physinv_runner.py --source import
 --trial 3dwalking --no-classical`` on MocoInverse's grid, an empty PHYSINV_CACHE each run; old and
-new interleaved, medians of 5, the same bundle and objective) took 13.4 s wall and 8.2 s CPU
-against 19.1 s and 9.7 s with main ad5d228 at load 7-8, and 7.6 s / 6.9 s against 9.6 s / 8.1 s with
-8da719c at load 4 (no quiet machine was available: the other helpers' work is in every number).
+new interleaved, medians of 5, the same bundle and objective; benchmarks/cold_whole_process.py)
+took 13.4 s wall and 8.2 s CPU against 19.1 s and 9.7 s with main ad5d228 at load 7-8, 8.8 s / 7.7 s
+against 13.5 s / 9.6 s at load 3.5-6, and 7.6 s / 6.9 s against 9.6 s / 8.1 s with 8da719c at load 4
+(no quiet machine was available: the other helpers' work is in every number).
 
 Output keys are those of the reference bundles (``shared/reference/export/README.txt``), plus
 ``emg``, ``emg_channel_names``, ``emg_map_channel``/``emg_map_muscle``, ``grf_vertical``,
