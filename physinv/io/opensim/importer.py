@@ -14,9 +14,12 @@ the request follows on its stdin. With that and the worker's own cuts (`physinv.
 the whole cold command of the end-to-end benchmark (``benchmarks/physinv_runner.py --source import
 --trial 3dwalking --no-classical`` on MocoInverse's grid, an empty PHYSINV_CACHE each run; old and
 new interleaved, medians of 5, the same bundle and objective; benchmarks/cold_whole_process.py)
-took 13.4 s wall and 8.2 s CPU against 19.1 s and 9.7 s with main ad5d228 at load 7-8, 8.8 s / 7.7 s
-against 13.5 s / 9.6 s at load 3.5-6, and 7.6 s / 6.9 s against 9.6 s / 8.1 s with 8da719c at load 4
-(no quiet machine was available: the other helpers' work is in every number).
+took 4.28 s wall and 6.83 s CPU against 5.28 s and 7.50 s with main 0c284f6 at load 1.7 (the
+quietest the machine got; fastest runs 3.57 s and 4.28 s), 13.4 s / 8.2 s against 19.1 s / 9.7 s
+with ad5d228 at load 7-8, 8.8 s / 7.7 s against 13.5 s / 9.6 s at load 3.5-6. The worker is now the
+longer chain: in a run at load 1.5 (per-thread CPU from /proc) it ran 0.35-3.06 s (2.45 s CPU), the
+parent's solver imports 0.48-2.03 s (1.24 s) and its identification 1.70-2.34 s (0.43 s), then the
+two blocks 3.25-4.03 s; an OpenBLAS thread of this process spent 0.22 s of CPU meanwhile.
 
 Output keys are those of the reference bundles (``shared/reference/export/README.txt``), plus
 ``emg``, ``emg_channel_names``, ``emg_map_channel``/``emg_map_muscle``, ``grf_vertical``,
