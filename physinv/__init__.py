@@ -9,8 +9,7 @@ fast; ``from physinv import solve`` loads the solvers.
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from physinv.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -30,13 +29,4 @@ _EXPORTS = {
     "make_problem": "physinv.experiments.synthetic",
 }
 __all__ = sorted(_EXPORTS) + ["__version__"]
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'physinv' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return __all__
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -296,6 +296,7 @@ class ExcitationFloor(Constraint):
         return "`auto`, `model` or a number in [0, 1)"
 
 
+@dataclass(frozen=True)
 class Residuals(Constraint):
     """``auto`` or ``F[:M]`` -> the importer's residuals: "auto" or (rotational M N·m, translational F N, bound 1)."""
 

@@ -9,8 +9,7 @@
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from physinv.lazy import lazy_exports
 
 _EXPORTS = {
     "EmgProcessing": ("emg_processing", "EmgProcessing"), "process_emg": ("emg_processing", "process_emg"),
@@ -31,17 +30,5 @@ longer loads ``gait``, ``trial`` and ``emg_processing`` (2.7 + 5.3 + 1.9 ms of i
 ``python -X importtime -m physinv demo --json --quiet --out DIR``, load ~5)."""
 
 __all__ = list(_EXPORTS)
-
-
-def __getattr__(name: str) -> Any:
-    try:
-        module, attribute = _EXPORTS[name]
-    except KeyError:
-        raise AttributeError(f"module 'physinv.analysis' has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(f"physinv.analysis.{module}"), attribute)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_EXPORTS))
+__getattr__, __dir__ = lazy_exports(__name__, {k: (f"physinv.analysis.{m}", a) for k, (m, a) in _EXPORTS.items()},
+                                    globals())

@@ -8,19 +8,9 @@ own helpers, not the table reader and the importer (0.12 s of its CPU, measured 
 """
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from physinv.lazy import lazy_exports
 
 _EXPORTS = {name: "physinv.io.sto" for name in ("PhysinvDataWarning", "Table", "read_table", "to_radians",
                                                 "write_table")}
 __all__ = ["PhysinvDataWarning", "Table", "read_table", "write_table", "to_radians"]
-
-
-def __getattr__(name: str) -> Any:
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'physinv.io' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(__all__) | set(globals()))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -36,6 +36,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from physinv.analysis.emg_agreement import pearson
 from physinv.errors import PhysinvInputError
 from physinv.io.sto import PhysinvDataWarning, read_table
 
@@ -203,7 +204,6 @@ def agreement(time: np.ndarray, muscles: Sequence[str], activation: np.ndarray, 
         e = np.interp(time, emg.time, emg.data[:, emg.channel_names.index(c)])
         for m in ms:
             if m in names:
-                a = np.asarray(activation, float)[:, names.index(m)]
-                out[m] = float(np.corrcoef(a, e)[0, 1]) if np.std(a) > 0 and np.std(e) > 0 else float("nan")
+                out[m] = pearson(np.asarray(activation, float)[:, names.index(m)], e)
     finite = [v for v in out.values() if np.isfinite(v)]
     return dict(median_r=float(np.median(finite)) if finite else float("nan"), r=out)

@@ -45,7 +45,7 @@ from physinv.io.sto import PhysinvDataWarning, read_table
 from physinv.objective import Objective
 from physinv.options import OPTIONS
 from physinv.settings import Settings
-from physinv.validation.gc5_emg import agreement
+from physinv.validation.gc5_emg import agreement, trial_emg
 from physinv.validation.metrics import N_CYCLE, best_lag, curve_metrics, to_gait_cycle
 
 __all__ = ["Processing", "Method", "METHODS", "DEFAULT_METHODS", "RECOMMENDED", "RECOMMENDED_WITH_EMG", "KneeTrial", "find_trials", "validate_knee_loads",
@@ -311,8 +311,6 @@ def _run_trial(trial: KneeTrial, model: Path, methods: Sequence[Method], *, lowp
         lags[REFERENCE] = best_lag(sim, meas)
     emg_check = None  # (EmgData, map) of the trial's EMG, to compare every method with
     if trial.c3d is not None:
-        from physinv.validation.gc5_emg import trial_emg
-
         try:
             emg_data, emg_info = trial_emg(trial, model)
             emg_check, info["emg"] = (emg_data, emg_info["map"]), emg_info

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from physinv.analysis.emg_agreement import pearson
 from physinv.errors import PhysinvInputError
 
 __all__ = ["curve_metrics", "to_gait_cycle", "best_lag", "PEAK1_WINDOW", "PEAK2_WINDOW", "N_CYCLE", "MAX_LAG_PCT"]
@@ -57,8 +58,7 @@ def curve_metrics(sim: np.ndarray, meas: np.ndarray) -> dict[str, float]:
         raise PhysinvInputError("curve_metrics: the curves hold NaN/inf")
     err = s - m
     ss_tot = float(np.sum((m - m.mean()) ** 2))
-    r = float(np.corrcoef(s, m)[0, 1]) if np.std(s) > 0 and np.std(m) > 0 else float("nan")
-    return dict(rmse_bw=float(np.sqrt(np.mean(err ** 2))), r=r,
+    return dict(rmse_bw=float(np.sqrt(np.mean(err ** 2))), r=pearson(s, m),
                 r2=float(1.0 - np.sum(err ** 2) / ss_tot) if ss_tot > 0 else float("nan"),
                 peak1_err_bw=_window_max(s, PEAK1_WINDOW) - _window_max(m, PEAK1_WINDOW),
                 peak2_err_bw=_window_max(s, PEAK2_WINDOW) - _window_max(m, PEAK2_WINDOW))
@@ -80,7 +80,7 @@ def best_lag(sim: np.ndarray, meas: np.ndarray, max_lag_pct: float = MAX_LAG_PCT
     for lag in np.arange(-n, n + 1) * step_pct:
         keep = (pct + lag >= 0.0) & (pct + lag <= 100.0)
         a, b = s[keep], np.interp(pct[keep] + lag, pct, m)
-        r = float(np.corrcoef(a, b)[0, 1])
+        r = pearson(a, b)
         if best is None or r > best[1] + 1e-12:
             best = (float(lag), r, float(np.sqrt(np.mean((a - b) ** 2))))
-    return dict(lag_pct=best[0], r_at_lag=best[1], rmse_at_lag_bw=best[2], r_at_zero=float(np.corrcoef(s, m)[0, 1]))
+    return dict(lag_pct=best[0], r_at_lag=best[1], rmse_at_lag_bw=best[2], r_at_zero=pearson(s, m))
