@@ -25,6 +25,12 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
+# the vocabularies the OpenSim worker's own modules define (they do not import this module: their
+# start stays lean): the assembly modes, and the excitation_floor words (``auto``: a converted
+# Millard/Thelen muscle's class floor dropped, an explicit min_control kept; ``model``: OpenSim's
+# min_control of every muscle, as MocoInverse; else a number in [0, 1))
+from physinv.io.opensim.constraints import MODES as ASSEMBLY_MODES
+from physinv.io.opensim.processing import EXCITATION_FLOORS
 from physinv.errors import PhysinvInputError
 from physinv.plausibility import DEFAULT_TIME_LIMIT_S, SAMPLE_RATE_RANGE_HZ
 
@@ -36,11 +42,7 @@ INITIAL_CONDITIONS = ("steady", "free", "periodic")
 PHASES = ("phase1", "phase2", "classical", "mso")
 CONTRACTIONS = ("affine", "exact")
 MODEL_PROCESSING = ("mocoinverse", "none")
-ASSEMBLY_MODES = ("auto", "couplers", "opensim")
 MUSCLE_PATHS = ("auto", "geometric")
-EXCITATION_FLOORS = ("auto", "model")
-"""``excitation_floor`` words: ``auto`` (a converted Millard/Thelen muscle's class floor dropped, an explicit
-min_control kept), ``model`` (OpenSim's min_control of every muscle, as MocoInverse); else a number in [0, 1)."""
 
 
 # ----------------------------------------------------------------------------- value constraints

@@ -5,7 +5,7 @@ The metabolic models are only meant for u, a in [0, 1] (seed 002: static optimiz
 "cannot be evaluated" because its activations and excitations leave that range). Here the rate is
 evaluated at the values clipped to [0, 1] and the violations are counted beside it; a solution
 without excitations (static optimization) gets those implied by inverting the activation
-dynamics from its activation history (``physinv.solver.mso.implied_excitation``), flagged where no
+dynamics from its activation history (``physinv.physiology.discretization.implied_excitation``), flagged where no
 excitation in [0, 1] produces it.
 
 Muscle groups: the name without its trailing digits before the side suffix (``glmax1_r``,
@@ -108,7 +108,7 @@ def metabolic_cost(problem: Problem, activation: np.ndarray, excitation: np.ndar
     problem's provenance ``body_mass_kg``); ``basal`` adds 1.2 W/kg · body mass.
     """
     from physinv.errors import PhysinvInputError
-    from physinv.solver.mso import implied_excitation
+    from physinv.physiology.discretization import implied_excitation
 
     if model not in METABOLIC_MODELS:
         raise PhysinvInputError(f"metabolic model must be one of {sorted(METABOLIC_MODELS)}, got {model!r}")

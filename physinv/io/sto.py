@@ -382,7 +382,7 @@ def write_table(
     """Write an OpenSim table atomically (temporary file in the same folder, then ``os.replace``).
 
     The file is loadable by ``opensim.TimeSeriesTable`` / ``opensim.Storage`` (version=1 layout,
-    ``nColumns`` including time, values with 17 significant digits so a read returns them exactly).
+    ``nColumns`` including time, values as the shortest text that reads back exactly).
     ``metadata`` adds key=value lines (the counts, version, DataType and inDegrees are set here).
     """
     p = Path(path)

@@ -113,7 +113,7 @@ class ActivationModel:
         """Exact a(t_k + ts) for u held at u0 on [t_k, t_k + ts) (only where closed form)."""
         raise PhysinvInputError(
             f"{type(self).__name__} has no closed-form update for piecewise-constant excitation "
-            "(scheme 'exact_zoh'); use scheme='trapezoidal' (the default) or 'backward_euler'"
+            "(scheme 'exact_zoh'); use scheme='backward_euler' (the default) or 'trapezoidal'"
         )
 
     def invert(self, a: Any, adot: Any, *, return_feasible: bool = False):  # pragma: no cover

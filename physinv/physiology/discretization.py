@@ -67,7 +67,7 @@ from physinv.physiology._roots import bracketed_root
 from physinv.physiology.activation import ActivationModel
 from physinv.physiology.backend import match_params
 
-__all__ = ["SCHEMES", "DEFAULT_SCHEME", "residual", "step", "simulate", "simulate_reference"]
+__all__ = ["SCHEMES", "DEFAULT_SCHEME", "residual", "step", "implied_excitation", "simulate", "simulate_reference"]
 
 SCHEMES: tuple[str, ...] = ("backward_euler", "trapezoidal", "midpoint", "exact_zoh")
 HELD_SCHEMES: tuple[str, ...] = ("midpoint", "exact_zoh")
@@ -172,6 +172,18 @@ def step(model: ActivationModel, scheme: str, a0: Any, u0: Any, u1: Any, ts: flo
     lo = np.maximum(lo, model.activation_floor + 1e-12)
     x, _, _ = bracketed_root(fun, lo, hi, x0=a0, ftol=1e-14, xtol=1e-16)
     return x
+
+
+def implied_excitation(model: Any, scheme: str, a0: np.ndarray, a1: np.ndarray, u0: np.ndarray,
+                       ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """(u1, feasible): the excitation that takes a0 (excitation u0) to a1 in one step of ``scheme``
+    (`step`'s inverse), from the activation model's inversion (clipped to [0, 1]; ``feasible`` False
+    where none in range does it)."""
+    if scheme == "backward_euler":
+        rate = (a1 - a0) / ts
+    else:  # trapezoidal
+        rate = 2.0 * (a1 - a0) / ts - np.asarray(model.rate(a0, u0))
+    return model.invert(a1, rate, return_feasible=True)
 
 
 def simulate(

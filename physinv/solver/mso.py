@@ -31,6 +31,7 @@ import scipy.sparse as sp
 from physinv.errors import PhysinvInputError
 from physinv.objective import Objective, ObjectiveData, objective_data
 from physinv.physiology import discretization
+from physinv.physiology.discretization import implied_excitation
 from physinv.solver.phase1 import Phase1Solution
 from physinv.solver.transcription import Transcription
 from physinv.status import PhaseReport, Status
@@ -55,17 +56,6 @@ def _frame_weights(w: ObjectiveData, k: int, J: int, A: int) -> ObjectiveData:
     return dataclasses.replace(w, force_weight=cut(w.force_weight, J), excitation_weight=cut(w.excitation_weight, J),
                                activation_weight=cut(w.activation_weight, J), actuator_weight=cut(w.actuator_weight, A),
                                emg=None, metabolic_weight=None, metabolic=None)
-
-
-def implied_excitation(model: Any, scheme: str, a0: np.ndarray, a1: np.ndarray, u0: np.ndarray,
-                       ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """(u1, feasible): the excitation that takes a0 (excitation u0) to a1 in one step, from the
-    activation model's inversion (clipped to [0, 1]; ``feasible`` False where none in range does it)."""
-    if scheme == "backward_euler":
-        rate = (a1 - a0) / ts
-    else:  # trapezoidal
-        rate = 2.0 * (a1 - a0) / ts - np.asarray(model.rate(a0, u0))
-    return model.invert(a1, rate, return_feasible=True)
 
 
 def monotone_in_excitation(model: Any) -> bool:

@@ -14,7 +14,7 @@ The objective's diagonal quadratic terms (force², activation, excitation, actua
 of one quantity) enter through a change of variables x = scale·y + shift with cost Σ y²
 (``Substitution``), so cvxpy hands Clarabel P = I on the variables themselves. Written as
 Σ w (α x + β)² of an expression, cvxpy adds an auxiliary variable and an equality row per entry.
-Programs with a metabolic term are built as written (``SUBSTITUTE_METABOLIC``).
+Programs with a metabolic term are built as written (why: ``Phase1.__init__``).
 
 Speed at 114 samples (right leg of the embedded default trial, 40 muscles; issue 13, measured
 2026-12-18 on the shared 2-core machine at load 9–15, so absolute CPU times are inflated and the
@@ -33,7 +33,7 @@ the KKT, ``python benchmarks/phase1_ab.py /work/main .`` for whole Phase I and c
   benchmarks/eid_profile.py --parallel false``, both checkouts at once, load 3): the same
   majorize–minimize rounds and Clarabel iterations, Phase II iterations (140, 99) and objective
   938.1851648, Phase I CPU 1.95/2.02 → 1.81/1.73 s (metabolic costs are nevertheless built without
-  it: ``SUBSTITUTE_METABOLIC``);
+  it: ``Phase1.__init__``);
 * where a leg's Phase I goes now (CPU, load 9): Clarabel's 9 iterations ~0.11 s (the numerical
   factorizations, "kkt update", are 78–86 % of the iterations' time in Clarabel's own timers), its
   setup ~0.02 s, cvxpy's compile ~0.025 s (ConeMatrixStuffing 0.011–0.015 s, the Clarabel
@@ -244,15 +244,6 @@ Start = tuple[np.ndarray, np.ndarray]
 an earlier one."""
 
 
-SUBSTITUTE_METABOLIC = False
-"""Programs with a metabolic term are built without the `Substitution`: their Phase II is
-nonconvex and sensitive to its hot start, and on the synthetic 8-muscle Bhargava EID case
-(tests/core/test_metabolic_objective.py) the substituted program's optimum (the same objective to
-1e-10 relative, the same majorize–minimize iterations, activations 2.4e-5 apart) started a Phase II
-that hit IPOPT's 3000 iterations instead of converging in 236. Their Phase I is the precise one
-and gains little from it (EID on the 3-D walking trial: the same iterations and objective either
-way, Phase I CPU −10 %)."""
-
 SUBSTITUTE_MIN_RELATIVE = 1e-8
 """Entries whose diagonal quadratic coefficient is below this fraction of their variable's largest
 keep their own variable (the substitution's scale 1/√P would exceed 1e4 × the smallest)."""
@@ -449,8 +440,7 @@ class _Program:
         out["equilibrium"] = np.asarray(self.equilibrium_row.dual_value, float).ravel()
         if self.initial_row is not None:
             out["initial"] = np.asarray(self.initial_row.dual_value, float).ravel()
-        if self.dynamics_rows:
-            out["dynamics_u"] = sum(M.T @ np.asarray(con.dual_value, float).ravel() for con, M in self.dynamics_rows)
+        out["dynamics_u"] = sum(M.T @ np.asarray(con.dual_value, float).ravel() for con, M in self.dynamics_rows)
         return out if all(np.all(np.isfinite(v)) for v in out.values()) else None
 
     def substituted_cost(self) -> Any:
@@ -503,9 +493,16 @@ class Phase1:
         t0 = time.perf_counter()
         self.tr, self.model, self.initial, self.dynamics, self.precise = tr, model, initial, dynamics, precise
         self.hot_start = hot_start and not precise
-        if tr.weights.metabolic is None or SUBSTITUTE_METABOLIC:
+        if tr.weights.metabolic is None:
             quadratics, self._substituted_terms = diagonal_quadratics(tr, dynamics)
-        else:  # metabolic costs keep the program as written (see SUBSTITUTE_METABOLIC)
+        else:
+            # Programs with a metabolic term are built without the `Substitution`: their Phase II is
+            # nonconvex and sensitive to its hot start, and on the synthetic 8-muscle Bhargava EID case
+            # (tests/core/test_metabolic_objective.py) the substituted program's optimum (the same
+            # objective to 1e-10 relative, the same majorize–minimize iterations, activations 2.4e-5
+            # apart) started a Phase II that hit IPOPT's 3000 iterations instead of converging in 236.
+            # Their Phase I is the precise one and gains little from it (EID on the 3-D walking trial:
+            # the same iterations and objective either way, Phase I CPU −10 %).
             quadratics, self._substituted_terms = {}, []
         prog = _Program(tr, model, initial=initial, dynamics=dynamics, slack=bool(elastic), start=start,
                         substitute={k: Substitution.of(*v) for k, v in quadratics.items()})

@@ -559,7 +559,7 @@ class Phase2:
         a_lo = b["a"][0]
         if self.effort and scheme == "backward_euler" and activation_model.activation_floor < IMPLIED_ACTIVATION_FLOOR:
             # a(k) ≥ 0 is implied where the excitation floor is 0 (see IMPLIED_ACTIVATION_FLOOR)
-            zero = np.tile(np.asarray(tr.problem.min_excitation, float) <= 0.0, K)
+            zero = b["u"][0] <= 0.0
             zero[:J] = False  # a(0): its own bound (the initial condition need not imply it)
             a_lo = np.where(zero, IMPLIED_ACTIVATION_FLOOR, a_lo)
         self.lbx = np.concatenate([a_lo, b["u"][0], b["c"][0], ft_lo, -free, s_lo])
@@ -607,7 +607,7 @@ class Phase2:
         imported with the zero floor (``excitation_floor`` auto) took 24 instead of 22 iterations
         (module docstring)."""
         K, J = self.tr.K, self.tr.J
-        return (self.effort and self.scheme == "backward_euler" and not self.compliant.size and not self.n_scales
+        return (self.effort and self.scheme == "backward_euler" and not self.compliant.size
                 and self.tr.weights.emg is None and bool(np.all(self.lbx[K * J: 2 * K * J] > 0)))
 
     def warm_start(self, a0: np.ndarray, u0: np.ndarray, multipliers: dict[str, np.ndarray]
@@ -631,7 +631,7 @@ class Phase2:
             return None
         aK = np.asarray(a0, float).reshape(K, J)
         u = np.asarray(u0, float).reshape(K, J).copy()
-        u[1:], _ = self.model.invert(aK[1:], np.diff(aK, axis=0) / ts, return_feasible=True)
+        u[1:], _ = discretization.implied_excitation(self.model, self.scheme, aK[:-1], aK[1:], u[:-1], ts)
         du = -ts * np.asarray(self.model.d_rate_du(aK[1:], u[1:]), float).ravel()  # ∂g_k/∂u(k+1)
         dyn_u = multipliers["dynamics_u"][J:]
         lam_dyn = np.divide(dyn_u, du, out=np.zeros_like(dyn_u), where=np.abs(du) > 1e-12)
@@ -668,10 +668,9 @@ class Phase2:
             emg = tr.weights.emg
             parts.append(emg.start_scales() if s0 is None or not np.all(np.isfinite(s0)) else np.ravel(s0))
         x0 = np.clip(np.concatenate(parts), self.lbx, self.ubx)
-        hot_options = {**HOT_START_OPTIONS, **(EFFORT_HOT_START_OPTIONS if self.effort else {}),
-                       **(UMBERGER_HOT_START_OPTIONS if self.umberger else {})}
-        if warm:
-            hot_options = dict(WARM_START_OPTIONS)
+        hot_options = dict(WARM_START_OPTIONS) if warm else {
+            **HOT_START_OPTIONS, **(EFFORT_HOT_START_OPTIONS if self.effort else {}),
+            **(UMBERGER_HOT_START_OPTIONS if self.umberger else {})}
         extra: dict[str, Any] = {k: v for k, v in hot_options.items() if k not in self._user_options} if hot else {}
         if time_limit_s is not None:
             extra["max_wall_time"] = float(time_limit_s)

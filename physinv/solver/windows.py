@@ -7,9 +7,10 @@ How: windows of ``WINDOW_SAMPLES`` samples, solved in time order. Each window ke
 last ``WINDOW_OVERLAP`` samples (they only give the kept part a look-ahead, since the optimal
 activation anticipates later demand); the next window starts at the last kept samples with their
 (a, u) fixed, so the identified dynamics hold across every seam and the stitched trajectory is a
-feasible Phase I point of the whole block. Its cost is within ±5e-5 of the whole-block optimum
-(benchmarks/results/long_trials.json); it is only Phase II's hot start, and Phase II solves the
-whole block (from either start to the same objective, to 1e-15, in the same iterations).
+feasible Phase I point of the whole block. At Phase I's own tolerances its cost is within ±5e-5 of
+the whole-block optimum (benchmarks/results/long_trials.json; at the hot-start gap below, further);
+it is only Phase II's hot start, and Phase II solves the whole block (from either start to the same
+objective, to 1e-15).
 Phase I's multipliers of the whole block (Phase II's warm start) are stitched the same way: each
 sample's from the window that keeps it, past the samples a window's start fixes.
 
@@ -89,7 +90,7 @@ class WindowedPhase1:
             raise ValueError(f"overlap {overlap} must leave kept samples in a window of {window_samples}")
         self.tr, self.model, self.initial, self.elastic, self.precise = tr, model, initial, elastic, precise
         self.window_samples, self.overlap = window_samples, overlap
-        self.hot_start = hot_start and not precise
+        self.hot_start = hot_start  # Phase1 ignores it with precise
 
     def solve(self, *, time_limit_s: float | None = None) -> Phase1Solution:
         """Solve the windows in time order; the first failure ends it and is the status."""

@@ -41,6 +41,7 @@ import numpy as np
 
 from physinv.emg_tracking import EmgTracking
 from physinv.errors import PhysinvInputError
+from physinv.io.opensim import MOCOINVERSE_EQUIVALENT
 from physinv.io.sto import PhysinvDataWarning, read_table
 from physinv.objective import Objective
 from physinv.options import OPTIONS
@@ -97,7 +98,7 @@ class Method:
 #: wall-clock limit (s) of each compliant-tendon solve (they are much slower than the rigid-tendon ones)
 COMPLIANT_TIME_LIMIT_S = 1200.0
 #: exampleMocoInverse's processing (widened force-length curve, OpenSim's min_control as excitation bound)
-MOCO_PROCESSING = Processing(active_force_width_scale=1.5, excitation_floor="model")
+MOCO_PROCESSING = Processing(**MOCOINVERSE_EQUIVALENT)
 _STRESS2, _ACT2 = Objective.preset("stress2"), Objective.preset("activation")
 #: physinv's defaults as a user gets them (the Settings' objective, the import options' processing)
 _DEFAULT_OBJECTIVE = Settings().objective

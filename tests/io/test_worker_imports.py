@@ -1,21 +1,12 @@
 """The OpenSim worker's own imports stay lean: the worker process starts once per import, so every
 module it loads is paid on every cold import (physinv.io and physinv.io.opensim export their names
-on first use; the constraints and processing modules keep their own copies of the assembly modes and the
-named excitation floors)."""
+on first use; the assembly modes and the named excitation floors are defined in the worker's constraints and
+processing modules, and physinv.options takes them from there)."""
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
-
-from physinv.io.opensim import processing
-from physinv.io.opensim.constraints import MODES
-from physinv.options import ASSEMBLY_MODES, EXCITATION_FLOORS
-
-
-def test_assembly_modes_and_excitation_floors_are_the_options_tables():
-    assert MODES == ASSEMBLY_MODES
-    assert processing.EXCITATION_FLOORS == EXCITATION_FLOORS
 
 
 def test_worker_module_does_not_load_the_importer_the_table_reader_or_the_options():

@@ -33,7 +33,7 @@ from typing import Any, Mapping
 from physinv.cache import cache_root  # noqa: F401 (the one place that says where the cache is)
 
 #: import request entries that change the processed model, and so the per-model cache key (the
-#: importer's ``MODEL_OPTIONS``; the worker compares them to use a model built before its request)
+#: worker also compares them to use a model built before its request)
 MODEL_OPTIONS = ("model_processing", "residuals", "reserves_optimal_force", "extra_coordinate_actuators",
                  "actuator_file", "active_force_width_scale", "excitation_floor", "ignore_passive_fiber_force",
                  "ignore_tendon_compliance")

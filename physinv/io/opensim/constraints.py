@@ -21,8 +21,8 @@ import numpy as np
 
 from physinv.io.opensim.progress import steps
 
-#: the modes `assemble_rows` implements: physinv.options.ASSEMBLY_MODES (that module is not imported
-#: here: 28 ms of the OpenSim worker's start; tests/io/test_worker_imports.py checks they are equal)
+#: the modes `assemble_rows` implements; physinv.options takes them from here (as ASSEMBLY_MODES; the
+#: worker does not import that module: 28 ms of its start)
 MODES = ("auto", "couplers", "opensim")
 
 

@@ -252,12 +252,17 @@ def _tail(path: Path, n: int = 15) -> str:
 WORKER_MODULE = "physinv.io.opensim.worker"
 
 
+def _worker_argv(call: str, *args: str) -> list[str]:
+    """Python importing `WORKER_MODULE` and exiting with ``call`` of it (e.g. ``main(sys.argv[1:])``).
+    Imported, not run with ``python -m`` (which compiles the module's source on every start, never
+    using its cached bytecode: 13-19 ms of CPU for worker.py, measured with ``compile``)."""
+    return [sys.executable, "-c", f"import importlib, sys; sys.exit(importlib.import_module({WORKER_MODULE!r}).{call})",
+            *args]
+
+
 def worker_command(req_path) -> list[str]:
-    """The worker's command line: `WORKER_MODULE` imported and its ``main([request])`` run. Imported,
-    not run with ``python -m`` (which compiles the module's source on every start, never using its
-    cached bytecode: 13-19 ms of CPU for worker.py, measured with ``compile``)."""
-    code = f"import importlib, sys; sys.exit(importlib.import_module({WORKER_MODULE!r}).main(sys.argv[1:]))"
-    return [sys.executable, "-c", code, str(req_path)]
+    """The worker's command line: `WORKER_MODULE`'s ``main([request])`` (`_worker_argv`)."""
+    return _worker_argv("main(sys.argv[1:])", str(req_path))
 
 
 #: how often (s) the parent reads the worker's progress while waiting: the facts it reports (the
@@ -282,9 +287,12 @@ class PrestartedWorker:
         self.wd = Path(wd)
         self.log = self.wd / "worker.log"
         self._logf = open(self.log, "w")
-        code = f"import importlib, sys; sys.exit(importlib.import_module({WORKER_MODULE!r}).serve())"
-        self.proc = subprocess.Popen([sys.executable, "-c", code], env=clean_environment(), cwd=str(self.wd),
-                                     stdin=subprocess.PIPE, stdout=self._logf, stderr=subprocess.STDOUT, text=True)
+        try:
+            self.proc = subprocess.Popen(_worker_argv("serve()"), env=clean_environment(), cwd=str(self.wd),
+                                         stdin=subprocess.PIPE, stdout=self._logf, stderr=subprocess.STDOUT, text=True)
+        except OSError:
+            self._logf.close()
+            raise
         self.sent = False
         try:
             self.proc.stdin.write(json.dumps(dict(model_req)) + "\n")
@@ -347,9 +355,6 @@ def run_worker(req: dict[str, Any], wd: Path, *, timeout_s: float, task: str, sh
     where = log if show_log else "worker.log"
     t_w = _time.perf_counter()
     progress = WorkerProgress(log, "OpenSim " + task.split(" (")[0], stream=None if show_progress else _Silent())
-    if prestarted is not None and prestarted.wd != Path(wd):
-        prestarted.discard()
-        prestarted = None
     with contextlib.nullcontext() if prestarted is not None else open(log, "w") as logf:
         if prestarted is not None:
             proc = prestarted.send(req_path)
@@ -420,14 +425,14 @@ def may_split(per_frame_s: float | None, *, cached: bool) -> bool:
 
 def import_workers(n_samples: int, per_frame_s: float | None, *, cached: bool) -> int:
     """How many worker processes to split an import of ``n_samples`` grid times over (see above)."""
+    if not may_split(per_frame_s, cached=cached):
+        return 1
     forced = os.environ.get("PHYSINV_IMPORT_WORKERS")
     if forced:
         try:
             return max(1, min(int(forced), n_samples // 2))
         except ValueError:
             raise PhysinvInputError(f"PHYSINV_IMPORT_WORKERS must be a whole number, got {forced!r}") from None
-    if not cached or not per_frame_s:
-        return 1
     k = min(free_cores(), MAX_IMPORT_WORKERS, int(n_samples * per_frame_s / SPLIT_FIXED_S))
     return max(1, k)
 
@@ -517,9 +522,6 @@ def opensim_version() -> str | None:
         return None
 
 
-#: request entries that change the processed model (and so the per-model cache key)
-MODEL_OPTIONS = model_cache.MODEL_OPTIONS
-
 #: the import options that make physinv's processing exampleMocoInverse's (its widened force-length
 #: curve, OpenSim's min_control as excitation bound): for side-by-side runs with MocoInverse
 MOCOINVERSE_EQUIVALENT: dict[str, Any] = {"active_force_width_scale": 1.5, "excitation_floor": "model"}
@@ -530,7 +532,7 @@ def _cache_request(cache, model_p: Path, fbp_p: Path | None, req: Mapping[str, A
     root = model_cache.cache_root() if cache is True else (Path(cache).expanduser() if cache else None)
     if root is None:
         return {}
-    opts = {k: req[k] for k in MODEL_OPTIONS}
+    opts = {k: req[k] for k in model_cache.MODEL_OPTIONS}
     if req.get("actuator_file"):  # its content changes the processed model
         opts["actuator_file_sha256"] = _sha256(Path(req["actuator_file"]))
     key, desc = model_cache.model_key(model_p, opts, opensim_version() or "?", fbp_p)
@@ -719,11 +721,12 @@ def import_trial(
     own_wd = keep_workdir is None
     wd = None
     prestarted = None
-    if opensim_available() and not may_split(per_frame_s, cached=cached):
-        # one worker whatever the grid (a split needs a cached model's per-frame cost): start it now
+    if opensim_available():  # (without OpenSim the import fails below, after the kinematics checks)
         wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
         wd.mkdir(parents=True, exist_ok=True)
-        prestarted = prestart_worker(wd, model_req)
+        if not may_split(per_frame_s, cached=cached):
+            # one worker whatever the grid (a split needs a cached model's per-frame cost): start it now
+            prestarted = prestart_worker(wd, model_req)
     try:
         if emg is not None and emg_data is None:
             emg_data = read_emg(inputs["emg"])
@@ -790,9 +793,6 @@ def _import_with_worker(*, msgs, model_p, coords_p, inputs, loads_p, grf_data_p,
         raise OpenSimUnavailableError(
             "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
             'pip install "physinv[opensim]"')
-    if wd is None:
-        wd = Path(tempfile.mkdtemp(prefix="physinv_osim_")) if own_wd else Path(keep_workdir)
-        wd.mkdir(parents=True, exist_ok=True)
     # ---- GRF and EMG on the grid (before the slow part: fail fast)
     grf_v = np.zeros((g.size, 0))
     grf_bodies: list[str] = []
@@ -827,7 +827,7 @@ def _import_with_worker(*, msgs, model_p, coords_p, inputs, loads_p, grf_data_p,
     kin_for_worker = coords_p
     if kin.n_dropped:
         # OpenSim refuses repeated time stamps: give it the cleaned table (values written with
-        # 17 digits, so OpenSim parses exactly the numbers of the original file)
+        # the shortest text that reads back exactly, so OpenSim parses the numbers of the original file)
         kin_for_worker = write_table(wd / ("cleaned_" + coords_p.name), kin.time, kin.columns, kin.data,
                                      name=kin.name or "Coordinates", in_degrees=kin.in_degrees)
     req = dict(

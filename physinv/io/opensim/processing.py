@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import os
 
-#: the named excitation floors: physinv.options.EXCITATION_FLOORS (that module is not imported here:
-#: 28 ms of the OpenSim worker's start; tests/io/test_worker_imports.py checks they are equal)
+#: the named excitation floors (``excitation_floor``; else a number in [0, 1)); physinv.options takes
+#: them from here (the worker does not import that module: 28 ms of its start)
 EXCITATION_FLOORS = ("auto", "model")
 
 RESIDUAL_PREFIX = "residual_"
@@ -409,7 +409,6 @@ def build_model(osim, req: dict, info: dict, warns: list):
         muscles = model.updMuscles()
         for i in range(muscles.getSize()):
             muscles.get(i).setMinControl(float(floor))
-        info["excitation_floor_set"] = muscles.getSize()
     model.finalizeConnections()
     return model
 
