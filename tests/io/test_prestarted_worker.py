@@ -61,3 +61,20 @@ def test_prestarted_worker_is_used_and_reports_model_errors(tmp_path, started):
     with pytest.raises(PhysinvInputError, match=r"coordinate actuator 'x_act': coordinate 'no_such_dof' is not in"):
         importer.import_trial(*args, extra_coordinate_actuators=[("no_such_dof", 10.0, -1.0, 1.0, "x_act")], **kw)
     assert len(started) == 2 and started[1].proc.poll() is not None
+
+
+@requires_opensim
+@pytest.mark.opensim
+def test_work_folder_removed_without_a_prestarted_worker(tmp_path, monkeypatch, started):
+    """With a split possible (here forced) no worker is prestarted; the import's own temporary folder
+    is still removed when the worker then fails (it was once left behind on this path)."""
+    monkeypatch.setenv("PHYSINV_IMPORT_WORKERS", "2")
+    monkeypatch.setattr(importer.tempfile, "tempdir", str(tmp_path))
+    model = tmp_path / "broken.osim"
+    model.write_text("<OpenSimDocument Version='40000'><Model name='m'><broken")
+    t = np.round(np.arange(0.0, 0.101, 0.01), 10)
+    kin = write_table(tmp_path / "q.sto", t, ["hip_flexion_r", "knee_angle_r"], np.column_stack([0.1 * t, np.sin(t)]))
+    with pytest.raises(PhysinvInputError, match="OpenSim could not import the trial"):
+        importer.import_trial(model, kin, cache=False)
+    assert not started
+    assert not list(tmp_path.glob("physinv_osim_*"))
