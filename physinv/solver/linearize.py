@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import functools
+import os
 import threading
 import warnings
 from dataclasses import dataclass, field
@@ -226,14 +227,12 @@ def identify_for_muscles(kind: str, tau_act: np.ndarray, tau_deact: np.ndarray, 
 
 
 _IDENTIFY_LOCK = threading.Lock()
-
-
-def wait_for_running_identification() -> None:
-    """Return once no thread is identifying (`physinv.solver.overlap_with_import` may be). Called
-    before forking block processes: a lock another thread holds at the fork stays held in the child
-    for ever, so the child's own identification would never start."""
-    with _IDENTIFY_LOCK:
-        pass
+# A fork (the block processes of `physinv.solver.pipeline.solve`) waits for a running identification
+# (`physinv.solver.overlap_with_import` may run one in a thread): a lock another thread holds at the
+# fork would stay held in the child for ever, so the child's own identification would never start.
+# Hooks run for os.fork and multiprocessing's fork, not for subprocess.Popen without preexec_fn.
+os.register_at_fork(before=_IDENTIFY_LOCK.acquire, after_in_parent=_IDENTIFY_LOCK.release,
+                    after_in_child=_IDENTIFY_LOCK.release)
 
 
 @dataclass(frozen=True)

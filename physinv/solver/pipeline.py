@@ -220,9 +220,6 @@ def solve(problem: Problem, settings: Settings | None = None, *,
     if parallel and len(blocks) > 1:
         import multiprocessing as mp
 
-        from physinv.solver.linearize import wait_for_running_identification
-
-        wait_for_running_identification()  # before the fork (see there)
         ex = ProcessPoolExecutor(max_workers=min(len(blocks), cpus), mp_context=mp.get_context("fork"))
         try:
             for o in ex.map(solve_block, blocks):
