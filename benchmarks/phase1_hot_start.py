@@ -24,7 +24,8 @@ iterations per block, the objective and its difference relative to the first can
     python benchmarks/phase1_hot_start.py --clarabel [--repeat 5]
 
 Clarabel alone on each leg's Phase I data at the hot-start tolerances, with settings and data
-variants (``clarabel_sweep``): iterations, setup and solve CPU, bound violation, nnz of the factor.
+variants (``clarabel_sweep``): iterations, setup and solve CPU, bound violation, equilibrium (N·m)
+and dynamics residuals, nnz of the factor.
 
     python benchmarks/phase1_hot_start.py --windows [--repeat 2]
 
@@ -123,7 +124,27 @@ def cases(export: Path) -> list[tuple[str, Problem, Settings]]:
             ("gait10dof, activation (default)", g10, Settings()),
             ("gait10dof, stress2", g10, Settings(objective=Objective())),
             ("right leg, compliant plantarflexors, exact contraction", right, Settings(contraction="exact")),
-            ("right leg, compliant plantarflexors, affine contraction", right, Settings(contraction="affine"))]
+            ("right leg, compliant plantarflexors, affine contraction", right, Settings(contraction="affine")),
+            *imported_cases(export.parent.parent / "data")]
+
+
+def imported_cases(data: Path) -> list[tuple[str, Problem, Settings]]:
+    """GC5 ss1 and gait2354 imported from their OpenSim files with the import defaults (Millard and
+    Thelen muscles converted, zero excitation floor: Phase II without the multiplier warm start), as
+    the CLI commands of the README's model list import them."""
+    from physinv.io.opensim import import_trial
+
+    gc5, g2354 = data / "gc5", data / "opensim" / "gait2354"
+    ss1 = gc5 / "PS_ngait_og_ss1"
+    p_gc5 = import_trial(gc5 / "GC5.osim", ss1 / "PS_ngait_og_ss1_kinematics.mot",
+                         external_loads=ss1 / "PS_ngait_og_ss1_External_Forces.xml", ground_forces="nearest_foot",
+                         lowpass_hz=6.0)
+    p_2354 = import_trial(g2354 / "subject01_simbody.osim", g2354 / "subject01_walk1_ik.mot",
+                          external_loads=g2354 / "subject01_walk1_grf.xml", cycle="right", residuals="auto",
+                          actuator_file=g2354 / "gait2354_CMC_Actuators.xml", lowpass_hz=6.0)
+    return [("gc5 ss1 (imported), activation (default)", Problem.from_arrays(p_gc5, name="gc5_ss1"), Settings()),
+            ("gait2354 right cycle (imported, residuals auto, CMC actuators), activation (default)",
+             Problem.from_arrays(p_2354, name="gait2354_right"), Settings())]
 
 
 def sweep(export: Path, candidates: list[tuple[float, float]]) -> list[dict]:
@@ -131,13 +152,13 @@ def sweep(export: Path, candidates: list[tuple[float, float]]) -> list[dict]:
     from physinv.solver import phase1
     from physinv.solver.pipeline import solve
 
-    gap0, feas0 = phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_TOLERANCES["default"]
+    gap0, feas0 = phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_HOT_START_FEAS
     rows = []
     try:
         for name, prob, st in cases(export):
             row: dict = {"case": name, "candidates": []}
             for gap, feas in candidates:
-                phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_TOLERANCES["default"] = gap, feas
+                phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_HOT_START_FEAS = gap, feas
                 c0 = time.process_time()
                 r = solve(prob, st.replace(parallel=False, phases=("phase1", "phase2")))
                 cpu = time.process_time() - c0
@@ -155,7 +176,7 @@ def sweep(export: Path, candidates: list[tuple[float, float]]) -> list[dict]:
                       f"(rel {c['rel_objective_diff']:.1e})", flush=True)
             rows.append(row)
     finally:
-        phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_TOLERANCES["default"] = gap0, feas0
+        phase1.CLARABEL_HOT_START_GAP, phase1.CLARABEL_HOT_START_FEAS = gap0, feas0
     return rows
 
 
@@ -195,7 +216,7 @@ def clarabel_sweep(export: Path, repeat: int) -> list[dict]:
         variants = {"hot start": ({}, None, None),
                     "max_step_fraction 0.995": ({"max_step_fraction": 0.995}, None, None),
                     "max_step_fraction 0.999": ({"max_step_fraction": 0.999}, None, None),
-                    "tol_feas 2e-4": ({"tol_feas": 2e-4}, None, None),
+                    "tol_feas 1e-4 (the default)": ({"tol_feas": 1e-4}, None, None),
                     "equilibration off": ({"equilibrate_enable": False}, None, None),
                     "u <= 1 rows dropped": ({}, None, keep_no_upper),
                     "sample-interleaved columns and rows": ({}, cols, np.r_[zrows, irows])}
@@ -219,15 +240,20 @@ def clarabel_sweep(export: Path, repeat: int) -> list[dict]:
             x = np.empty(n)
             x[cperm] = np.asarray(r.x)
             viol = float(np.max(A[nz:] @ x - rhs[nz:]))
+            # the equality rows as built: equilibrium (scaled rows, back to N·m), then the dynamics
+            eq_nm = float(np.max(np.abs((A[:K * N] @ x - rhs[:K * N]) / tr.row_scale)))
+            dyn_res = float(np.max(np.abs(A[K * N:K * N + (K - 1) * J] @ x - rhs[K * N:K * N + (K - 1) * J])))
             W = sp.diags(np.r_[np.full(nz, -1e-7), np.full(len(rperm) - nz, -1.0)])
             kkt = sp.bmat([[P2 + 1e-8 * sp.identity(n), A2.T], [None, W]]).tocsc()
             L = qdldl.Solver(kkt).factors()[0]
             med = np.median(np.array(t), axis=0)
             rows.append({"variant": name, "iterations": int(r.iterations), "setup_cpu_s": float(med[0]),
                          "solve_cpu_s": float(med[1]), "objective": float(r.obj_val), "max_bound_violation": viol,
+                         "max_equilibrium_residual_Nm": eq_nm, "max_dynamics_residual": dyn_res,
                          "nnz_L": int(L.nnz)})
             print(f"{b.label:<6} {name:<38} it {r.iterations:>2}  setup {med[0]:.4f} s  solve {med[1]:.4f} s  "
-                  f"bound violation {viol:.1e}  nnz(L) {L.nnz}", flush=True)
+                  f"bound violation {viol:.1e}  equilibrium {eq_nm:.1e} N·m  dynamics {dyn_res:.1e}  nnz(L) {L.nnz}",
+                  flush=True)
         out.append({"block": b.label, "variants": rows})
     return out
 
@@ -277,7 +303,7 @@ def main() -> None:
     ap.add_argument("--models", action="store_true", help="the model sweep instead of the timing")
     ap.add_argument("--clarabel", action="store_true", help="Clarabel settings and data variants instead of the timing")
     ap.add_argument("--windows", action="store_true", help="the windowed Phase I of long trials instead of the timing")
-    ap.add_argument("--candidates", default="1e-4:1e-4,1e-1:1e-4,1e-1:1e-3", help="GAP:FEAS pairs, comma-separated")
+    ap.add_argument("--candidates", default="1e-1:1e-4,1e-1:2e-4,1e-1:5e-4", help="GAP:FEAS pairs, comma-separated")
     ap.add_argument("--out", default=None, help="default benchmarks/results/phase1_hot_start[_models].json")
     args = ap.parse_args()
     machine = machine_info()

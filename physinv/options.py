@@ -507,7 +507,7 @@ _OPTIONS: tuple[Option, ...] = (
            "tendons get the implicit normalized-tendon-force dynamics of De Groote et al. 2016)", commands=SOLVE),
     Option("precise", "settings", Flag(), False,
            "Phase I at Clarabel's tolerances 1e-8 (the historical setting) instead of the measured defaults 1e-4 "
-           "(and a duality gap of 1e-1 when Phase II follows: Phase I only hot-starts Phase II, whose optimum stays "
+           "(and a duality gap of 1e-1, feasibility 2e-4 when Phase II follows: Phase I only hot-starts Phase II, whose optimum stays "
            "within 1e-5 relative; IPOPT keeps tol 1e-8 either way, see benchmarks/results/tolerances.json and "
            "phase1_hot_start_models.json)", commands=SOLVE),
     Option("seed", "settings", Interval(0, 2**32 - 1, integer=True), 0,

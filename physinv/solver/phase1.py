@@ -80,7 +80,8 @@ Measured and not kept:
 * at the hot-start tolerances, Clarabel alone on the legs' data (``--clarabel --repeat 5``):
   max_step_fraction 0.995/0.999 6 iterations on the right leg, 7 on the left, bound violations at the
   returned point ~10× larger (5e-5); tol_feas 2e-4: 6 iterations on both, bound violations 5–6e-5
-  (and at feasibility 1e-3 the compliant case above failed: too close to keep); equilibration off:
+  (not kept then, as too close to the 1e-3 that failed the compliant case; measured on every model
+  and kept later: "hot-start feasibility" below); equilibration off:
   the same 7 iterations, setup 0.023–0.025 → 0.018–0.019 s but the solve within the noise; the u ≤ 1
   rows dropped (never active on these legs, so the optimum is the same; it would need a check and
   a re-solve): nnz(L) 186250 → 181690, 6/7 iterations; a sample-interleaved column and row order:
@@ -94,6 +95,28 @@ columns, ``_bounds_implied`` vectorized; building a leg's program ~6 → ~5 ms C
 inverse (always precise, no hot start) gets the same Clarabel data to the bit and the same 11
 iterations per leg; its CPU (build + solve, median of 14 solves, main and this code alternated in
 three pairs of processes, load 3–5) 0.065/0.095/0.104 s before and 0.083/0.066/0.076 s after: the noise.
+
+Hot-start feasibility (issue 13, session of 2026-12-18 (fourth)). The hot start's feasibility
+tolerance is 2e-4 (``CLARABEL_HOT_START_FEAS``; 1e-4 before, and for every other Phase I still).
+What Clarabel's primal residual held back at 1e-4 was the bound rows, not the equalities (``python
+benchmarks/phase1_hot_start.py --clarabel --repeat 5``, walking legs right/left, 1e-4 → 2e-4): 7 → 6
+iterations, the equilibrium rows met to 2.9e-7/3.2e-7 → 2.6e-7/1.5e-6 N·m and the dynamics rows to
+1.8e-9/1.9e-9 → 1.9e-9/5.0e-9, the excitations past their bounds by up to 4.8e-6/8.3e-6 →
+5.3e-5/6.2e-5; Phase II clips its start into its bounds and, warm-started, recomputes the
+excitations from the activations.
+* Every case of ``python benchmarks/phase1_hot_start.py --models`` (gap 1e-1 and feasibility 1e-4,
+  2e-4, 5e-4; the sweep now also imports GC5 ss1 and gait2354 from their OpenSim files with the
+  import defaults; benchmarks/results/phase1_hot_start_models.json), Phase I iterations per block 1e-4
+  → 2e-4: default trial Σa² 7,7 → 6,6, excitation 6,6 → 6,5, Σa² + EMG tracking 7,7 → 6,6, gait10dof
+  Σa² 8,8 → 7,7 and stress2 6,7 → 6,6, GC5 ss1 7 → 6; unchanged: stress2, stress3, MocoInverse's cost
+  on the default trial and on its grid, both compliant cases, gait2354 (17,15,5). Phase II: the same
+  iterations or one fewer (excitation 12,12 → 12,11, gait10dof 11,13 → 11,12, stress2 13,13 → 13,12),
+  every objective within 4.2e-11 relative of the 1e-4 one.
+* At 5e-4 the exact compliant case stops one iteration earlier too, and its Phase II goes to another
+  local optimum (33 instead of 23 iterations, objective 2.7e-4 lower), as at 1e-3: hence 2e-4.
+* ``python benchmarks/solver_walking.py --repeat 5``, the previous code (f931650) and this one
+  alternated twice at load 0.2–0.4: Phase I per leg right/left 0.151–0.153/0.151–0.154 s →
+  0.140–0.143/0.138 s, Phase II the same 13/12 iterations and objectives.
 
 The constraints are built once (``_Program``) for the three programs that share them: the strict
 Phase I, the elastic one (equilibrium slack with a heavy quadratic penalty, the hot start when the
@@ -152,21 +175,34 @@ CLARABEL_HOT_START_GAP = 1e-1
 """Clarabel's duality-gap tolerances (tol_gap_abs, tol_gap_rel) for a Phase I that only hot-starts
 Phase II (``Phase1(hot_start=True)``: the pipeline's strict Phase I when Phase II follows, each
 window of a windowed one too, ``physinv.solver.windows``; not a Phase I that is the answer, the
-elastic program, the classical inverse or a precise solve); its feasibility tolerance stays the
-default one. Phase II reaches the same optimum from there in as many or fewer iterations (every
-effort cost on the default trial, MocoInverse's grid, gait10dof, compliant plantarflexors with the
-exact contraction: module docstring, "hot-start gap"). The feasibility tolerance must stay: at 1e-3
-the exact compliant Phase II went to another local optimum (33 instead of 23 iterations)."""
+elastic program, the classical inverse or a precise solve), with the feasibility tolerance
+``CLARABEL_HOT_START_FEAS``. Phase II reaches the same optimum from there in as many or fewer
+iterations (every effort cost on the default trial, MocoInverse's grid, gait10dof, compliant
+plantarflexors with the exact contraction: module docstring, "hot-start gap")."""
+
+
+CLARABEL_HOT_START_FEAS = 2e-4
+"""Clarabel's feasibility tolerance (tol_feas) for a Phase I that only hot-starts Phase II (where
+``CLARABEL_HOT_START_GAP`` applies; ``CLARABEL_TOLERANCES["default"]`` elsewhere). Clarabel's primal
+residual there is the bound rows': at the returned point the equilibrium rows are met to 1.5e-6 N·m
+and the dynamics rows to 5e-9 at 1e-4 and at 2e-4 alike, while the excitations cross their bounds by
+up to 6e-5 instead of 8e-6, and Phase II clips its start into its bounds. Phase I takes one Clarabel
+iteration fewer on most models and Phase II reaches the same optimum in as many or fewer iterations
+on every one; 5e-4 sent the exact compliant case to another local optimum (module docstring,
+"hot-start feasibility")."""
 
 
 def clarabel_options(precise: bool = False, hot_start: bool = False) -> dict[str, Any]:
     """Clarabel settings of a Phase I solve (``precise``: its default tolerances 1e-8 and iterative
     refinement; else the loose tolerance without refinement, ``CLARABEL_FAST_OPTIONS``; ``hot_start``
-    (ignored when ``precise``): the looser gap ``CLARABEL_HOT_START_GAP``)."""
+    (ignored when ``precise``): the looser gap ``CLARABEL_HOT_START_GAP`` and feasibility
+    ``CLARABEL_HOT_START_FEAS``)."""
     tol = CLARABEL_TOLERANCES["precise" if precise else "default"]
     fast = {} if precise else CLARABEL_FAST_OPTIONS
-    gap = CLARABEL_HOT_START_GAP if hot_start and not precise else tol
-    return {**CLARABEL_BASE_OPTIONS, **fast, "tol_gap_abs": gap, "tol_gap_rel": gap, "tol_feas": tol}
+    hot = hot_start and not precise
+    gap = CLARABEL_HOT_START_GAP if hot else tol
+    feas = CLARABEL_HOT_START_FEAS if hot else tol
+    return {**CLARABEL_BASE_OPTIONS, **fast, "tol_gap_abs": gap, "tol_gap_rel": gap, "tol_feas": feas}
 
 
 def linear_dynamics_matrices(model: LinearModel | Sequence[LinearModel], K: int, J: int

@@ -14,13 +14,14 @@ objective, to 1e-15).
 Phase I's multipliers of the whole block (Phase II's warm start) are stitched the same way: each
 sample's from the window that keeps it, past the samples a window's start fixes.
 
-When Phase II follows, every window stops at the hot-start gap (``CLARABEL_HOT_START_GAP``;
-``python benchmarks/phase1_hot_start.py --windows --repeat 2``, interleaved, load ~4): the right leg
-of the default trial tiled to 10 cycles (1140 samples, 8 windows) / resampled to 1000 Hz (1131):
-Clarabel 72 → 54 / 84 → 58 iterations in all, Phase I CPU 1.77–1.78 → 1.60–1.65 / 2.29–2.52 →
-1.81–1.90 s, the stitched Phase I objective 708.55 → 709.72 / 698.85 → 701.24 (+0.16 / +0.34 %),
-Phase II the same 18 / 21 iterations and objective (to 1e-13 relative). ``benchmarks/long_trials.py``
-measures its "default" this way.
+When Phase II follows, every window stops at the hot-start tolerances (``CLARABEL_HOT_START_GAP``,
+``CLARABEL_HOT_START_FEAS``; ``python benchmarks/phase1_hot_start.py --windows --repeat 2``,
+interleaved, load 0.4–0.7): the right leg of the default trial tiled to 10 cycles (1140 samples, 8
+windows) / resampled to 1000 Hz (1131): Clarabel 72 → 48 / 84 → 57 iterations in all, Phase I CPU
+1.62–1.63 → 1.29–1.31 / 2.01 → 1.54–1.57 s, the stitched Phase I objective 708.55 → 711.83 / 698.85 →
+701.79 (+0.46 / +0.42 %), Phase II the same 18 / 21 iterations and objective (to 1e-13 relative).
+(At the gap alone, with feasibility 1e-4, an earlier run at load ~4 had 54 / 58 iterations.)
+``benchmarks/long_trials.py`` measures its "default" this way.
 
 Windows are used above ``WINDOWED_ABOVE`` samples (a block that fits in two windows is solved at
 once: 0.35–0.47 s CPU at 227–228 samples in benchmarks/results/long_trials.json), not for periodic

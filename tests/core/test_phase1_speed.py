@@ -133,12 +133,14 @@ def test_phase1_hands_clarabel_no_auxiliary_variables_and_keeps_its_optimum(redu
         assert set(sol.terms) == set(terms)
 
 
-def test_hot_start_tolerances_loosen_only_the_gap_and_never_a_precise_solve():
-    from physinv.solver.phase1 import CLARABEL_HOT_START_GAP, CLARABEL_TOLERANCES
+def test_hot_start_tolerances_loosen_the_gap_and_feasibility_and_never_a_precise_solve():
+    from physinv.solver.phase1 import CLARABEL_HOT_START_FEAS, CLARABEL_HOT_START_GAP, CLARABEL_TOLERANCES
 
     hot, default = clarabel_options(hot_start=True), clarabel_options()
     assert hot["tol_gap_abs"] == hot["tol_gap_rel"] == CLARABEL_HOT_START_GAP > default["tol_gap_rel"]
-    assert hot["tol_feas"] == default["tol_feas"] == CLARABEL_TOLERANCES["default"]
+    assert hot["tol_feas"] == CLARABEL_HOT_START_FEAS > default["tol_feas"] == CLARABEL_TOLERANCES["default"]
+    assert {k: v for k, v in hot.items() if not k.startswith("tol_")} == {
+        k: v for k, v in default.items() if not k.startswith("tol_")}
     assert clarabel_options(precise=True, hot_start=True) == clarabel_options(precise=True)
 
 
