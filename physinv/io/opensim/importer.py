@@ -730,123 +730,105 @@ def import_trial(
     try:
         if emg is not None and emg_data is None:
             emg_data = read_emg(inputs["emg"])
-        return _import_with_worker(msgs=msgs, model_p=model_p, coords_p=coords_p, inputs=inputs, loads_p=loads_p,
-            grf_data_p=grf_data_p, fbp_p=fbp_p, paths_source=paths_source, emg_data=emg_data, emg_map=emg_map,
-            emg_side=emg_side, cycle=cycle, grid=grid, sample_rate=sample_rate, time_range=time_range,
-            kinematics_padding=kinematics_padding, ground_forces=ground_forces, timeout_s=timeout_s,
-            keep_workdir=keep_workdir, own_wd=own_wd, wd=wd, prestarted=prestarted, model_req=model_req,
-            cached=cached, per_frame_s=per_frame_s, lowpass_hz=lowpass_hz, assembly=assembly,
-            auto_residuals=auto_residuals, residuals=residuals, active_force_width_scale=active_force_width_scale,
-            passive_fiber_forces=passive_fiber_forces, tendon_compliance=tendon_compliance,
-            reserves_optimal_force=reserves_optimal_force, specs=specs, model_processing=model_processing,
-            excitation_floor=excitation_floor,
-            muscle_paths=muscle_paths, output=output, t_start=t_start)
+        # ---- kinematics: time range, grid, NaN within the window used
+        kin = read_table(coords_p, allow_nonfinite=True)
+        msgs += kin.warnings
+        cycle_info = None
+        if cycle is not None:
+            if grid is not None:
+                raise PhysinvInputError("give cycle or an explicit grid, not both")
+            time_range, cycle_info = _cycle_range(cycle, loads_p, kin.time, time_range,
+                                                  1.0 / (100.0 if sample_rate is None else float(sample_rate)))
+            if not cycle_info["complete"]:
+                _warn(msgs, f"cycle={cycle!r}: no full {cycle_info['side']} gait cycle lies within the kinematics "
+                            f"{float(kin.time[0]):.4g}..{float(kin.time[-1]):.4g} s; solving "
+                            f"{time_range[0]:.4g}..{time_range[1]:.4g} s, {100 * cycle_info['fraction']:.0f} % of the "
+                            f"cycle from heel strike {cycle_info['heel_strike_s']:.4g} s "
+                            f"to {cycle_info['next_heel_strike_s']:.4g} s found in the GRF")
+        g = _make_grid(float(kin.time[0]), float(kin.time[-1]), time_range, grid, sample_rate, str(coords_p))
+        if kinematics_padding is None:
+            window = (float(kin.time[0]), float(kin.time[-1]))
+        else:
+            pad = float(kinematics_padding)
+            if not pad >= 0:
+                raise PhysinvInputError(f"kinematics_padding must be >= 0 s or None, got {kinematics_padding!r}")
+            window = (max(float(kin.time[0]), g[0] - pad), min(float(kin.time[-1]), g[-1] + pad))
+        rows = (kin.time >= window[0] - _TOL) & (kin.time <= window[1] + _TOL)
+        sub = kin.data[rows]
+        if not np.all(np.isfinite(sub)):
+            k, j = np.argwhere(~np.isfinite(sub))[0]
+            raise PhysinvInputError(
+                f"{coords_p}: kinematics column {kin.columns[j]!r} is NaN/inf at time {float(kin.time[rows][k])!r} s "
+                f"(within the {window[0]:g}..{window[1]:g} s used); fill the gap or cut "
+                + hint(python="time_range", cli="--t0/--t1"))
+
+        if loads_p is None:
+            _warn(msgs, "no external_loads: tau_id contains no ground reaction forces, so the pelvis residuals "
+                        "carry the whole body weight. Pass the trial's ExternalLoads .xml.")
+        # ---- the OpenSim worker (external loads and EMG are checked inside: the loads may need it)
+        if not opensim_available():
+            raise OpenSimUnavailableError(
+                "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
+                'pip install "physinv[opensim]"')
+        # ---- GRF and EMG on the grid (before the slow part: fail fast)
+        grf_v = np.zeros((g.size, 0))
+        grf_bodies: list[str] = []
+        prepared = None
+        if loads_p is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", PhysinvDataWarning)  # re-issued below, attributed to the caller
+                prepared = prepare_external_loads(loads_p, model_p, coords_p, ground_forces=ground_forces,
+                                                  workdir=wd, run_worker=run_worker, timeout_s=timeout_s)
+            for m in prepared.messages:
+                _warn(msgs, m)
+            gtab, grf_bodies, gv = vertical_grf(loads_p, bodies=prepared.bodies)
+            msgs += gtab.warnings
+            _check_cover(gtab.time, g, "external loads", grf_data_p)
+            grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
+        if emg_data is not None:
+            msgs += emg_data.warnings
+            _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
+            emg_g = resample_emg(emg_data.time, emg_data.data, g, name=str(emg_data.path or "EMG"))
+            emg_names = list(emg_data.channel_names)
+            if emg_map:
+                unknown = [c for c in emg_map if c not in emg_names]
+                if unknown:
+                    raise PhysinvInputError(
+                        f"emg_map: channel(s) {unknown} are not in the EMG data {emg_data.path or ''}; "
+                        f"its channels are {emg_names}")
+        else:
+            if emg_map:
+                raise PhysinvInputError("emg_map given but no emg data")
+            emg_g, emg_names = np.zeros((g.size, 0)), []
+
+        kin_for_worker = coords_p
+        if kin.n_dropped:
+            # OpenSim refuses repeated time stamps: give it the cleaned table (values written with
+            # the shortest text that reads back exactly, so OpenSim parses the numbers of the original file)
+            kin_for_worker = write_table(wd / ("cleaned_" + coords_p.name), kin.time, kin.columns, kin.data,
+                                         name=kin.name or "Coordinates", in_degrees=kin.in_degrees)
+        req = dict(
+            model_req, coordinates=str(kin_for_worker),
+            external_loads=str(prepared.xml) if prepared else None,
+            lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
+            kinematics_window=None if kinematics_padding is None else list(window),
+            grid=[float(x) for x in g], workdir=str(wd), assembly=assembly,
+            output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
+        )
+        task = f"import the trial (model {model_p.name}, coordinates {coords_p.name})"
+        n_workers = import_workers(g.size, per_frame_s, cached=cached)
+        if n_workers > 1:
+            res, worker_s = _run_parts(req, wd, n_workers, timeout_s=timeout_s, show_log=not own_wd, task=task)
+        else:
+            worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd, task=task,
+                                  prestarted=prestarted)
+            with np.load(req["output"], allow_pickle=False) as z:
+                res = {k: z[k] for k in z.files}
     finally:
         if prestarted is not None:
             prestarted.discard()
         if own_wd and wd is not None:
             shutil.rmtree(wd, ignore_errors=True)
-
-
-def _import_with_worker(*, msgs, model_p, coords_p, inputs, loads_p, grf_data_p, fbp_p, paths_source, emg_data, emg_map,
-                        emg_side, cycle, grid, sample_rate, time_range, kinematics_padding, ground_forces, timeout_s,
-                        keep_workdir, own_wd, wd, prestarted, model_req, cached, per_frame_s, lowpass_hz, assembly,
-                        auto_residuals, residuals, active_force_width_scale, passive_fiber_forces, tendon_compliance,
-                        reserves_optimal_force, specs, model_processing, muscle_paths, output, t_start, excitation_floor):
-    """`import_trial` from the kinematics on (its checked arguments and the prestarted worker, if any)."""
-    # ---- kinematics: time range, grid, NaN within the window used
-    kin = read_table(coords_p, allow_nonfinite=True)
-    msgs += kin.warnings
-    cycle_info = None
-    if cycle is not None:
-        if grid is not None:
-            raise PhysinvInputError("give cycle or an explicit grid, not both")
-        time_range, cycle_info = _cycle_range(cycle, loads_p, kin.time, time_range,
-                                              1.0 / (100.0 if sample_rate is None else float(sample_rate)))
-        if not cycle_info["complete"]:
-            _warn(msgs, f"cycle={cycle!r}: no full {cycle_info['side']} gait cycle lies within the kinematics "
-                        f"{float(kin.time[0]):.4g}..{float(kin.time[-1]):.4g} s; solving {time_range[0]:.4g}..{time_range[1]:.4g} s, "
-                        f"{100 * cycle_info['fraction']:.0f} % of the cycle from heel strike {cycle_info['heel_strike_s']:.4g} s "
-                        f"to {cycle_info['next_heel_strike_s']:.4g} s found in the GRF")
-    g = _make_grid(float(kin.time[0]), float(kin.time[-1]), time_range, grid, sample_rate, str(coords_p))
-    if kinematics_padding is None:
-        window = (float(kin.time[0]), float(kin.time[-1]))
-    else:
-        pad = float(kinematics_padding)
-        if not pad >= 0:
-            raise PhysinvInputError(f"kinematics_padding must be >= 0 s or None, got {kinematics_padding!r}")
-        window = (max(float(kin.time[0]), g[0] - pad), min(float(kin.time[-1]), g[-1] + pad))
-    rows = (kin.time >= window[0] - _TOL) & (kin.time <= window[1] + _TOL)
-    sub = kin.data[rows]
-    if not np.all(np.isfinite(sub)):
-        k, j = np.argwhere(~np.isfinite(sub))[0]
-        raise PhysinvInputError(
-            f"{coords_p}: kinematics column {kin.columns[j]!r} is NaN/inf at time {float(kin.time[rows][k])!r} s "
-            f"(within the {window[0]:g}..{window[1]:g} s used); fill the gap or cut "
-            + hint(python="time_range", cli="--t0/--t1"))
-
-    if loads_p is None:
-        _warn(msgs, "no external_loads: tau_id contains no ground reaction forces, so the pelvis residuals "
-                    "carry the whole body weight. Pass the trial's ExternalLoads .xml.")
-    # ---- the OpenSim worker (external loads and EMG are checked inside: the loads may need it)
-    if not opensim_available():
-        raise OpenSimUnavailableError(
-            "import_trial needs OpenSim to evaluate the model (it runs in its own process): "
-            'pip install "physinv[opensim]"')
-    # ---- GRF and EMG on the grid (before the slow part: fail fast)
-    grf_v = np.zeros((g.size, 0))
-    grf_bodies: list[str] = []
-    prepared = None
-    if loads_p is not None:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", PhysinvDataWarning)  # re-issued below, attributed to the caller
-            prepared = prepare_external_loads(loads_p, model_p, coords_p, ground_forces=ground_forces,
-                                              workdir=wd, run_worker=run_worker, timeout_s=timeout_s)
-        for m in prepared.messages:
-            _warn(msgs, m)
-        gtab, grf_bodies, gv = vertical_grf(loads_p, bodies=prepared.bodies)
-        msgs += gtab.warnings
-        _check_cover(gtab.time, g, "external loads", grf_data_p)
-        grf_v = np.stack([np.interp(g, gtab.time, gv[:, j]) for j in range(gv.shape[1])], axis=1)
-    if emg_data is not None:
-        msgs += emg_data.warnings
-        _check_cover(emg_data.time, g, "EMG", emg_data.path or "the EMG data")
-        emg_g = resample_emg(emg_data.time, emg_data.data, g, name=str(emg_data.path or "EMG"))
-        emg_names = list(emg_data.channel_names)
-        if emg_map:
-            unknown = [c for c in emg_map if c not in emg_names]
-            if unknown:
-                raise PhysinvInputError(
-                    f"emg_map: channel(s) {unknown} are not in the EMG data {emg_data.path or ''}; "
-                    f"its channels are {emg_names}")
-    else:
-        if emg_map:
-            raise PhysinvInputError("emg_map given but no emg data")
-        emg_g, emg_names = np.zeros((g.size, 0)), []
-
-    kin_for_worker = coords_p
-    if kin.n_dropped:
-        # OpenSim refuses repeated time stamps: give it the cleaned table (values written with
-        # the shortest text that reads back exactly, so OpenSim parses the numbers of the original file)
-        kin_for_worker = write_table(wd / ("cleaned_" + coords_p.name), kin.time, kin.columns, kin.data,
-                                     name=kin.name or "Coordinates", in_degrees=kin.in_degrees)
-    req = dict(
-        model_req, coordinates=str(kin_for_worker),
-        external_loads=str(prepared.xml) if prepared else None,
-        lowpass_hz=float(lowpass_hz) if lowpass_hz else None,
-        kinematics_window=None if kinematics_padding is None else list(window),
-        grid=[float(x) for x in g], workdir=str(wd), assembly=assembly,
-        output=str(wd / "worker_out.npz"), status=str(wd / "worker_status.json"),
-    )
-    task = f"import the trial (model {model_p.name}, coordinates {coords_p.name})"
-    n_workers = import_workers(g.size, per_frame_s, cached=cached)
-    if n_workers > 1:
-        res, worker_s = _run_parts(req, wd, n_workers, timeout_s=timeout_s, show_log=not own_wd, task=task)
-    else:
-        worker_s = run_worker(req, wd, timeout_s=timeout_s, show_log=not own_wd, task=task,
-                              prestarted=prestarted)
-        with np.load(req["output"], allow_pickle=False) as z:
-            res = {k: z[k] for k in z.files}
     info = json.loads(str(res.pop("worker_info")))
     for w in info.get("warnings", []):
         _warn(msgs, w)
