@@ -141,6 +141,7 @@ def _moco_arrays(d: Path, problem) -> tuple[np.ndarray, np.ndarray]:
 
 def probe_check(problem, bundle, shared: Path, spec: dict[str, Any], result) -> tuple[dict[str, Any], float]:
     """physinv's rates vs OpenSim's probes on the EID solution's states (returns errors, body mass)."""
+    from physinv.io.opensim.importer import MOCOINVERSE_EQUIVALENT
     from physinv.io.opensim.metabolics_probe import UMBERGER_CONFIGS, opensim_metabolic_rates
     from physinv.physiology.metabolic import MetabolicParameters, Smoothing, fiber_data, metabolic_rate
 
@@ -148,7 +149,9 @@ def probe_check(problem, bundle, shared: Path, spec: dict[str, Any], result) -> 
     u = np.clip(result.excitation, 0, 1)
     o = opensim_metabolic_rates(shared / spec["model"], [str(c) for c in bundle["all_coord_names"]], bundle["q_all"],
                                 bundle["qdot_all"], problem.muscle_names, a, u,
-                                function_based_paths=shared / spec["fbp"] if spec["fbp"] else None)
+                                function_based_paths=shared / spec["fbp"] if spec["fbp"] else None,
+                                # the export bundles' processing (exampleMocoInverse's widened curve)
+                                active_force_width_scale=MOCOINVERSE_EQUIVALENT["active_force_width_scale"])
     fd = fiber_data(problem.muscles, problem.lmt, problem.vmt)
     mp = MetabolicParameters.from_muscles(problem.muscles)
     out: dict[str, Any] = {"states": int(a.shape[0]), "muscles": int(a.shape[1]),

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from physinv.io.opensim.importer import MOCOINVERSE_EQUIVALENT
 from physinv.io.opensim.metabolics_probe import UMBERGER_CONFIGS, opensim_metabolic_rates
 from physinv.physiology.metabolic import MetabolicParameters, Smoothing, fiber_data, metabolic_rate
 from physinv.problem import Problem
@@ -23,7 +24,8 @@ def test_probes_agree_on_gait10dof_states():
     a[:3] = u[:3] = 0.0  # idle states: the 1 W/kg minimum heat rate
     ratio = rng.uniform(0.3, 0.7, p.n_muscles)
     o = opensim_metabolic_rates(model, [str(c) for c in b["all_coord_names"]], b["q_all"][idx], b["qdot_all"][idx],
-                                p.muscle_names, a, u, slow_twitch_ratio=ratio)
+                                p.muscle_names, a, u, slow_twitch_ratio=ratio,  # the bundle's processing:
+                                active_force_width_scale=MOCOINVERSE_EQUIVALENT["active_force_width_scale"])
     fd = fiber_data(p.muscles, p.lmt[idx], p.vmt[idx])
     np.testing.assert_allclose(o["norm_fiber_length"], fd.norm_length, atol=1e-10)
     np.testing.assert_allclose(o["fiber_velocity"], fd.velocity, atol=1e-10)

@@ -32,13 +32,15 @@ def opensim_metabolic_rates(model: str | Path, coordinate_names: Sequence[str], 
                             muscle_names: Sequence[str], activation: np.ndarray, excitation: np.ndarray, *,
                             slow_twitch_ratio: Any = 0.5, minimum_heat_rate: bool = True,
                             model_processing: str = "mocoinverse", function_based_paths: str | Path | None = None,
-                            active_force_width_scale: float = 1.5, timeout_s: float = 900.0) -> dict[str, Any]:
+                            active_force_width_scale: float = 1.0, timeout_s: float = 900.0) -> dict[str, Any]:
     """Per-muscle metabolic rates (W) of OpenSim's ``Umberger2010MuscleMetabolicsProbe`` and Moco's
     ``Bhargava2004SmoothedMuscleMetabolics`` (exact form) at T states.
 
     ``q``/``qdot`` [T, C]: values and speeds of ``coordinate_names`` in the model's units (rad, m);
     ``activation``/``excitation`` [T, J] of ``muscle_names``. The model is processed as the importer
-    does (``model_processing``, ``function_based_paths``). Returns arrays
+    does (``model_processing``, ``function_based_paths``, ``active_force_width_scale``: give the
+    trial's own; 1.0 is `import_trial`'s default, 1.5 exampleMocoInverse's, as in the reference
+    bundles: ``MOCOINVERSE_EQUIVALENT``). Returns arrays
     ``bhargava``, ``norm_fiber_length``, ``fiber_velocity`` (m/s), ``active_fiber_force``,
     ``passive_fiber_force`` (N), ``active_fl``, ``lmt`` (m), all [T, J], ``body_mass`` (kg) and
     ``info`` (dict); the Umberger probe once per :data:`UMBERGER_CONFIGS` entry as
