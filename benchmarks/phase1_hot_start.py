@@ -6,8 +6,9 @@ Per leg of the 3-D walking trial at 114 samples (../shared/reference/export/3dwa
 embedded default trial; default settings), in this one process, the two variants interleaved in
 every repeat: Phase I CPU seconds (transcription + build + compile + solve, as
 ``benchmarks/solver_walking.py`` counts ``phase1_cpu_s``) with ``hot_start`` False (Clarabel's gap
-and feasibility tolerances 1e-4) and True (gap ``CLARABEL_HOT_START_GAP``), Clarabel's iterations
-and Phase I objective, then Phase II (default settings) from that point: its iterations, CPU seconds
+and feasibility tolerances 1e-4) and True (``CLARABEL_HOT_START_GAP``, ``CLARABEL_HOT_START_FEAS``),
+Clarabel's iterations and Phase I objective, then Phase II (default settings) from that point and its
+multipliers, as the pipeline starts it: its iterations, CPU seconds
 and objective. Medians and ranges over ``--repeat``; the relative Phase II objective difference of
 the hot-start variant; Phase I's stages (``stage_timers``: transcription, build, cvxpy's compile,
 Clarabel's setup and solve, cvxpy's unpacking, the rest of ``Phase1.solve``). Asserts nothing about time.
@@ -30,7 +31,7 @@ and dynamics residuals, nnz of the factor.
     python benchmarks/phase1_hot_start.py --windows [--repeat 2]
 
 The windowed Phase I of long trials (the default trial's right leg tiled to 10 cycles and resampled
-to 1000 Hz) without and with the hot-start gap, interleaved, and Phase II from each (``windows_sweep``).
+to 1000 Hz) without and with the hot-start tolerances, interleaved, and Phase II from each (``windows_sweep``).
 """
 from __future__ import annotations
 
@@ -278,7 +279,8 @@ def windows_sweep(repeat: int) -> list[dict]:
                 c0 = time.process_time()
                 ph1 = WindowedPhase1(tr, lin, initial=s.initial, hot_start=hot).solve()
                 c1 = time.process_time()
-                ph2 = Phase2(tr, fresh.activation, scheme=s.scheme, initial=s.initial).solve(ph1.a, ph1.u, ph1.c)
+                ph2 = Phase2(tr, fresh.activation, scheme=s.scheme, initial=s.initial).solve(
+                    ph1.a, ph1.u, ph1.c, multipliers=ph1.multipliers)  # as the pipeline starts it
                 runs.setdefault(name, []).append({
                     "phase1_cpu_s": c1 - c0, "phase1_iterations": ph1.report.iterations,
                     "phase1_objective": ph1.report.objective, "windows": ph1.report.details.get("windows"),
@@ -349,7 +351,8 @@ def main() -> None:
                     st = {"transcription": ct - c0, "build": cb - ct, **{k: sum(v) for k, v in stages.items()}}
                     st["rest of solve"] = (c1 - cb) - sum(v for k, v in st.items() if k not in ("transcription", "build"))
                     raw.setdefault((b.label, name, "stages"), []).append(st)
-                ph2 = Phase2(tr, fresh.activation, scheme=s.scheme, initial=s.initial).solve(ph1.a, ph1.u, ph1.c)
+                ph2 = Phase2(tr, fresh.activation, scheme=s.scheme, initial=s.initial).solve(
+                    ph1.a, ph1.u, ph1.c, multipliers=ph1.multipliers)  # as the pipeline starts it
                 c2 = time.process_time()
                 if rep:
                     raw.setdefault((b.label, name), []).append(

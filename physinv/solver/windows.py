@@ -16,10 +16,11 @@ sample's from the window that keeps it, past the samples a window's start fixes.
 
 When Phase II follows, every window stops at the hot-start tolerances (``CLARABEL_HOT_START_GAP``,
 ``CLARABEL_HOT_START_FEAS``; ``python benchmarks/phase1_hot_start.py --windows --repeat 2``,
-interleaved, load 0.4–0.7): the right leg of the default trial tiled to 10 cycles (1140 samples, 8
-windows) / resampled to 1000 Hz (1131): Clarabel 72 → 48 / 84 → 57 iterations in all, Phase I CPU
-1.62–1.63 → 1.29–1.31 / 2.01 → 1.54–1.57 s, the stitched Phase I objective 708.55 → 711.83 / 698.85 →
-701.79 (+0.46 / +0.42 %), Phase II the same 18 / 21 iterations and objective (to 1e-13 relative).
+interleaved, load 0.4–0.7; Phase II from the stitched point and multipliers): the right leg of the
+default trial tiled to 10 cycles (1140 samples, 8 windows) / resampled to 1000 Hz (1131): Clarabel
+72 → 48 / 84 → 57 iterations in all, Phase I CPU 1.60–1.61 → 1.21–1.25 / 1.95–1.98 → 1.50–1.53 s, the
+stitched Phase I objective 708.55 → 711.83 / 698.85 → 701.79 (+0.46 / +0.42 %), Phase II 13 → 13 /
+20 → 18 iterations, the same objective (to 1.3e-12 relative).
 (At the gap alone, with feasibility 1e-4, an earlier run at load ~4 had 54 / 58 iterations.)
 ``benchmarks/long_trials.py`` measures its "default" this way.
 
