@@ -519,8 +519,8 @@ class Phase1:
     infeasible; the identified linear model's activation rises more slowly than the exact dynamics).
     ``start``: fix the first samples' (a, u) (a window continuing an earlier one).
     ``precise``: Clarabel's own tolerances (1e-8) instead of the measured defaults.
-    ``hot_start``: the solution only hot-starts Phase II: the looser gap ``CLARABEL_HOT_START_GAP``
-    (no effect with ``precise``).
+    ``hot_start``: the solution only hot-starts Phase II: the looser ``CLARABEL_HOT_START_GAP`` and
+    ``CLARABEL_HOT_START_FEAS`` (no effect with ``precise``).
     """
 
     def __init__(self, tr: Transcription, model: LinearModel | Sequence[LinearModel] | None, *,

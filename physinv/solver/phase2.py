@@ -654,13 +654,12 @@ class Phase2:
         tr = self.tr
         K, J, A = tr.K, tr.J, tr.A
         c0 = np.zeros(K * A) if c0 is None else np.asarray(c0, float)
-        warm = hot and multipliers is not None and self.warm_startable
+        started = (self.warm_start(a0, u0, multipliers)
+                   if hot and multipliers is not None and self.warm_startable else None)
+        warm = started is not None  # else the primal hot start
         lam: dict[str, np.ndarray] = {}
         if warm:
-            started = self.warm_start(a0, u0, multipliers)
-            warm = started is not None  # else the primal hot start
-            if warm:
-                u0, lam = started[0], {"lam_g0": started[1], "lam_x0": started[2]}
+            u0, lam = started[0], {"lam_g0": started[1], "lam_x0": started[2]}
         parts = [np.ravel(a0), np.ravel(u0), np.ravel(c0)]
         if self.compliant.size:
             parts.append(self.initial_tendon_force(np.ravel(a0)))

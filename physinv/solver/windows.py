@@ -8,7 +8,7 @@ last ``WINDOW_OVERLAP`` samples (they only give the kept part a look-ahead, sinc
 activation anticipates later demand); the next window starts at the last kept samples with their
 (a, u) fixed, so the identified dynamics hold across every seam and the stitched trajectory is a
 feasible Phase I point of the whole block. At Phase I's own tolerances its cost is within ±5e-5 of
-the whole-block optimum (benchmarks/results/long_trials.json; at the hot-start gap below, further);
+the whole-block optimum (benchmarks/results/long_trials.json; at the hot-start tolerances below, further);
 it is only Phase II's hot start, and Phase II solves the whole block (from either start to the same
 objective, to 1e-15).
 Phase I's multipliers of the whole block (Phase II's warm start) are stitched the same way: each
@@ -66,7 +66,7 @@ def phase1_program(tr: Transcription, model: Any, *, initial: InitialCondition =
                    elastic: float | None = None, precise: bool = False,
                    hot_start: bool = False) -> "Phase1 | WindowedPhase1":
     """The Phase I program of a block: one program, or overlapping windows when the block is long.
-    ``hot_start``: the solution only hot-starts Phase II (``Phase1``'s looser gap, in every window)."""
+    ``hot_start``: the solution only hot-starts Phase II (``Phase1``'s looser tolerances, in every window)."""
     if windowed(tr, initial):
         return WindowedPhase1(tr, model, initial=initial, elastic=elastic, precise=precise, hot_start=hot_start)
     return Phase1(tr, model, initial=initial, elastic=elastic, precise=precise, hot_start=hot_start)
