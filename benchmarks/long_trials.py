@@ -9,7 +9,8 @@ tiled to 2/5/10 cycles at 100 Hz (a multi-stride trial; the tiled copies join wi
 Each size solves the right-leg block (40 muscles, 5 reserves) with the default settings and again
 with ``precise=True``; identification is done once beforehand (it depends on the rate only) and
 is not timed. Phase I time = build + compile + solve (windowed above ``WINDOWED_ABOVE`` samples),
-Phase II time = build + IPOPT from the Phase I point; wall and CPU seconds of this process.
+Phase II time = build + IPOPT from the Phase I point and multipliers (as ``solve`` starts it; the
+whole-trial comparison too); wall and CPU seconds of this process.
 ``--no-whole`` skips, for windowed sizes, the whole-trial Phase I solve that measures the
 windows' error (it is the slow K^1.5 solve).
 
@@ -84,7 +85,8 @@ def run_size(p: Problem, whole: bool) -> dict:
         fresh = PreparedBlock(block, base)
         tr, model = fresh.transcription, fresh.activation
         ph1w, w1, c1 = timed(lambda: Phase1(tr, lin, initial=base.initial).solve())
-        ph2w = Phase2(tr, model, scheme=base.scheme, initial=base.initial).solve(ph1w.a, ph1w.u, ph1w.c)
+        ph2w = Phase2(tr, model, scheme=base.scheme, initial=base.initial).solve(ph1w.a, ph1w.u, ph1w.c,
+                                                                                multipliers=ph1w.multipliers)
         out["whole_phase1"] = {
             "phase1_s": w1, "phase1_cpu_s": c1, "phase1_iterations": ph1w.report.iterations,
             "phase1_objective": ph1w.report.objective,
