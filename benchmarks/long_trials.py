@@ -68,7 +68,7 @@ def run_size(p: Problem, whole: bool) -> dict:
         def phase1():
             fresh = PreparedBlock(block, s)  # programs built anew, timed
             tr, model = fresh.transcription, fresh.activation
-            # as solve() builds it when Phase II follows (hot-start gap unless precise)
+            # as solve() builds it when Phase II follows (hot-start tolerances unless precise)
             return tr, model, solve_phase1(tr, lin, initial=s.initial, precise=s.precise, hot_start=True)
 
         (tr, model, ph1), w1, c1 = timed(phase1)

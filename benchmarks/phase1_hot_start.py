@@ -261,7 +261,7 @@ def clarabel_sweep(export: Path, repeat: int) -> list[dict]:
 
 def windows_sweep(repeat: int) -> list[dict]:
     """The windowed Phase I (``WindowedPhase1``) of the default trial's right leg tiled to 10 cycles
-    and resampled to 1000 Hz, without and with the hot-start gap (interleaved), and Phase II from it."""
+    and resampled to 1000 Hz, without and with the hot-start tolerances (interleaved), and Phase II from it."""
     from benchmarks.long_trials import tile_cycles
     from physinv.datasets import default_trial_path
     from physinv.solver.windows import WindowedPhase1

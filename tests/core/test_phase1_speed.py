@@ -154,7 +154,7 @@ def test_pipeline_uses_hot_start_tolerances_only_when_phase2_follows(redundant):
 
 
 def test_phase2_from_the_hot_start_point_reaches_the_same_optimum():
-    """Right leg of the default trial (0.5-0.9 s): Phase I stops earlier at the hot-start gap and
+    """Right leg of the default trial (0.5-0.9 s): Phase I stops earlier at the hot-start tolerances and
     Phase II from that point reaches the optimum it reaches from the default-tolerance Phase I."""
     from physinv.datasets import default_trial_path
     from physinv.problem import Problem

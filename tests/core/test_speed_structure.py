@@ -105,7 +105,7 @@ def test_windowed_phase1_is_a_feasible_point_close_to_the_whole_optimum():
     assert win.u.min() > -1e-6 and win.u.max() < 1 + 1e-6
     excess = (win.report.objective - whole.report.objective) / whole.report.objective
     assert -1e-6 < excess < 0.01
-    # what solve runs when Phase II follows: every window at the hot-start gap, fewer iterations, still
+    # what solve runs when Phase II follows: every window at the hot-start tolerances, fewer iterations, still
     # a feasible point (phase1_hot_start.py --windows: Phase II then reaches the same optimum)
     assert blk.phase1().hot_start
     hot = solve_phase1(tr, lin, hot_start=True)
