@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from physinv.io.opensim.path_tables import interpolate, lattice, tabulated
+from physinv.io.opensim.path_tables import SUGGESTED_STEPS_DEG, interpolate, lattice, plan_cost, table_plan, tabulated
 
 # muscle 0 spans coordinate 0 (a one-joint muscle), muscle 1 spans coordinates 0 and 1 (two-joint)
 A0, A1, W = 0.05, 0.03, 1.3  # m, m, 1/rad
@@ -83,3 +83,34 @@ def test_lattice_covers_the_range_on_multiples_of_the_step():
     assert ax[0] <= -0.41 and ax[-1] >= 0.23
     np.testing.assert_allclose(ax / 0.1, np.round(ax / 0.1), atol=1e-12)
     assert lattice(np.array([0.3, 0.3]), 0.1).size >= 2
+
+
+def test_tables_over_budget_are_refused_before_any_evaluation_naming_muscles_coordinates_and_a_step(trial):
+    Q, QD = trial
+    calls = []
+
+    def counted(P, muscles):
+        calls.append(P.shape[0])
+        return evaluate(P, muscles)
+
+    with pytest.raises(ValueError) as err:
+        tabulated(counted, Q, QD, [[0], [0, 1]], [0, 1, 2], math.radians(1.0), budget=500, per_coordinate=True,
+                  coordinate_names=["hip", "knee", "ankle"], muscle_names=["glmax", "recfem"])
+    msg = str(err.value)
+    assert not calls  # refused before evaluating a single pose
+    assert "recfem" in msg and "hip" in msg and "knee" in msg and "more than 500" in msg
+    fits = float(msg.rsplit("--path-tables ", 1)[1].split()[0])
+    # the suggested step really fits the budget, and it is the first suggested step that does
+    reports = []
+    tabulated(counted, Q, QD, [[0], [0, 1]], [0, 1, 2], math.radians(fits), budget=500, per_coordinate=True,
+              report=lambda done, total: reports.append((done, total)))
+    assert sum(c * n for c, n in zip(calls, (1, 2))) <= 500
+    finer = [d for d in SUGGESTED_STEPS_DEG if 1.0 < d < fits]
+    assert all(plan_cost(table_plan(Q, [[0], [0, 1]], [0, 1, 2], math.radians(d)), True) > 500 for d in finer)
+    assert reports[-1][0] == reports[-1][1] == sum(calls)
+
+
+def test_no_step_fits_says_to_evaluate_the_paths_at_every_frame(trial):
+    Q, QD = trial
+    with pytest.raises(ValueError, match="no step up to 45 degrees fits"):
+        tabulated(evaluate, Q, QD, [[0], [0, 1]], [0, 1, 2], math.radians(5.0), budget=3)

@@ -221,11 +221,17 @@ class PathEvaluator:
                         max_velocity_vs_cma_m=float(max(agree, default=0.0)))
 
     def evaluate(self, Q: np.ndarray, QD: np.ndarray, times: np.ndarray, spanning: Spanning,
-                 at_frame=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 at_frame=None, *, muscles: list[int] | None = None, speeds: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(lmt [T, M], vmt [T, M], moment_arm [T, M, J]) at the rows of Q/QD [T, all coordinates].
 
         ``at_frame(it)`` is called with the model realized to Velocity at the measured speeds (fiber
-        quantities are read there)."""
+        quantities are read there). ``muscles``: evaluate the lengths and speeds of these only (the
+        others stay 0; moment arms follow ``spanning``); ``speeds`` False: no speeds (vmt 0), one
+        realization less per row (the path tables need lengths and moment arms only)."""
+        if at_frame is not None and not speeds:
+            raise ValueError("PathEvaluator.evaluate: at_frame needs the speeds (speeds=True)")
+        which = range(self.M) if muscles is None else list(muscles)
         T, J = Q.shape[0], len(self.free)
         LMT, VMT, R = np.zeros((T, self.M)), np.zeros((T, self.M)), np.zeros((T, self.M, J))
         by_vel = {jj: [] for jj in range(J)}
@@ -236,16 +242,18 @@ class PathEvaluator:
         for it in range(T):
             self.set_pose(Q[it], None, times[it])
             self.model.realizePosition(self.state)
-            for i in range(self.M):
+            for i in which:
                 LMT[it, i] = self._mus[i].getLength(self.state)
             for (i, jj), r in self.velocity_moment_arms(Q[it], by_vel).items():
                 R[it, i, jj] = r
             for i, jj in by_cma:
                 R[it, i, jj] = self.cma(i, jj)
+            if not speeds:
+                continue
             for j, c in enumerate(self.coords):
                 c.setSpeedValue(self.state, float(QD[it, j]))
             self.model.realizeVelocity(self.state)
-            for i in range(self.M):
+            for i in which:
                 VMT[it, i] = self._mus[i].getLengtheningSpeed(self.state)
             if at_frame is not None:
                 at_frame(it)
