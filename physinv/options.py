@@ -662,7 +662,9 @@ _OPTIONS: tuple[Option, ...] = (
     Option("path_tables", "import", Interval(0, 45, closed="right", unit="deg"), None,
            "muscle lengths and moment arms from look-up tables of the model's paths at this step (degrees; e.g. 5 "
            "or 10), linearly interpolated, instead of the paths evaluated at every frame (the muscle-model "
-           "ladder's table variant, physinv.io.opensim.path_tables); none = the paths themselves", unit="deg",
+           "ladder's table variant, physinv.io.opensim.path_tables; a step whose tables OpenSim would need more than "
+           "100 000 pose-coordinates to fill is refused at once, naming a step that fits); none = the paths themselves",
+           unit="deg",
            commands=("run", "import"), nullable=True),
     Option("assembly", "import", Choice(ASSEMBLY_MODES), "auto",
            "coupled coordinates: auto = from the coupler functions when the model's only constraints are "

@@ -72,6 +72,9 @@ def casadi_namespace() -> SimpleNamespace:
     )
 
 
+_NUMERIC_TYPES = (np.ndarray, np.generic, float, int, bool)
+
+
 def is_casadi(x: Any) -> bool:
     """True for a CasADi SX, MX or DM (numeric DM counts: it follows CasADi's shape rules).
 
@@ -79,6 +82,8 @@ def is_casadi(x: Any) -> bool:
     so numeric work never pays for the import. A CasADi another thread is still importing (the
     solver preload of ``physinv.solver.overlap_with_import``) may lack some of these types yet;
     an argument of a type not defined yet cannot exist, so only the defined ones are checked."""
+    if isinstance(x, _NUMERIC_TYPES):  # the numeric path's common case, without the lookups below
+        return False
     ca = sys.modules.get("casadi")
     if ca is None:
         return False
