@@ -554,9 +554,11 @@ _OPTIONS: tuple[Option, ...] = (
            "glob patterns (soleus*,gas*); not set = the problem's own (an OpenSim import with mocoinverse processing: "
            "rigid). See physinv.tendon_compliance", commands=SOLVE, nullable=True),
     Option("curves", "settings", Choice(CURVES), "degroote_fregly",
-           "fiber force-length and force-velocity curves of rigid tendons: degroote_fregly (De Groote et al. 2016, "
-           "as OpenSim), audu (Audu & Davy's Model 3: Gaussian force-length, Hill force-velocity yielding to 1.33) or "
-           "hatze (the same force-length, Hatze's tanh force-velocity)", commands=SOLVE),
+           "fiber force-length and force-velocity curves and, for compliant tendons, the tendon curve: degroote_fregly "
+           "(De Groote et al. 2016, as OpenSim), audu (Audu & Davy's Model 3: Gaussian force-length, Hill "
+           "force-velocity yielding to 1.33, exponential series element) or hatze (the same force-length, Hatze's "
+           "tanh force-velocity and exponential series element). See physinv.physiology.curve_variants",
+           commands=SOLVE),
     Option("muscle_model", "settings", Choice(MUSCLE_MODELS), None,
            "how much muscle physiology (the rungs of the muscle-model ladder, physinv.muscle_model): h1 = compliant "
            "tendons (tendon_compliance, default all) + passive fiber forces + activation dynamics; mixed = h1 for "

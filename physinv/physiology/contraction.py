@@ -8,7 +8,9 @@ for a fiber length along the tendon ``l_MT - l_T``, the fiber length is
 
 Fiber force (normalized by F_max): ``a fL(l~) fV(v~) + fP(l~) + beta v~`` (fP omitted when
 ``ignore_passive_fiber_force``; beta = ``fiber_damping``), projected on the tendon by
-``cos(alpha)``.
+``cos(alpha)``. fL, fV and the tendon curve fT are De Groote et al.'s, or another family's: every
+function takes ``curves`` (``physinv.physiology.curve_variants``: Audu's Model 3, Hatze's), the
+geometry, fP and the damping are the same in all.
 
 * Rigid tendon (l_T = l_TS, v_T = 0): :func:`rigid_tendon_force_model` -- the tendon force is
   exactly affine in activation, ``F = offset + slope * a``
@@ -37,9 +39,11 @@ from typing import Any, Mapping, NamedTuple
 import numpy as np
 
 from physinv.errors import IndexedInputError, PhysinvInputError, sample_muscle
-from physinv.physiology import curves
+from physinv.physiology import curve_variants
+from physinv.physiology import curves as dgf
 from physinv.physiology._roots import bracketed_root
 from physinv.physiology.backend import is_symbolic, match_params, ops
+from physinv.physiology.curve_variants import DEFAULT_CURVES
 
 __all__ = [
     "MuscleParameters",
@@ -102,7 +106,7 @@ TENDON_FORCE_MIN = -0.19
 programs' bounds): the tendon curve is defined above -c3 = -0.2; slightly negative values let
 fiber damping during shortening pull as in the rigid model. The upper bound is OpenSim's 5, or
 less where the fiber would get shorter than its minimum (:func:`tendon_force_bounds`)."""
-TENDON_FORCE_MAX = curves.MAX_NORM_TENDON_FORCE
+TENDON_FORCE_MAX = dgf.MAX_NORM_TENDON_FORCE
 MIN_FIBER_ALONG_TENDON = 1e-3
 """Floor (in optimal fiber lengths) of the fiber's length along the tendon within the bounds of
 :func:`tendon_force_bounds`, for fibers whose width alone exceeds the minimum fiber length: there
@@ -284,15 +288,18 @@ class AffineForce:
         """Mask of samples outside the curves' intended domain: l~ not in [0.2, 1.8] or |v~| > 1."""
         nfl = np.asarray(self.norm_fiber_length)
         nfv = np.asarray(self.norm_fiber_velocity)
-        return (nfl < curves.MIN_NORM_FIBER_LENGTH) | (nfl > curves.MAX_NORM_FIBER_LENGTH) | (np.abs(nfv) > 1.0)
+        return (nfl < dgf.MIN_NORM_FIBER_LENGTH) | (nfl > dgf.MAX_NORM_FIBER_LENGTH) | (np.abs(nfv) > 1.0)
 
 
 # ------------------------------------------------------------------------------------------
 # The equations (written once; numpy or CasADi).
-def _view(params: MuscleParameters, variables: tuple[Any, ...], extra_dims: int = 0) -> SimpleNamespace:
-    """Parameters shaped for ``variables``: (J,)+(1,)*extra_dims for numpy, the CasADi shape else."""
+def _view(params: MuscleParameters, variables: tuple[Any, ...], extra_dims: int = 0,
+          curves: str = DEFAULT_CURVES) -> SimpleNamespace:
+    """Parameters shaped for ``variables``: (J,)+(1,)*extra_dims for numpy, the CasADi shape else;
+    ``curves``: the curve family (``physinv.physiology.curve_variants``) every equation evaluates."""
     if not isinstance(params, MuscleParameters):
         raise PhysinvInputError(f"params must be a MuscleParameters, got {type(params).__name__}")
+    curve_variants.check_curves(curves)
     p = params
     width = p.optimal_fiber_length * np.sin(p.pennation_angle_at_optimal)
     raw = dict(
@@ -301,6 +308,7 @@ def _view(params: MuscleParameters, variables: tuple[Any, ...], extra_dims: int 
         lts=p.tendon_slack_length,
         width=width,
         vmax=p.max_contraction_velocity * p.optimal_fiber_length,  # m/s
+        vmax_rel=p.max_contraction_velocity,  # optimal fiber lengths per second
         eps_t=p.tendon_strain_at_one_norm_force,
         eps_p=p.passive_fiber_strain_at_one_norm_force,
         scale=p.active_force_width_scale,
@@ -309,9 +317,10 @@ def _view(params: MuscleParameters, variables: tuple[Any, ...], extra_dims: int 
     )
     if not is_symbolic(*variables):
         tail = (1,) * extra_dims
-        return SimpleNamespace(**{k: np.asarray(v, dtype=float).reshape(v.shape + tail) for k, v in raw.items()})
+        return SimpleNamespace(curves=curves, **{k: np.asarray(v, dtype=float).reshape(v.shape + tail)
+                                                 for k, v in raw.items()})
     vals = match_params(variables, *raw.values())
-    return SimpleNamespace(**dict(zip(raw, vals)))
+    return SimpleNamespace(curves=curves, **dict(zip(raw, vals)))
 
 
 def _fiber_state(P: SimpleNamespace, along: Any, v_along: Any):
@@ -327,9 +336,8 @@ def _fiber_state(P: SimpleNamespace, along: Any, v_along: Any):
 def _fiber_terms(P: SimpleNamespace, norm_length: Any, norm_velocity: Any):
     """(active multiplier fL fV, passive+damping normalized force) along the fiber."""
     m = ops(norm_length, norm_velocity)
-    fl = curves.active_force_length(norm_length, P.scale)
-    fv = curves.force_velocity(norm_velocity)
-    fp = curves.passive_force_length(norm_length, P.eps_p)
+    fl, fv = curve_variants.active_multipliers(P.curves, norm_length, norm_velocity, P.vmax_rel, P.scale)
+    fp = dgf.passive_force_length(norm_length, P.eps_p)
     fp = m.where(P.keep_passive > 0.5, fp, 0.0 * norm_length)
     return fl * fv, fp + P.beta * norm_velocity
 
@@ -337,9 +345,10 @@ def _fiber_terms(P: SimpleNamespace, norm_length: Any, norm_velocity: Any):
 def _compliant_fiber(P, norm_tendon_force, d_norm_tendon_force, lmt, vmt):
     """Fiber state (l~, v~, cos alpha) of a compliant tendon at (F~T, dF~T/dt): tendon length
     l_TS fT^-1(F~T), tendon velocity l_TS dF~T/dt / fT'(F~T) (fT' in closed form at the force)."""
-    ltn = curves.tendon_force_length_inverse(norm_tendon_force, P.eps_t)
+    ltn = curve_variants.tendon_force_length_inverse(P.curves, norm_tendon_force, P.eps_t)
     along = lmt - P.lts * ltn
-    tendon_velocity = P.lts * d_norm_tendon_force / curves.tendon_stiffness_at_force(norm_tendon_force, P.eps_t)
+    stiffness = curve_variants.tendon_stiffness_at_force(P.curves, norm_tendon_force, P.eps_t)
+    tendon_velocity = P.lts * d_norm_tendon_force / stiffness
     return _fiber_state(P, along, vmt - tendon_velocity)
 
 
@@ -377,16 +386,17 @@ def _check_data(params: MuscleParameters, lmt: Any, vmt: Any, *, need_vmt: bool 
     return lmt, vmt
 
 
-def rigid_tendon_force_model(params: MuscleParameters, lmt: Any, vmt: Any) -> AffineForce:
+def rigid_tendon_force_model(params: MuscleParameters, lmt: Any, vmt: Any, curves: str = DEFAULT_CURVES) -> AffineForce:
     """Rigid-tendon tendon force, exactly affine in activation.
 
     ``lmt`` (m) and ``vmt`` (m/s) of shape ``(K, J)``. Fiber length along the tendon
     ``lmt - l_TS``; ``F = slope * a + offset`` with ``slope = F_max fL fV cos(alpha)`` (OpenSim's
     ``fmax_eff``) and ``offset = F_max cos(alpha) (fP + beta v~)`` (``f_passive_tendon +
-    f_damping``; fP = 0 for muscles with ``ignore_passive_fiber_force``).
+    f_damping``; fP = 0 for muscles with ``ignore_passive_fiber_force``); fL, fV of the curve family
+    ``curves`` (``physinv.physiology.curve_variants``; the passive force is De Groote et al.'s in every one).
     """
     lmt, vmt = _check_data(params, lmt, vmt)
-    P = _view(params, (lmt, vmt))
+    P = _view(params, (lmt, vmt), curves=curves)
     along = lmt - P.lts
     if not is_symbolic(along):
         bad = along <= 0
@@ -414,6 +424,7 @@ def compliant_dynamics_residual(
     d_norm_tendon_force: Any,
     lmt: Any,
     vmt: Any,
+    curves: str = DEFAULT_CURVES,
 ) -> Any:
     """Fiber-tendon equilibrium residual of the implicit compliant-tendon model (De Groote 2016).
 
@@ -422,11 +433,12 @@ def compliant_dynamics_residual(
     ``l_TS dF~T/dt / fT'(l~T)``, fiber velocity ``(vmt - v_T) cos(alpha)``; returns
     ``(a fL fV + fP + beta v~) cos(alpha) - F~T`` (normalized by F_max; the sign is opposite to
     OpenSim's ``calcEquilibriumResidual``, which is in newtons). Numpy or CasADi (all variables
-    and data of one shape, e.g. ``(K, J)``).
+    and data of one shape, e.g. ``(K, J)``). fL, fV and fT of the curve family ``curves``
+    (``physinv.physiology.curve_variants``: Audu's and Hatze's with their exponential series element).
     """
     lmt, vmt = _check_data(params, lmt, vmt)
     variables = (a, norm_tendon_force, d_norm_tendon_force, lmt, vmt)
-    P = _view(params, variables)
+    P = _view(params, variables, curves=curves)
     return _equilibrium_residual(P, a, norm_tendon_force, d_norm_tendon_force, lmt, vmt)
 
 
@@ -488,10 +500,10 @@ class TendonBounds(NamedTuple):
 
 def _force_bounds(P: SimpleNamespace, lmt: np.ndarray) -> TendonBounds:
     """:func:`tendon_force_bounds` on parameters shaped for ``lmt``."""
-    lmin = curves.MIN_NORM_FIBER_LENGTH * P.lopt
+    lmin = dgf.MIN_NORM_FIBER_LENGTH * P.lopt
     along_min = np.sqrt(np.maximum(lmin * lmin - P.width * P.width, (MIN_FIBER_ALONG_TENDON * P.lopt) ** 2))
     with np.errstate(over="ignore"):
-        hi = np.minimum(TENDON_FORCE_MAX, curves.tendon_force_length((lmt - along_min) / P.lts, P.eps_t))
+        hi = np.minimum(TENDON_FORCE_MAX, curve_variants.tendon_force_length(P.curves, (lmt - along_min) / P.lts, P.eps_t))
     slack = hi <= 0.0
     return TendonBounds(np.where(slack, 0.0, TENDON_FORCE_MIN), np.where(slack, 0.0, hi), slack)
 
@@ -502,7 +514,7 @@ def _evaluable(P: SimpleNamespace, lmt: np.ndarray, slack: np.ndarray) -> np.nda
     return np.where(slack, P.lts + P.lopt, lmt)
 
 
-def tendon_force_bounds(params: MuscleParameters, lmt: Any) -> TendonBounds:
+def tendon_force_bounds(params: MuscleParameters, lmt: Any, curves: str = DEFAULT_CURVES) -> TendonBounds:
     """Bounds [K, J] of the normalized tendon force F~T of compliant tendons at musculotendon lengths
     ``lmt`` (m): ``TENDON_FORCE_MIN`` (above the tendon curve's pole at -0.2), and the smaller of
     OpenSim's 5 and the force at which the fiber is at its minimum length (l~ = 0.2, the curves'
@@ -515,9 +527,11 @@ def tendon_force_bounds(params: MuscleParameters, lmt: Any) -> TendonBounds:
     length along the tendon) that it carries no tension: a slack tendon, which buckles rather than
     pushes (DeGroote–Fregly's curve would need a compressed tendon there). Those samples are
     ``slack``, with F~T fixed at 0 (bounds 0, 0) and no fiber–tendon equilibrium (the fiber's length
-    is undetermined; the programs drop those rows, the outputs give the fiber its minimum length)."""
+    is undetermined; the programs drop those rows, the outputs give the fiber its minimum length).
+    ``curves``: the family whose tendon curve the force is on (``physinv.physiology.curve_variants``;
+    every family's is 0 at the slack length, so the slack samples are the same for all)."""
     lmt, _ = _check_data(params, lmt, None, need_vmt=False)
-    return _force_bounds(_view(params, (lmt,)), lmt)
+    return _force_bounds(_view(params, (lmt,), curves=curves), lmt)
 
 
 def evaluable_lengths(params: MuscleParameters, lmt: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -555,17 +569,18 @@ class CompliantState:
 
 
 def compliant_state(params: MuscleParameters, norm_tendon_force: Any, d_norm_tendon_force: Any, lmt: Any,
-                    vmt: Any) -> CompliantState:
-    """Fiber length, velocity and tendon strain of compliant tendons at (F~T, dF~T/dt) [K, J] (numpy)."""
+                    vmt: Any, curves: str = DEFAULT_CURVES) -> CompliantState:
+    """Fiber length, velocity and tendon strain of compliant tendons at (F~T, dF~T/dt) [K, J] (numpy),
+    on the tendon curve of the family ``curves``."""
     lmt, vmt = _check_data(params, lmt, vmt)
     f = np.asarray(norm_tendon_force, float)
-    P = _view(params, (lmt,))
+    P = _view(params, (lmt,), curves=curves)
     slack = _force_bounds(P, lmt).slack
     nfl, nfv, cos_alpha = _compliant_fiber(P, f, np.asarray(d_norm_tendon_force, float), _evaluable(P, lmt, slack), vmt)
-    strain = curves.tendon_force_length_inverse(f, P.eps_t) - 1.0
+    strain = curve_variants.tendon_force_length_inverse(P.curves, f, P.eps_t) - 1.0
     # slack samples: no tension, the fiber at its minimum length (its length is undetermined there)
-    lmin = np.broadcast_to(curves.MIN_NORM_FIBER_LENGTH, nfl.shape)
-    width_cos = np.sqrt(np.maximum(1.0 - (P.width / (curves.MIN_NORM_FIBER_LENGTH * P.lopt)) ** 2, 0.0))
+    lmin = np.broadcast_to(dgf.MIN_NORM_FIBER_LENGTH, nfl.shape)
+    width_cos = np.sqrt(np.maximum(1.0 - (P.width / (dgf.MIN_NORM_FIBER_LENGTH * P.lopt)) ** 2, 0.0))
     return CompliantState(np.where(slack, 0.0, f), np.where(slack, lmin, nfl), np.where(slack, 0.0, nfv),
                           np.where(slack, 0.0, strain), np.where(slack, np.broadcast_to(width_cos, nfl.shape), cos_alpha))
 
@@ -576,7 +591,8 @@ SIMULATION_BRACKETS = (0.02, 0.1, 0.5)
 
 
 def simulate_compliant(params: MuscleParameters, a: Any, lmt: Any, vmt: Any, ts: float, *,
-                       initial: Any = None, scheme: str = "backward_euler") -> tuple[np.ndarray, np.ndarray]:
+                       initial: Any = None, scheme: str = "backward_euler",
+                       curves: str = DEFAULT_CURVES) -> tuple[np.ndarray, np.ndarray]:
     """The compliant tendon's normalized force F~T and its rate dF~T/dt (1/s) along activations
     ``a`` and musculotendon lengths/speeds ``lmt``, ``vmt`` (m, m/s), all [K, ...] with time first
     and the muscles last (extra axes in between, e.g. [K, S, J] for S activation signals, broadcast
@@ -587,7 +603,7 @@ def simulate_compliant(params: MuscleParameters, a: Any, lmt: Any, vmt: Any, ts:
     residual is solved for F~T within :func:`tendon_force_bounds` (vectorized bracketed root; slack
     samples F~T = 0; where no force within the bounds balances the fiber, ``_unbalanced``).
     ``initial``: F~T at the first sample (default: static equilibrium, dF~T/dt(0) = 0, as the
-    programs' steady initial condition)."""
+    programs' steady initial condition). ``curves``: the curve family (``physinv.physiology.curve_variants``)."""
     if scheme not in TENDON_SCHEMES:
         raise PhysinvInputError(f"tendon scheme must be one of {TENDON_SCHEMES}, got {scheme!r}")
     lmt, vmt = _check_data(params, lmt, vmt)
@@ -598,7 +614,7 @@ def simulate_compliant(params: MuscleParameters, a: Any, lmt: Any, vmt: Any, ts:
     lmt_b = np.broadcast_to(lmt_e, shape)
     vmt_b = np.broadcast_to(vmt.reshape(lmt_e.shape), shape)
     a = np.broadcast_to(a, shape)
-    P = _view(params, (a,))
+    P = _view(params, (a,), curves=curves)
     lo_all, hi_all, slack = _force_bounds(P, lmt_b)
     lmt_b = _evaluable(P, lmt_b, slack)
     K = shape[0]
@@ -643,9 +659,10 @@ def simulate_compliant(params: MuscleParameters, a: Any, lmt: Any, vmt: Any, ts:
     return ft, dft
 
 
-def _solve_static(params: MuscleParameters, a: np.ndarray, lmt: np.ndarray, vmt: np.ndarray, extra_dims: int):
+def _solve_static(params: MuscleParameters, a: np.ndarray, lmt: np.ndarray, vmt: np.ndarray, extra_dims: int,
+                  curves: str):
     """Normalized tendon force at static equilibrium (dF~T/dt = 0), vectorized."""
-    P = _view(params, (a, lmt, vmt), extra_dims)
+    P = _view(params, (a, lmt, vmt), extra_dims, curves)
     shape = np.broadcast_shapes(a.shape, lmt.shape, vmt.shape)
     a, lmt, vmt = (np.broadcast_to(x, shape) for x in (a, lmt, vmt))
     # Upper end: F~T = 5 or the tendon length at which the fiber reaches its minimum length
@@ -684,7 +701,8 @@ def _solve_static_at(P: SimpleNamespace, a: np.ndarray, lmt: np.ndarray, vmt: np
     return np.where(slack, 0.0, _unbalanced(fun, ft, bracketed | slack, lo, hi)), P
 
 
-def compliant_static_force(params: MuscleParameters, a: Any, lmt: Any, vmt: Any = None) -> np.ndarray:
+def compliant_static_force(params: MuscleParameters, a: Any, lmt: Any, vmt: Any = None,
+                           curves: str = DEFAULT_CURVES) -> np.ndarray:
     """Tendon force (N) of the compliant-tendon model at static fiber-tendon equilibrium.
 
     Solves ``fT(l~T) = (a fL fV + fP + beta v~) cos(alpha)`` for every sample and muscle
@@ -700,15 +718,17 @@ def compliant_static_force(params: MuscleParameters, a: Any, lmt: Any, vmt: Any 
     means isometric (v~ = 0: fV = 1, no damping). With this choice the result solves
     ``compliant_dynamics_residual(params, a, F/F_max, 0, lmt, vmt) = 0`` and tends to the
     rigid-tendon force as the tendon strain goes to 0. The muscles' ``ignore_tendon_compliance``
-    flags are not consulted (see :func:`static_force_curve`).
+    flags are not consulted (see :func:`static_force_curve`). ``curves``: the curve family
+    (``physinv.physiology.curve_variants``).
     """
     lmt, vmt = _check_data(params, lmt, vmt, need_vmt=False)
     a = _activation(a)
-    ft, P = _solve_static(params, a, lmt, vmt, 0)
+    ft, P = _solve_static(params, a, lmt, vmt, 0, curves)
     return P.fmax * ft
 
 
-def compliant_static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = None, n_points: int = 11) -> np.ndarray:
+def compliant_static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = None, n_points: int = 11,
+                                 curves: str = DEFAULT_CURVES) -> np.ndarray:
     """:func:`compliant_static_force` at ``n_points`` equidistant activations in [0, 1].
 
     Returns shape ``(K, J, P)`` (N), activation ``np.linspace(0, 1, n_points)`` on the last axis,
@@ -716,15 +736,16 @@ def compliant_static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = 
     """
     lmt, vmt = _check_data(params, lmt, vmt, need_vmt=False)
     acts = _grid(n_points)
-    ft, P = _solve_static(params, acts, lmt[..., None], vmt[..., None], 1)
+    ft, P = _solve_static(params, acts, lmt[..., None], vmt[..., None], 1, curves)
     return P.fmax * ft
 
 
-def static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = None, n_points: int = 11) -> np.ndarray:
+def static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = None, n_points: int = 11,
+                       curves: str = DEFAULT_CURVES) -> np.ndarray:
     """Static tendon force (N) on equidistant activations, per muscle by its tendon flag.
 
     Muscles with ``ignore_tendon_compliance`` use the (exactly affine) rigid-tendon model, the
-    others :func:`compliant_static_force_curve`. Shape ``(K, J, P)``.
+    others :func:`compliant_static_force_curve`, both of the curve family ``curves``. Shape ``(K, J, P)``.
     """
     lmt, vmt = _check_data(params, lmt, vmt, need_vmt=False)
     acts = _grid(n_points)
@@ -732,11 +753,12 @@ def static_force_curve(params: MuscleParameters, lmt: Any, vmt: Any = None, n_po
     rigid = params.ignore_tendon_compliance
     if rigid.any():
         idx = np.flatnonzero(rigid)
-        aff = rigid_tendon_force_model(params.subset(idx), lmt[..., idx], vmt[..., idx])
+        aff = rigid_tendon_force_model(params.subset(idx), lmt[..., idx], vmt[..., idx], curves)
         out[..., idx, :] = aff.offset[..., None] + aff.slope[..., None] * acts
     if (~rigid).any():
         idx = np.flatnonzero(~rigid)
-        out[..., idx, :] = compliant_static_force_curve(params.subset(idx), lmt[..., idx], vmt[..., idx], n_points)
+        out[..., idx, :] = compliant_static_force_curve(params.subset(idx), lmt[..., idx], vmt[..., idx], n_points,
+                                                        curves)
     return out
 
 

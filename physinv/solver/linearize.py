@@ -34,9 +34,9 @@ from physinv.errors import PhysinvInputError, naming
 from physinv.plausibility import SAMPLE_RATE_RANGE_HZ, sample_rate_in_range
 from physinv.physiology import discretization
 from physinv.physiology.activation import ActivationModel, HeActivation
-from physinv.physiology.contraction import (compliant_static_force_curve,
+from physinv.physiology.contraction import (compliant_static_force_curve, rigid_tendon_force_model,
                                             short_musculotendons, simulate_compliant, tendon_scheme)
-from physinv.physiology.curve_variants import DEFAULT_CURVES, rigid_tendon_force
+from physinv.physiology.curve_variants import DEFAULT_CURVES, check_curves
 from physinv.problem import Problem
 from physinv.solver.transcription import AffineContraction
 
@@ -285,12 +285,14 @@ os.register_at_fork(before=_IDENTIFY_LOCK.acquire, after_in_parent=_IDENTIFY_LOC
 
 @dataclass(frozen=True)
 class ContractionLinearization:
-    """The affine contraction model of a problem and how good the lines are."""
+    """The affine contraction model of a problem and how good the lines are; ``curves``: the curve
+    family the lines are of (``physinv.physiology.curve_variants``)."""
 
     model: AffineContraction
     rigid: np.ndarray  # [J] bool
     problem: Problem = field(repr=False, default=None)  # type: ignore[assignment]
     n_points: int = 11
+    curves: str = DEFAULT_CURVES
 
     def plot(self, muscle: str | int = 0, sample: int | None = None, ax: Any = None) -> Any:
         """Nonlinear force F(a) (compliant static equilibrium) vs the fitted line at one sample,
@@ -305,7 +307,8 @@ class ContractionLinearization:
             _, ax = plt.subplots(1, 2, figsize=(9, 3))
         x = np.linspace(0.0, 1.0, 41)
         sub = p.muscles.subset([j])
-        curve = compliant_static_force_curve(sub, p.lmt[k:k + 1, [j]], p.vmt[k:k + 1, [j]], n_points=x.size)
+        curve = compliant_static_force_curve(sub, p.lmt[k:k + 1, [j]], p.vmt[k:k + 1, [j]], n_points=x.size,
+                                             curves=self.curves)
         ax[0].plot(x, curve[0, 0], "k", lw=2, label="compliant equilibrium")
         ax[0].plot(x, self.model.offset[k, j] + self.model.slope[k, j] * x, "--", label=f"line (R² {r2[k]:.4f})")
         ax[0].set_xlabel("activation a")
@@ -355,20 +358,16 @@ def linearize_contraction(problem: Problem, *, n_points: int = 11, compliant: bo
     """F ≈ v + w·a for every muscle and sample of ``problem`` (see module docstring).
 
     ``compliant`` overrides the muscles' own tendon flag: True treats every tendon as compliant,
-    False every tendon as rigid; None follows ``ignore_tendon_compliance``. ``curves``: the
-    force-length/force-velocity curves of rigid tendons (``physinv.physiology.curve_variants``);
-    other than De Groote et al.'s they need every tendon rigid. Raises :class:`PhysinvInputError`
-    (``check_musculotendon_lengths``) where a musculotendon is too short for its tendon model, and
-    for other curves with a compliant tendon.
+    False every tendon as rigid; None follows ``ignore_tendon_compliance``. ``curves``: the curve
+    family (``physinv.physiology.curve_variants``: fiber curves, and the tendon curve of compliant
+    tendons). Raises :class:`PhysinvInputError` (``check_musculotendon_lengths``) where a
+    musculotendon is too short for its tendon model, and for an unknown family.
     """
     params = problem.muscles
+    check_curves(curves)
     rigid = np.asarray(params.ignore_tendon_compliance, bool).copy()
     if compliant is not None:
         rigid[:] = not compliant
-    if curves != DEFAULT_CURVES and not rigid.all():
-        names = [problem.muscle_names[j] for j in np.flatnonzero(~rigid)][:3]
-        raise PhysinvInputError(f"curves {curves!r} apply to rigid tendons; muscle(s) {names} have compliant "
-                                "tendons: solve with curves degroote_fregly, or make the tendons rigid")
     check_musculotendon_lengths(problem, rigid)
     v = np.zeros(problem.lmt.shape)
     w = np.zeros(problem.lmt.shape)
@@ -376,17 +375,18 @@ def linearize_contraction(problem: Problem, *, n_points: int = 11, compliant: bo
     if rigid.any():
         cols = np.flatnonzero(rigid)
         with naming(problem.time, muscle=[problem.muscle_names[j] for j in cols]):
-            exact = rigid_tendon_force(params.subset(cols), problem.lmt[:, cols], problem.vmt[:, cols], curves)
+            exact = rigid_tendon_force_model(params.subset(cols), problem.lmt[:, cols], problem.vmt[:, cols], curves)
         v[:, cols], w[:, cols] = exact.offset, exact.slope
     if (~rigid).any():
         cols = np.flatnonzero(~rigid)
         sub = params.subset(cols)
         x = np.linspace(0.0, 1.0, n_points)
         with naming(problem.time, muscle=[problem.muscle_names[j] for j in cols]):
-            curve = compliant_static_force_curve(sub, problem.lmt[:, cols], problem.vmt[:, cols], n_points=n_points)
+            curve = compliant_static_force_curve(sub, problem.lmt[:, cols], problem.vmt[:, cols], n_points=n_points,
+                                                 curves=curves)
         fit = fit_lines(x, curve)
         v[:, cols], w[:, cols], r2[:, cols] = fit.v, fit.w, fit.r2
-    return ContractionLinearization(AffineContraction(v, w, r2), rigid, problem, n_points)
+    return ContractionLinearization(AffineContraction(v, w, r2), rigid, problem, n_points, curves)
 
 
 def ideal_force_contraction(problem: Problem) -> ContractionLinearization:
@@ -434,13 +434,14 @@ class TendonIdentification:
 
 def identify_tendon(problem: Problem, columns: np.ndarray, lines: AffineContraction, activation: ActivationModel,
                     scheme: str = discretization.DEFAULT_SCHEME, *, n_signals: int = TENDON_SIGNALS,
-                    seed: int = 0) -> TendonIdentification:
+                    seed: int = 0, curves: str = DEFAULT_CURVES) -> TendonIdentification:
     """Identify Phase I's tendon dynamics of the compliant muscles ``columns`` (module docstring).
 
     ``lines``: the block's affine contraction model (the static line of each muscle and sample);
     ``activation``: the activation dynamics for these columns (per-column time constants), which
     turn ``identification.burst_signals`` excitations (``GAIT_BURSTS``) into activations; ``scheme``:
-    Phase II's activation scheme (the tendon's follows it: ``tendon_scheme``).
+    Phase II's activation scheme (the tendon's follows it: ``tendon_scheme``); ``curves``: the curve
+    family of the exact dynamics (``physinv.physiology.curve_variants``), the one ``lines`` were fitted on.
     """
     t0 = time.perf_counter()
     cols = np.asarray(columns, int)
@@ -455,7 +456,7 @@ def identify_tendon(problem: Problem, columns: np.ndarray, lines: AffineContract
     try:
         with naming(problem.time, muscle=names):
             ft, _ = simulate_compliant(problem.muscles.subset(cols), a, problem.lmt[:, cols], problem.vmt[:, cols], ts,
-                                       scheme=tscheme)
+                                       scheme=tscheme, curves=curves)
     except PhysinvInputError as exc:
         raise PhysinvInputError(f"tendon identification of {names}: {exc}") from None
     try:

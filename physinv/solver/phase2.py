@@ -5,7 +5,8 @@ nonlinear activation dynamics, discretized with the same scheme the identificati
 (``physinv.physiology.discretization``; backward Euler by default). Rigid tendons keep the affine
 contraction model, which is exact for them. Compliant tendons (``Transcription.tendon``) have their
 normalized tendon force F~T and its rate dF~T/dt as variables with the implicit fiber–tendon
-equilibrium of De Groote et al. (2016) at every sample (``compliant_dynamics_residual``), integrated
+equilibrium of De Groote et al. (2016) at every sample (``compliant_dynamics_residual``, on the
+curves of the settings' family, ``Transcription.curves``), integrated
 by backward Euler (trapezoidal with the trapezoidal activation scheme:
 ``contraction.tendon_scheme``), F~T bounded per sample so that the fiber stays in the curves'
 domain (slack samples fixed at 0 without equilibrium: ``tendon_force_bounds``), dF~T/dt scaled by
@@ -344,7 +345,7 @@ class Phase2:
         sub = p.muscles.subset(cols)
         lmt_c, slack = evaluable_lengths(sub, np.asarray(p.lmt)[:, cols])
         res = L.flat(compliant_dynamics_residual(sub, aK[:, cols.tolist()], ftK, dftK, lmt_c,
-                                                 np.asarray(p.vmt)[:, cols]))
+                                                 np.asarray(p.vmt)[:, cols], tr.curves))
         g = [res if not slack.any() else res[np.flatnonzero(~slack.ravel()).tolist()]]
         g.append(L.flat(tendon_force_integration_residual(ftK, dftK, p.sample_period, self.tendon_scheme))
                  / TENDON_FORCE_RATE_SCALE)
@@ -366,7 +367,7 @@ class Phase2:
             p = tr.problem
             a = np.clip(np.reshape(a0, (K, tr.J))[:, cols], 0.0, 1.0)
             ft, dft = simulate_compliant(p.muscles.subset(cols), a, np.asarray(p.lmt)[:, cols],
-                                         np.asarray(p.vmt)[:, cols], ts, scheme=self.tendon_scheme)
+                                         np.asarray(p.vmt)[:, cols], ts, scheme=self.tendon_scheme, curves=tr.curves)
             return {"ft": ft, "dft": dft}
         ft = np.clip(np.reshape(ft0, (K, Jc)), lo, hi)
         return {"ft": ft, "dft": tendon_rates(ft, ts, self.tendon_scheme)}
@@ -536,7 +537,8 @@ class Phase2:
         p = tr.problem
         sub = p.muscles.subset(cols)
         lmt_c, slack = evaluable_lengths(sub, np.asarray(p.lmt)[:, cols])
-        eq = np.where(slack, 0.0, compliant_dynamics_residual(sub, a, ft, dft, lmt_c, np.asarray(p.vmt)[:, cols]))
+        eq = np.where(slack, 0.0, compliant_dynamics_residual(sub, a, ft, dft, lmt_c, np.asarray(p.vmt)[:, cols],
+                                                              tr.curves))
         ts = p.sample_period  # the integration residual times ts: in units of Fmax like the equilibrium's
         return np.vstack([np.asarray(eq), ts * tendon_force_integration_residual(ft, dft, ts, self.tendon_scheme)])
 

@@ -330,13 +330,14 @@ def solve(problem: Problem, settings: Settings | None = None, *,
     return result
 
 
-def tendon_outputs(problem: Problem, result: Result, ft_all: np.ndarray, dft_all: np.ndarray
-                   ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def tendon_outputs(problem: Problem, result: Result, ft_all: np.ndarray, dft_all: np.ndarray,
+                   curves: str = "degroote_fregly") -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """(``Result.tendons``, ``Result.tendon_states``) of the compliant muscles of ``problem``: the final
     solution's tendon states ``ft_all``, ``dft_all`` [K, J] where it has them (exact contraction; NaN
     elsewhere), else F~T = F/Fmax of its forces with backward-Euler rates (affine contraction, the
     classical inverse); fiber length and velocity and tendon strain from them
-    (``physinv.physiology.contraction.compliant_state``). Nothing without compliant muscles."""
+    (``physinv.physiology.contraction.compliant_state``, on the tendon curve of the family ``curves``).
+    Nothing without compliant muscles."""
     from physinv.physiology.contraction import compliant_state, tendon_rates
 
     cols = np.flatnonzero(~np.asarray(problem.muscles.ignore_tendon_compliance, bool))
@@ -351,7 +352,7 @@ def tendon_outputs(problem: Problem, result: Result, ft_all: np.ndarray, dft_all
     dft = np.where(states, dft, tendon_rates(from_force, problem.sample_period))
     out: dict[str, np.ndarray] = {}
     if np.all(np.isfinite(ft)):
-        st = compliant_state(problem.muscles.subset(cols), ft, dft, problem.lmt[:, cols], problem.vmt[:, cols])
+        st = compliant_state(problem.muscles.subset(cols), ft, dft, problem.lmt[:, cols], problem.vmt[:, cols], curves)
         out = {"normalized_tendon_force": st.normalized_tendon_force, "normalized_fiber_length": st.normalized_fiber_length,
                "normalized_fiber_velocity": st.normalized_fiber_velocity, "tendon_strain": st.tendon_strain,
                "normalized_tendon_force_rate": dft}
@@ -437,5 +438,5 @@ def merge(problem: Problem, blocks: list[Block], outcomes: list[BlockOutcome], o
         provenance=dict(problem.provenance),
         mean_moment_arms=np.asarray(R, float).mean(axis=0).T,
     )
-    result.tendons, result.tendon_states = tendon_outputs(problem, result, tendon["ft"], tendon["dft"])
+    result.tendons, result.tendon_states = tendon_outputs(problem, result, tendon["ft"], tendon["dft"], settings.curves)
     return result

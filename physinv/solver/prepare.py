@@ -88,7 +88,8 @@ class PreparedBlock:
 
         return self._built("transcription", lambda: transcribe(self.problem, self.contraction.model,
                                                                self.settings.objective, self.tendon_columns,
-                                                               synergies=self.synergy_weights))
+                                                               synergies=self.synergy_weights,
+                                                               curves=self.settings.curves))
 
     @property
     def tendon(self) -> Any:
@@ -103,7 +104,8 @@ class PreparedBlock:
             s = self.settings
             ta, td = self.time_constants()
             model = activation_model(s.activation, ta[cols], td[cols], s.smoothing)
-            return identify_tendon(self.problem, cols, self.contraction.model, model, s.scheme, seed=s.seed)
+            return identify_tendon(self.problem, cols, self.contraction.model, model, s.scheme, seed=s.seed,
+                                   curves=s.curves)
         return self._built("tendon", build)
 
     def time_constants(self) -> tuple[np.ndarray, np.ndarray]:

@@ -58,7 +58,9 @@ class Transcription:
     ``tendon`` [Jc]: the muscles (block columns) whose normalized tendon force F~T is a decision
     quantity of Phase I and Phase II (compliant tendons with the exact contraction); their affine
     line (``contraction``) stays the classical inverse's and MSO's model. ``synergies`` [J, G]: the
-    activations are a = W·syn at every sample, syn ≥ 0 the ``syn`` quantity (Phase I and II)."""
+    activations are a = W·syn at every sample, syn ≥ 0 the ``syn`` quantity (Phase I and II).
+    ``curves``: the curve family of the contraction (``physinv.physiology.curve_variants``), which
+    the ``tendon`` muscles' exact dynamics and bounds are written on."""
 
     problem: Problem
     contraction: AffineContraction
@@ -70,6 +72,7 @@ class Transcription:
     row_scale: np.ndarray  # [K*N] the scale applied (divide a scaled residual by it to get N·m)
     tendon: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     synergies: np.ndarray | None = None  # [J, G] W of a = W·syn (``physinv.solver.synergies``), None: none
+    curves: str = "degroote_fregly"
 
     @property
     def K(self) -> int:
@@ -106,7 +109,7 @@ class Transcription:
         from physinv.physiology.contraction import tendon_force_bounds
 
         cols = self.tendon
-        return tendon_force_bounds(self.problem.muscles.subset(cols), np.asarray(self.problem.lmt)[:, cols])
+        return tendon_force_bounds(self.problem.muscles.subset(cols), np.asarray(self.problem.lmt)[:, cols], self.curves)
 
     def layout(self, compliant: int | None = None) -> VariableLayout:
         """The block's decision vector: a, u, c, the tendon states of ``compliant`` muscles (default:
@@ -216,10 +219,12 @@ def evaluate(tr: Transcription, sol: Solution) -> dict[str, float]:
 
 
 def transcribe(problem: Problem, contraction: AffineContraction, objective: Objective,
-               tendon: np.ndarray | None = None, *, synergies: np.ndarray | None = None) -> Transcription:
+               tendon: np.ndarray | None = None, *, synergies: np.ndarray | None = None,
+               curves: str = "degroote_fregly") -> Transcription:
     """Build the shared matrices of ``problem`` for the given contraction model and objective;
     ``tendon``: the muscles whose tendon force is a decision quantity (``Transcription.tendon``);
-    ``synergies``: W [J, G] of a = W·syn (``Transcription.synergies``)."""
+    ``synergies``: W [J, G] of a = W·syn (``Transcription.synergies``); ``curves``: the curve family
+    (``Transcription.curves``)."""
     K, N, J = problem.n_samples, problem.n_dofs, problem.n_muscles
     A = len(problem.actuators)
     R = problem.moment_arms
@@ -240,7 +245,7 @@ def transcribe(problem: Problem, contraction: AffineContraction, objective: Obje
             raise PhysinvInputError(f"synergy weights must be a finite non-negative [J={J}, G] matrix, got shape "
                                     f"{W.shape}")
     return Transcription(problem, contraction, objective, objective_data(objective, problem), eq_a, eq_c, rhs, row_scale,
-                         cols, W)
+                         cols, W, curves)
 
 
 def window(tr: Transcription, k0: int, k1: int) -> Transcription:

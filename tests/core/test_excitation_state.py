@@ -89,12 +89,32 @@ def test_state_of_activation_inverts_the_map():
     assert ExcitationState.of(HeActivation(), p) is None  # its state is the activation
 
 
-def test_curves_refuse_compliant_tendons(small):
+@pytest.mark.parametrize("activation, curves", [("degroote_fregly", "audu"), ("degroote_fregly", "hatze"),
+                                                ("audu", "audu"), ("hatze", "hatze")])
+def test_curve_families_solve_with_compliant_tendons(small, activation, curves):
+    """Audu's and Hatze's fiber curves and exponential series element in the exact contraction of Phase I's
+    tendon identification, Phase II and the outputs (the tendon states lie on the family's tendon curve)."""
     from dataclasses import replace
 
+    from physinv.physiology.curve_variants import tendon_force_length
+
     compliant = small.replace(muscles=replace(small.muscles, ignore_tendon_compliance=np.zeros(6, bool)))
-    with pytest.raises(PhysinvInputError, match="rigid tendons"):
-        solve(compliant, Settings(curves="audu", phases=("phase1",)))
+    tc = CALCIUM if activation in ("audu", "hatze") else None
+    settings = Settings(activation=activation, curves=curves, time_constants=tc, tendon_compliance="all")
+    result = solve(compliant, settings)
+    assert result.status.value == "optimal", result.blocks[0].phases
+    blk = prepare(compliant, settings).blocks[0]
+    assert blk.transcription.curves == curves and blk.tendon.rms_model.max() < 0.05
+    ph2 = blk.phase2()
+    ph1 = blk.phase1().solve()
+    sol = ph2.solve(ph1.a, ph1.u, ph1.c, ft0=ph1["ft"])
+    assert sol.report.success and np.abs(ph2.contraction_residual(sol.x)).max() < 1e-7
+    st = result.tendon_states
+    eps = np.asarray(compliant.muscles.tendon_strain_at_one_norm_force)
+    assert np.allclose(tendon_force_length(curves, 1 + st["tendon_strain"], eps), st["normalized_tendon_force"],
+                       atol=1e-9)
+    dgf = solve(compliant, Settings(activation=activation, time_constants=tc, tendon_compliance="all"))
+    assert abs(result.objective - dgf.objective) > 1e-3 * dgf.objective  # another muscle model, another optimum
 
 
 @pytest.mark.slow
