@@ -1,7 +1,7 @@
 """physinv's inverse against truths no inverse solver wrote: Hatze's kick, a squat jump, self-consistency.
 
     python benchmarks/ground_truth.py                 # -> benchmarks/results/ground_truth.json
-    python benchmarks/ground_truth.py --only kick     # one benchmark (kick, jump, self_consistency)
+    python benchmarks/ground_truth.py --only kick     # one benchmark (kick, jump, real_trial, self_consistency)
     python benchmarks/ground_truth.py --smoke --out /tmp   # the kick, two variants (about a minute)
 
 Each truth (``physinv.experiments.ground_truth``: the kick with Audu's Model 3 muscles, the jump with
@@ -17,6 +17,9 @@ dip) are computed on the truth and on each variant's recovered excitations and f
 (proximal-to-distal order of the extensors' force peaks) likewise. Self-consistency: the inverse
 must return the forward problem's excitations and forces to 1e-4 relative (also with Audu's and
 Hatze's calcium models, whose stimulation is less determined: see tests/core/test_excitation_state.py).
+Hatze's two controls: per benchmark (and on the embedded walking trial, ``real_trial``) a
+``hatze2_controls`` section says how the hatze2 solutions share the work between recruitment and
+stimulation rate under each cost (``physinv.experiments.ground_truth.controls.summary``).
 """
 from __future__ import annotations
 
@@ -49,13 +52,22 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "h2_compliant": {"activation": "h2", "time_constants": (0.015, 0.050), "compliant": True},
     "h2_compliant_trapezoidal": {"activation": "h2", "time_constants": (0.015, 0.050), "compliant": True,
                                  "scheme": "trapezoidal"},
+    "curves_audu_compliant": {"activation": "degroote_fregly", "time_constants": (0.015, 0.060), "curves": "audu",
+                              "compliant": True},
+    "curves_hatze_compliant": {"activation": "degroote_fregly", "time_constants": (0.015, 0.060), "curves": "hatze",
+                               "compliant": True},
+    "audu_model3_compliant": {"activation": "audu", "time_constants": CALCIUM, "curves": "audu", "compliant": True},
+    "hatze_model4_compliant": {"activation": "hatze", "time_constants": CALCIUM, "curves": "hatze", "compliant": True},
 }
-"""The inverse's variants: activation model (its source's time constants), fiber curves (rigid
-tendons), and compliant tendons with the exact contraction (De Groote et al. 2016; the tendon force
-a state of Phase I and II), integrated by backward Euler (the default) or, with the trapezoidal
-activation scheme, by the trapezoidal rule (``physinv.physiology.contraction.tendon_scheme``).
-``hatze2``: recruitment and stimulation rate as two controls under the default cost (Σa²), whose
-split they do not determine; ``hatze2_min_rate``: under Σu² (u = the rate)."""
+"""The inverse's variants: activation model (its source's time constants), curve family
+(``physinv.physiology.curve_variants``), rigid or compliant tendons. Compliant tendons have the exact
+contraction (the tendon force a state of Phase I and II) on the family's curves: De Groote et al.'s, or
+Audu's and Hatze's exponential series element with their force-velocity curves (``*_compliant``: Audu's
+Model 3 and Hatze's Model 4 as their sources have them, with a series element); integrated by backward
+Euler (the default) or, with the trapezoidal activation scheme, by the trapezoidal rule
+(``physinv.physiology.contraction.tendon_scheme``). ``hatze2``: recruitment and stimulation rate as two
+controls under the default cost (Σa²), whose split they do not determine; ``hatze2_min_rate``: under
+Σu² (u = the rate)."""
 
 
 def _settings(spec: dict[str, Any]) -> Any:
@@ -69,24 +81,13 @@ def _settings(spec: dict[str, Any]) -> Any:
                     objective=Objective.preset(spec.get("objective", "activation")))
 
 
-def _recruitment(problem: Any, settings: Any) -> dict[str, float]:
-    """Hatze's two controls at Phase II's optimum: recruitment r and rate u where the muscle is active."""
-    from physinv.solver.prepare import prepare
+def _two_controls(problem: Any, settings: Any) -> dict[str, Any]:
+    """Hatze's two controls at Phase II's optimum: how recruitment and rate share the work
+    (``physinv.experiments.ground_truth.controls.summary``)."""
+    from physinv.experiments.ground_truth import controls
 
-    r_all, u_all, a_all = [], [], []
-    for blk in prepare(problem, settings).blocks:
-        ph1 = blk.phase1().solve()
-        sol = blk.phase2().solve(ph1.a, ph1.u, ph1.c)
-        r_all.append(sol["r"])
-        u_all.append(sol.u)
-        a_all.append(sol.a)
-    r, u, a = (np.concatenate(v) for v in (r_all, u_all, a_all))
-    active = a > 0.05
-    return {"active_fraction": float(active.mean()),
-            "recruitment_median_active": float(np.median(r[active])) if active.any() else float("nan"),
-            "recruitment_p10_active": float(np.percentile(r[active], 10)) if active.any() else float("nan"),
-            "fully_recruited_fraction_active": float(np.mean(r[active] > 0.99)) if active.any() else float("nan"),
-            "rate_median_active": float(np.median(u[active])) if active.any() else float("nan")}
+    x = controls.two_controls(problem, settings)
+    return controls.summary(x["r"], x["nu"], x["a"], x["F"], x["time"], list(problem.muscle_names))
 
 
 def run_variants(truth: Any, features: Any = None, only: list[str] | None = None) -> dict[str, Any]:
@@ -113,10 +114,11 @@ def run_variants(truth: Any, features: Any = None, only: list[str] | None = None
             entry.update({k: e[k] for k in ("e_u", "e_a", "e_F")})
             entry["torque_rms_Nm"] = float(np.sqrt(np.mean(torque**2)))
             entry["objective"] = float(result.objective)
+            entry["objective_terms"] = {k: float(v) for k, v in result.objective_terms.items()}
             if features is not None:
                 entry["features"] = features(result.excitation, result.force)
             if spec["activation"] == "hatze2":
-                entry["hatze2_controls"] = _recruitment(problem, settings)
+                entry["hatze2_controls"] = _two_controls(problem, settings)
         out[name] = entry
         print(f"  {name:26s} {entry['status']:10s} e_u {entry.get('e_u', float('nan')):.3f} "
               f"e_a {entry.get('e_a', float('nan')):.3f} e_F {entry.get('e_F', float('nan')):.3f} "
@@ -124,9 +126,31 @@ def run_variants(truth: Any, features: Any = None, only: list[str] | None = None
     return out
 
 
+HATZE_CLAIM = ("Hatze 1977: a minimum-energy criterion explains rate coding and motor-unit recruitment; maximum "
+               "effort needs bang-bang stimulation rates")
+
+
+def hatze2_section(variants: dict[str, Any], truth_excitation: np.ndarray | None = None) -> dict[str, Any]:
+    """The ``hatze2_controls`` section of a benchmark: per hatze2 variant (its cost) the split of the work
+    between recruitment and rate (``controls.summary``, moved out of the variant's entry), and the
+    bang-bang fraction of the truth's single excitation (the kick's is a minimum-time optimum)."""
+    from physinv.experiments.ground_truth.controls import SATURATED
+
+    out: dict[str, Any] = {"claim": HATZE_CLAIM, "costs": {}}
+    for name, v in variants.items():
+        if "hatze2_controls" in v:
+            out["costs"][name] = {"objective": VARIANTS[name].get("objective", "activation"),
+                                  **v.pop("hatze2_controls")}
+    if truth_excitation is not None:
+        s = np.asarray(truth_excitation, float)
+        out["truth_excitation_bang_bang_fraction"] = float(np.mean((s < 1 - SATURATED) | (s > SATURATED)))
+    return out
+
+
 def benchmark(truth: Any, truth_record: dict[str, Any], features: Any, only: list[str] | None) -> dict[str, Any]:
     """The schema's entry of one benchmark: the truth, every variant (with its features and whether each
-    boolean one agrees with the truth's), the truth's features (booleans) and their values."""
+    boolean one agrees with the truth's), the truth's features (booleans) and their values, and how the
+    hatze2 variants share the work between recruitment and rate (:func:`hatze2_section`)."""
     truth_features = features(truth.excitation, truth.force)
     variants = run_variants(truth, features, only)
     for v in variants.values():
@@ -137,7 +161,8 @@ def benchmark(truth: Any, truth_record: dict[str, Any], features: Any, only: lis
                       "muscles": list(truth.problem.muscle_names)},
             "variants": variants,
             "features": {k: v for k, v in truth_features.items() if isinstance(v, bool)},
-            "feature_values": {k: v for k, v in truth_features.items() if not isinstance(v, bool)}}
+            "feature_values": {k: v for k, v in truth_features.items() if not isinstance(v, bool)},
+            "hatze2_controls": hatze2_section(variants, truth.excitation)}
 
 
 def _timed(generate: Any) -> tuple[Any, float]:
@@ -181,6 +206,30 @@ def jump(only: list[str] | None = None) -> dict[str, Any]:
     return benchmark(truth, record, features, only)
 
 
+def real_trial() -> dict[str, Any]:
+    """The hatze2 variants on the embedded walking trial (``physinv demo``'s, 80 muscles): status,
+    objective, time and the split of the work between recruitment and rate (no truth to compare with)."""
+    from physinv import solve
+    from physinv.datasets import default_trial_path
+    from physinv.problem import Problem
+
+    problem = Problem.load(default_trial_path())
+    variants: dict[str, Any] = {}
+    for name in ("hatze2", "hatze2_min_rate"):
+        settings = _settings(VARIANTS[name])
+        t0 = time.perf_counter()
+        result = solve(problem, settings)
+        entry: dict[str, Any] = {"status": result.status.value, "objective": float(result.objective),
+                                 "time_s": time.perf_counter() - t0}
+        if result.status.success:
+            entry["hatze2_controls"] = _two_controls(problem, settings)
+        variants[name] = entry
+        print(f"  demo {name:22s} {entry['status']:10s} objective {entry['objective']:.3f}  {entry['time_s']:.1f} s",
+              flush=True)
+    return {"trial": "physinv demo (embedded 3-D walking, 80 muscles, physinv/datasets/ATTRIBUTION.md)",
+            "samples": problem.n_samples, "variants": variants, "hatze2_controls": hatze2_section(variants)}
+
+
 def self_consistency(activations: tuple[str, ...] = ("degroote_fregly", "audu", "hatze")) -> dict[str, Any]:
     from physinv import solve
     from physinv.experiments.ground_truth import self_consistency as sc
@@ -211,7 +260,8 @@ def self_consistency(activations: tuple[str, ...] = ("degroote_fregly", "audu", 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=OUT.parent, help="folder of ground_truth.json (default benchmarks/results)")
-    ap.add_argument("--only", default="kick,jump,self_consistency", help="benchmarks to run (comma-separated)")
+    ap.add_argument("--only", default="kick,jump,real_trial,self_consistency",
+                    help="benchmarks to run (comma-separated: kick, jump, real_trial, self_consistency)")
     ap.add_argument("--variants", default="", help="variants to run (comma-separated; default all)")
     ap.add_argument("--smoke", action="store_true", help="the kick with two variants and the default self-consistency")
     args = ap.parse_args(argv)
@@ -226,6 +276,8 @@ def main(argv: list[str] | None = None) -> int:
         record["benchmarks"]["kick"] = kick(variants)
     if "jump" in only:
         record["benchmarks"]["jump"] = jump(variants)
+    if "real_trial" in only:
+        record["real_trial"] = real_trial()
     if "self_consistency" in only:
         record["self_consistency"] = self_consistency(("degroote_fregly",) if args.smoke else
                                                       ("degroote_fregly", "audu", "hatze"))
