@@ -97,4 +97,3 @@ def test_jump_truth_is_a_squat_jump_with_consistent_moments():
     assert info["moment_residual_Nm"] < 1e-6 and info["toe_moment_Nm"] < 1e-6
     assert list(p.dof_names) == list(jump.JOINTS) and p.n_muscles == 8
     assert not p.muscles.ignore_tendon_compliance.any()
-
