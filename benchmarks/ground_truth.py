@@ -19,7 +19,9 @@ must return the forward problem's excitations and forces to 1e-4 relative (also 
 Hatze's calcium models, whose stimulation is less determined: see tests/core/test_excitation_state.py).
 Hatze's two controls: per benchmark (and on the embedded walking trial, ``real_trial``) a
 ``hatze2_controls`` section says how the hatze2 solutions share the work between recruitment and
-stimulation rate under each cost (``physinv.experiments.ground_truth.controls.summary``).
+stimulation rate under each cost (``physinv.experiments.ground_truth.controls.summary``). The kick's
+``tendon_integration``: the truth's own muscle model at 100, 200 and 400 Hz with backward-Euler and
+trapezoidal tendon integration (:func:`tendon_integration`).
 """
 from __future__ import annotations
 
@@ -185,6 +187,29 @@ def kick(only: list[str] | None = None) -> dict[str, Any]:
     out = benchmark(truth, {**record, "generate_time_s": gen_s}, features, only)
     # Audu's findings on the optimal controls themselves (the collocation nodes), beside the sampled truth's
     out["truth"]["features_on_collocation"] = info["features"]
+    if not only or "audu_model3_compliant" in only:
+        out["tendon_integration"] = tendon_integration(kick_truth.generate)
+    return out
+
+
+def tendon_integration(generate: Any, rates: tuple[float, ...] = (100.0, 200.0, 400.0)) -> dict[str, Any]:
+    """The truth's own muscle model (``audu_model3_compliant``) on the kick sampled at ``rates`` (Hz),
+    the tendon force integrated by backward Euler and by the trapezoidal rule (the ``scheme``): how the
+    torque left to the reserves and e_F shrink with the sample period (first vs second order)."""
+    from physinv import solve
+    from physinv.experiments.ground_truth.common import errors
+
+    out: dict[str, Any] = {"variant": "audu_model3_compliant", "rates_hz": list(rates), "schemes": {}}
+    for fs in rates:
+        truth = generate(sample_rate=fs)
+        for scheme in ("backward_euler", "trapezoidal"):
+            result = solve(truth.problem, _settings({**VARIANTS["audu_model3_compliant"], "scheme": scheme}))
+            e = errors(truth, result.excitation, result.activation, result.force)
+            torque = float(np.sqrt(np.mean((result.joint_moments - result.muscle_moments) ** 2)))
+            out["schemes"].setdefault(scheme, []).append(
+                {"sample_rate_hz": fs, "status": result.status.value, "e_F": e["e_F"], "e_a": e["e_a"],
+                 "torque_rms_Nm": torque, "objective_terms": {k: float(v) for k, v in result.objective_terms.items()}})
+            print(f"  kick at {fs:g} Hz, {scheme:15s} e_F {e['e_F']:.4f} torque {torque:.3f} N·m", flush=True)
     return out
 
 

@@ -103,7 +103,8 @@ _RULES: dict[str, tuple[Any, str, str]] = {
 
 TENDON_FORCE_MIN = -0.19
 """Lowest normalized tendon force of a compliant tendon (static solves, simulations and the
-programs' bounds): the tendon curve is defined above -c3 = -0.2; slightly negative values let
+programs' bounds): De Groote et al.'s tendon curve is defined above -c3 = -0.2 (the exponential
+series element of ``curve_variants`` above -0.2755); slightly negative values let
 fiber damping during shortening pull as in the rigid model. The upper bound is OpenSim's 5, or
 less where the fiber would get shorter than its minimum (:func:`tendon_force_bounds`)."""
 TENDON_FORCE_MAX = dgf.MAX_NORM_TENDON_FORCE
