@@ -148,7 +148,7 @@ def kinematics_with_a_gap():
 def compliant_curve_failure_in_the_linearization(monkeypatch):
     from physinv.solver import linearize
 
-    def fail(params, lmt, vmt, n_points):
+    def fail(params, lmt, vmt, n_points, curves):
         raise IndexedInputError("compliant tendon: no equilibrium at {at}", [("sample", 7), ("muscle", 0)])
 
     monkeypatch.setattr(linearize, "compliant_static_force_curve", fail)
