@@ -11,16 +11,18 @@ A prepared block holds only a problem and settings until used, so it pickles to 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from physinv.emg_tracking import coupled_muscles
-from physinv.errors import PhysinvInputError
+from physinv.errors import PhysinvDataWarning, PhysinvInputError
 from physinv.muscle_model import activation_dynamics, apply_muscle_model, ideal_force
 from physinv.objective import check_emg_tracking
 from physinv.problem import Problem
+from physinv.physiology.activation import ACTIVATION_MODELS
 from physinv.settings import Settings, activation_model
 from physinv.solver.blocks import ActuatorOnlyDofs, Block, crossing_matrix, decompose
 from physinv.status import Phase
@@ -231,6 +233,23 @@ def prepare(problem: Problem, settings: Settings | None = None) -> Prepared:
         return _prepare(problem, settings, time.perf_counter())
 
 
+def _warn_undetermined_controls(settings: Settings) -> None:
+    """Warn when a two-control activation (Hatze's recruitment and stimulation rate, ``hatze2``) meets a
+    cost without an excitation term: the activation then fixes only their product-like combination, so
+    the cost does not determine the split and IPOPT wanders along it (measured from the CLI on the
+    shared trials: gait2354 right cycle 358 / 1680 / 120 Phase II iterations, 47 s, one block only
+    acceptable; with ``--objective excitation`` 143 / 110 / 34, 5.7 s; gait10dof18musc 211 / 216 ->
+    62 / 91)."""
+    if (int(getattr(ACTIVATION_MODELS[settings.activation], "n_controls", 1)) == 2 and Phase.PHASE2 in settings.phases
+            and settings.objective.excitation == 0):
+        warnings.warn(
+            f"activation {settings.activation!r} has two controls per muscle (recruitment and stimulation rate) and "
+            "this cost has no excitation term, so it does not determine how the two share each activation: Phase II "
+            "wanders along that split (hundreds to thousands of iterations) and the split it returns is arbitrary. "
+            "Give the rate a cost: --objective excitation (Σ rate², Settings(objective=Objective.preset('excitation')))",
+            PhysinvDataWarning, stacklevel=3)
+
+
 def _prepare(problem: Problem, settings: Settings, t0: float) -> Prepared:
     # compliant tendons where the settings say, before anything reads the flags (physinv.tendon_compliance);
     # a musculotendon its tendon model cannot represent is refused here, naming every such muscle
@@ -242,6 +261,7 @@ def _prepare(problem: Problem, settings: Settings, t0: float) -> Prepared:
     if not ideal_force(settings.muscle_model):  # (the ideal force generator has no musculotendon)
         check_musculotendon_lengths(problem, np.asarray(problem.muscles.ignore_tendon_compliance, bool))
     check_emg_tracking(settings.objective, problem)
+    _warn_undetermined_controls(settings)
     if Phase.PHASE2 in settings.phases:  # CasADi is loaded only when Phase II will run
         from physinv.solver.phase2 import check_ipopt_options
 

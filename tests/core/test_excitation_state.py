@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from physinv import solve
-from physinv.errors import PhysinvInputError
+from physinv.errors import PhysinvDataWarning, PhysinvInputError
 from physinv.experiments.synthetic import make_problem
 from physinv.objective import Objective
 from physinv.settings import Settings
@@ -69,7 +69,8 @@ def test_output_map_phase2_carries_the_state_and_its_map(small):
 def test_two_controls_under_an_activation_cost_have_no_unique_split(small):
     """Σa² sees only a = q0 + r (q(gamma) - q0): the objective is optimal, the split is not unique
     (IPOPT stops at its acceptable level, or at optimal on another split)."""
-    result = solve(small, Settings(activation="hatze2", time_constants=CALCIUM))
+    with pytest.warns(PhysinvDataWarning, match="does not determine how the two share"):  # and says what to do
+        result = solve(small, Settings(activation="hatze2", time_constants=CALCIUM))
     assert result.status.success
     hatze = solve(small, Settings(activation="hatze", time_constants=CALCIUM))
     assert result.objective <= hatze.objective * (1 + 1e-6)  # the second control can only help
@@ -146,3 +147,12 @@ def test_calcium_models_take_their_own_rate_not_the_problems_activation_time_con
     assert np.allclose(blk.activation.m, 20.0)  # given: 1/tau_act
     blk = prepare(small, Settings(activation="h2")).blocks[0]
     assert np.allclose(blk.time_constants()[0], small.activation_time_constant[0])
+
+
+def test_two_controls_with_a_rate_cost_solve_without_the_undetermined_split_warning(small):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", PhysinvDataWarning)
+        prepare(small, Settings(activation="hatze2", time_constants=CALCIUM, objective=Objective.preset("excitation")))
+        prepare(small, Settings(activation="hatze", time_constants=CALCIUM))  # one control: nothing to split
