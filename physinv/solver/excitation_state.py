@@ -21,7 +21,7 @@ active state (:class:`~physinv.physiology.hatze.HatzeActivation`) and Hatze's tw
 
 l~ is the rigid-tendon fiber length over the optimal one, from the problem's musculotendon lengths
 (``rigid_tendon_force_model``), also for compliant tendons (an approximation there: the fiber is
-shorter by the tendon's stretch). Phase II's start from Phase I's point: ``g`` the state whose map
+shorter by the tendon's stretch; floored where the tendon is slack, ``rel_fiber_length``). Phase II's start from Phase I's point: ``g`` the state whose map
 gives Phase I's activation (recruitment 1), the excitation that drives it through the exact dynamics
 (backward Euler's inverse; IPOPT makes it exact for the scheme).
 """
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from physinv.physiology._roots import bracketed_root
-from physinv.physiology.contraction import rigid_tendon_force_model
+from physinv.physiology.contraction import MIN_FIBER_ALONG_TENDON, rigid_tendon_force_model
 from physinv.problem import Problem
 from physinv.solver.layout import Solution, VariableLayout
 
@@ -41,8 +41,17 @@ __all__ = ["ExcitationState", "SteadyActivationPhase1", "rel_fiber_length"]
 
 
 def rel_fiber_length(problem: Problem) -> np.ndarray:
-    """[K, J] rigid-tendon fiber length / optimal fiber length of ``problem``'s muscles."""
-    return np.asarray(rigid_tendon_force_model(problem.muscles, problem.lmt, problem.vmt).norm_fiber_length, float)
+    """[K, J] rigid-tendon fiber length / optimal fiber length of ``problem``'s muscles; for compliant
+    tendons the same (module docstring) with the musculotendon length floored at l_TS +
+    ``MIN_FIBER_ALONG_TENDON`` l_opt: shorter, the compliant tendon is slack and carries no force (its
+    force bounds are 0), so the active state there is moot, while the rigid length is undefined."""
+    p = problem.muscles
+    lmt = np.asarray(problem.lmt, float)
+    compliant = ~np.asarray(p.ignore_tendon_compliance, bool)
+    if compliant.any():
+        floor = np.asarray(p.tendon_slack_length) + MIN_FIBER_ALONG_TENDON * np.asarray(p.optimal_fiber_length)
+        lmt = np.where(compliant, np.maximum(lmt, floor), lmt)
+    return np.asarray(rigid_tendon_force_model(p, lmt, problem.vmt).norm_fiber_length, float)
 
 
 @dataclass(frozen=True, eq=False)

@@ -156,3 +156,26 @@ def test_two_controls_with_a_rate_cost_solve_without_the_undetermined_split_warn
         warnings.simplefilter("error", PhysinvDataWarning)
         prepare(small, Settings(activation="hatze2", time_constants=CALCIUM, objective=Objective.preset("excitation")))
         prepare(small, Settings(activation="hatze", time_constants=CALCIUM))  # one control: nothing to split
+
+
+def test_length_dependent_state_with_a_compliant_tendon_shorter_than_its_slack_length(small):
+    """A compliant musculotendon may be shorter than its tendon slack length (a slack tendon: no force),
+    where the rigid-tendon fiber length the output-map models take is undefined: there the length is
+    floored (the rigid model refused it: the running trial's semimembranosus); elsewhere it is the rigid one."""
+    from dataclasses import replace
+
+    from physinv.solver.excitation_state import rel_fiber_length
+
+    lmt = np.array(small.lmt, float)
+    lts = np.asarray(small.muscles.tendon_slack_length)
+    lmt[3:6, 0] = 0.98 * lts[0]
+    flags = np.ones(6, bool)
+    flags[0] = False  # muscle 0 compliant
+    short = small.replace(lmt=lmt, muscles=replace(small.muscles, ignore_tendon_compliance=flags))
+    rel = rel_fiber_length(short)
+    assert np.all(np.isfinite(rel)) and np.all(rel > 0)
+    keep = np.ones(lmt.shape, bool)
+    keep[3:6, 0] = False
+    np.testing.assert_array_equal(rel[keep], rel_fiber_length(small)[keep])
+    result = solve(short, Settings(activation="hatze", time_constants=CALCIUM, tendon_compliance=None))
+    assert result.status.success
