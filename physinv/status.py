@@ -53,6 +53,32 @@ class Status(str, Enum):
             return cls.ERROR
 
 
+class Certification(str, Enum):
+    """How a block's certificate (``physinv.certify``) ended: the status vocabulary's extension for a
+    lower bound, which is not a solve. A ``str`` Enum like :class:`Status` (its text is what
+    summary.json holds); ``NOT_RUN`` and ``ERROR`` are :class:`Status`'s own texts.
+
+    ``CERTIFIED``: a valid lower bound within the certificate's gap (``--certify-gap``) of Phase II's
+    objective; ``BOUNDED``: a valid lower bound, farther than that; ``NOT_COVERED``: the program has
+    no relaxation (the message says which part); ``NOT_RUN``: no converged Phase II solution to
+    certify; ``ERROR``: the bound could not be computed (the message says why). ``has_bound``: a
+    lower bound was found (``lower_bound`` is a number).
+    """
+
+    CERTIFIED = "certified"
+    BOUNDED = "bounded"
+    NOT_COVERED = "not_covered"
+    NOT_RUN = Status.NOT_RUN.value
+    ERROR = Status.ERROR.value
+
+    def __str__(self) -> str:
+        return self.value
+
+    @property
+    def has_bound(self) -> bool:
+        return self in (Certification.CERTIFIED, Certification.BOUNDED)
+
+
 class Phase(str, Enum):
     """The programs a block can run (``Settings.phases``) and the elastic Phase I fallback.
 

@@ -28,6 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 from physinv.certify.relaxation import CutPool, Relaxation
+from physinv.status import Status
 
 __all__ = ["BranchAndBoundResult", "branch_and_bound", "phase2_upper_bound"]
 
@@ -37,12 +38,14 @@ Upper = Callable[[np.ndarray, np.ndarray], "tuple[float, np.ndarray, np.ndarray]
 
 @dataclass
 class BranchAndBoundResult:
-    """``status``: "optimal" (gap ≤ tol), "time_limit", "node_limit", "resolution_limit" (no node left
+    """``status`` (``physinv.status.Status``) and ``reason``: optimal / "gap" (gap ≤ tol), time_limit /
+    "time_limit", iteration_limit / "node_limit" (``max_nodes``) or "resolution_limit" (no node left
     that branching can tighten: ranges down to one grid cell or relaxed points exact to ``branch_tol``;
-    the rate bounds' grid margins are then what remains of the gap) or "failed" (the root relaxation
-    failed)."""
+    the rate bounds' grid margins are then what remains of the gap), error / "root_failed" (the root
+    relaxation failed). The bounds are valid whatever the status."""
 
-    status: str
+    status: Status
+    reason: str
     lower_bound: float
     upper_bound: float
     a: np.ndarray  # the incumbent (NaN without one)
@@ -108,8 +111,8 @@ def branch_and_bound(rx: Relaxation, upper: Upper | None = None, *,
     root = rx.solve(references=references, ranges=(lo0, hi0), **opts)
     history: list[tuple[float, float, float]] = []
     if not root.success:
-        return BranchAndBoundResult("failed", float("nan"), best_f, best_a, best_c, 1, time.perf_counter() - t0,
-                                    float("nan"), history)
+        return BranchAndBoundResult(Status.ERROR, "root_failed", float("nan"), best_f, best_a, best_c, 1,
+                                    time.perf_counter() - t0, float("nan"), history)
     counter = itertools.count()
     heap: list[_Node] = []
     final_bounds: list[float] = []  # nodes that cannot be split further
@@ -137,15 +140,15 @@ def branch_and_bound(rx: Relaxation, upper: Upper | None = None, *,
         return max(known_bound, min([n.bound for n in heap] + final_bounds + [best_f]))
 
     history.append((elapsed(), global_bound(), best_f))
-    status = "optimal"
+    status, reason = Status.OPTIMAL, "gap"
     while heap:
         if (best_f - global_bound()) <= tol * abs(best_f):
             break
         if time_limit_s is not None and elapsed() > time_limit_s:
-            status = "time_limit"
+            status, reason = Status.TIME_LIMIT, "time_limit"
             break
         if max_nodes is not None and nodes >= max_nodes:
-            status = "node_limit"
+            status, reason = Status.ITERATION_LIMIT, "node_limit"
             break
         node = heapq.heappop(heap)
         if node.bound >= best_f - tol * abs(best_f):
@@ -156,7 +159,7 @@ def branch_and_bound(rx: Relaxation, upper: Upper | None = None, *,
             lo[r], hi[r] = lo_r, hi_r
             sol = rx.solve(references=(node.z,), cuts=node.cuts.copy(), ranges=(lo, hi), **opts)
             nodes += 1
-            if sol.status == "infeasible":
+            if sol.status is Status.INFEASIBLE:
                 continue  # no exact point in this branch
             if not sol.success:  # a failed solve proves nothing: keep the parent's bound for this branch
                 heapq.heappush(heap, _Node(node.bound, next(counter), lo, hi, node.cuts.copy(), node.z, node.c))
@@ -164,9 +167,10 @@ def branch_and_bound(rx: Relaxation, upper: Upper | None = None, *,
             visit(max(sol.lower_bound, node.bound), sol.z, sol.c, lo, hi, sol.pool)
         history.append((elapsed(), global_bound(), best_f))
     lb = global_bound()
-    if status == "optimal" and (best_f - lb) > tol * abs(best_f):
-        status = "resolution_limit"  # every open node is down to grid cells or exact to branch_tol
-    return BranchAndBoundResult(status, lb, best_f, best_a, best_c, nodes, elapsed(), root.lower_bound, history)
+    if status is Status.OPTIMAL and (best_f - lb) > tol * abs(best_f):
+        # every open node is down to grid cells or exact to branch_tol
+        status, reason = Status.ITERATION_LIMIT, "resolution_limit"
+    return BranchAndBoundResult(status, reason, lb, best_f, best_a, best_c, nodes, elapsed(), root.lower_bound, history)
 
 
 def phase2_upper_bound(block: Any) -> Upper:

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from physinv.certify.program import NotCovered, exact_program
+from physinv.status import Certification
 
 __all__ = ["Certificate", "certify", "MODES", "TOL"]
 
@@ -45,12 +46,12 @@ class Certificate:
 
     block: str
     mode: str
-    status: str  # "certified" (gap ≤ tol), "bounded" (a valid bound, gap > tol), "not_covered", "failed"
+    status: Certification  # physinv.status.Certification: certified (gap ≤ tol), bounded, not_covered, error
     phase2_objective: float
     lower_bound: float
     upper_bound: float  # the best exact objective known (Phase II's, or better from ``global``)
     bound_s: float  # wall time of the certificate (s)
-    method: str = ""  # what gave the bound: "relaxation", "chain_dual", "branch_and_bound"
+    method: str = ""  # what gave the bound: "lagrangian", "relaxation", "chain_dual", "branch_and_bound"
     message: str = ""
     details: dict[str, Any] = field(default_factory=dict)
     a: np.ndarray | None = field(default=None, repr=False)  # the best exact point, when better than Phase II's
@@ -68,7 +69,7 @@ class Certificate:
 
     def to_dict(self) -> dict[str, Any]:
         d = {k: v for k, v in asdict(self).items() if k not in ("a", "c")}
-        d.update(certified_gap=self.certified_gap, gap=self.gap)
+        d.update(status=Certification(self.status).value, certified_gap=self.certified_gap, gap=self.gap)
         return d
 
 
@@ -90,86 +91,112 @@ def _local_ranges(rx: Any, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: str = "bound", tol: float = TOL,
             time_limit_s: float = 600.0, upper: Any = None) -> Certificate:
     """The certificate of ``block`` (a ``PreparedBlock``) whose Phase II ended at ``phase2`` =
-    (objective, a, c) (flat arrays). ``upper``: the upper-bound heuristic of ``global`` (default
-    ``branch_and_bound.phase2_upper_bound(block)``). Programs the relaxation does not cover come back
-    with status "not_covered" and the reason, never as an exception."""
+    (objective, a, c) (flat arrays); ``tol``: the relative gap that certifies (``--certify-gap``);
+    ``time_limit_s``: ``global``'s wall-time limit (s). ``upper``: the upper-bound heuristic of
+    ``global`` (default ``branch_and_bound.phase2_upper_bound(block)``). Programs the relaxation does
+    not cover come back with status ``not_covered`` and the reason, never as an exception."""
+    from physinv.certify.lagrangian import lagrangian_bound
     from physinv.certify.relaxation import Relaxation
 
     if mode not in MODES:
         raise ValueError(f"certificate mode must be one of {MODES}, got {mode!r}")
+    if not (np.isfinite(tol) and tol > 0):
+        raise ValueError(f"the certificate's gap tolerance must be a positive number, got {tol!r}")
     t0 = time.perf_counter()
+    deadline = t0 + time_limit_s
     f2, a2, c2 = float(phase2[0]), np.asarray(phase2[1], float), np.asarray(phase2[2], float)
-    cert = Certificate(block.label, mode, "failed", f2, float("nan"), f2, 0.0)
+    cert = Certificate(block.label, mode, Certification.ERROR, f2, float("nan"), f2, 0.0)
     try:
         rx = Relaxation(exact_program(block))
     except NotCovered as exc:
-        cert.status, cert.message, cert.bound_s = "not_covered", str(exc), time.perf_counter() - t0
+        cert.status, cert.message, cert.bound_s = Certification.NOT_COVERED, str(exc), time.perf_counter() - t0
         return cert
-    try:
-        from physinv.certify.chain_dual import ChainDual
-
-        dual: ChainDual | None = ChainDual(rx)
-    except NotCovered as exc:
-        dual = None
-        cert.details["chain_dual"] = {"status": "not_covered", "message": str(exc)}
-    # Where the dual can take over, the relaxation gets one round first: if that leaves more than tol,
-    # the dual's bound is computed before more rounds are spent (GC5 ss1: 4 rounds 2.5 s CPU, one 0.6 s).
-    root = rx.solve(references=(a2,), max_rounds=1 if dual is not None else 30)
+    best: tuple[float, str] = (-np.inf, "")
     incumbent = (f2, a2, c2)
-    deadline = t0 + time_limit_s
 
-    def record(sol: Any) -> None:
-        cert.details["relaxation"] = {"status": sol.status, "lower_bound": sol.lower_bound, "rounds": sol.rounds,
-                                      "cuts": sol.n_cuts, "wall_s": sol.wall_s}
-
-    record(root)
-    if not root.success:
-        cert.message = f"the relaxation ended {root.status}"
-        cert.bound_s = time.perf_counter() - t0
-        return cert
-    best = (root.lower_bound, "relaxation")
+    def offer(value: float, method: str) -> None:
+        nonlocal best
+        if np.isfinite(value) and value > best[0]:
+            best = (float(value), method)
 
     def done() -> bool:
         return _gap(incumbent[0], best[0]) <= tol
 
-    if dual is not None and not done():
+    # 1. the relaxation's Lagrangian at multipliers fitted at Phase II's point (milliseconds)
+    quick = lagrangian_bound(rx, a2, c2)
+    if quick is not None:
+        cert.details["lagrangian"] = {"lower_bound": quick.lower_bound, "cuts": quick.cuts, "passes": quick.passes,
+                                      "wall_s": quick.wall_s}
+        offer(quick.lower_bound, "lagrangian")
+    dual = None
+    if not done():
+        try:
+            from physinv.certify.chain_dual import ChainDual
+
+            dual = ChainDual(rx)
+        except NotCovered as exc:
+            cert.details["chain_dual"] = {"status": Certification.NOT_COVERED, "message": str(exc)}
+    root = None
+    if not done():
+        # 2. the relaxation solved (Clarabel). Where the chain dual can take over it gets one round
+        # first: if that leaves more than tol, the dual's bound is computed before more rounds are
+        # spent (GC5 ss1: 4 rounds 2.5 s CPU, one 0.6 s).
+        root = rx.solve(references=(a2,), max_rounds=1 if dual is not None else 30)
+        _record(cert, root)
+        if root.success:
+            offer(root.lower_bound, "relaxation")
+        else:
+            cert.message = f"the relaxation ended {root.status}"
+    traj = None
+    if dual is not None and root is not None and root.success and not done():
+        # 3. the chain dual at the multipliers of the relaxation localized around Phase II's point
         loc = rx.solve(references=(a2,), ranges=_local_ranges(rx, rx.z_of(a2)))
         lam0, mu0 = dual.start(loc if loc.success else root)
         if mode == "bound":
             value, _, _, traj, _ = dual.value(lam0, mu0)
             info: dict[str, Any] = {"lower_bound": value, "evaluations": 1}
         else:
-            res = dual.maximize(lam0, mu0=mu0, target=f2, time_limit_s=DUAL_SHARE * time_limit_s)
+            stop = incumbent[0] - tol * abs(incumbent[0])
+            res = dual.maximize(lam0, mu0=mu0, target=f2, stop=stop,
+                                time_limit_s=DUAL_SHARE * max(0.0, deadline - time.perf_counter()))
             value, traj = res.lower_bound, dual.value(res.lam, res.mu)[3]
             info = {"lower_bound": value, "evaluations": res.evaluations, "wall_s": res.wall_s}
         cert.details["chain_dual"] = info
         if value > best[0]:
-            best = (value, "chain_dual")
+            offer(value, "chain_dual")
         else:  # the dual did not beat one round of the relaxation: its further rounds may
             more = rx.solve(cuts=root.pool)
             if more.success:
-                record(more)
-                best = max(best, (more.lower_bound, "relaxation"))
-    if mode == "global" and not done():
+                _record(cert, more)
+                offer(more.lower_bound, "relaxation")
+    if mode == "global" and root is not None and root.success and not done():
+        # 4. branch-and-bound, Phase II from the chain dual's trajectories as a first upper bound
         from physinv.certify.branch_and_bound import branch_and_bound, phase2_upper_bound
 
         up = upper if upper is not None else phase2_upper_bound(block)
-        if dual is not None:  # Phase II from the chain dual's trajectories
+        if traj is not None:
             found = up(traj, c2)
             if found is not None and found[0] < incumbent[0]:
                 incumbent = found
         bb = branch_and_bound(rx, up, incumbent=incumbent, references=(a2,), tol=tol,
                               time_limit_s=max(0.0, deadline - time.perf_counter()), known_bound=best[0])
-        cert.details["branch_and_bound"] = {"status": bb.status, "lower_bound": bb.lower_bound, "nodes": bb.nodes,
-                                            "wall_s": bb.wall_s, "root_bound": bb.root_bound}
+        cert.details["branch_and_bound"] = {"status": bb.status, "reason": bb.reason, "lower_bound": bb.lower_bound,
+                                            "nodes": bb.nodes, "wall_s": bb.wall_s, "root_bound": bb.root_bound}
         if bb.upper_bound < incumbent[0]:
             incumbent = (bb.upper_bound, bb.a, bb.c)
-        if bb.lower_bound > best[0]:
-            best = (bb.lower_bound, "branch_and_bound")
-    cert.lower_bound, cert.method = best
+        offer(bb.lower_bound, "branch_and_bound")
     cert.upper_bound = float(incumbent[0])
     if incumbent[0] < f2:
         cert.a, cert.c = incumbent[1], incumbent[2]
-    cert.status = "certified" if done() else "bounded"
     cert.bound_s = time.perf_counter() - t0
+    if not np.isfinite(best[0]):
+        cert.message = f"block {block.label!r}: no bound: {cert.message or 'the Lagrangian bound is unbounded'}"
+        return cert
+    cert.lower_bound, cert.method = best
+    cert.status = Certification.CERTIFIED if done() else Certification.BOUNDED
     return cert
+
+
+def _record(cert: Certificate, sol: Any) -> None:
+    cert.details["relaxation"] = {"status": sol.status, "lower_bound": sol.lower_bound, "rounds": sol.rounds,
+                                  "cuts": sol.n_cuts, "wall_s": sol.wall_s}

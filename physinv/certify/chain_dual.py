@@ -214,9 +214,11 @@ class ChainDual:
         return np.asarray(sol.equilibrium_dual, float), np.asarray(mu, float)
 
     def maximize(self, lam0: np.ndarray, *, target: float, time_limit_s: float = 60.0, max_evaluations: int = 200,
-                 mu0: np.ndarray | None = None) -> DualResult:
+                 mu0: np.ndarray | None = None, stop: float | None = None) -> DualResult:
         """Subgradient ascent from λ0 with Polyak's step toward ``target`` (an incumbent objective);
-        the step factor halves after 5 evaluations without improvement, restarting from the best λ."""
+        the step factor halves after 5 evaluations without improvement, restarting from the best λ.
+        Stops once the bound reaches ``stop`` (default ``target``: e.g. the incumbent less the gap tolerance)."""
+        stop = target if stop is None else stop
         t0 = time.perf_counter()
         J = self.prog.J
         lam, mu = np.asarray(lam0, float).copy(), (np.zeros(J) if mu0 is None else np.asarray(mu0, float).copy())
@@ -233,7 +235,7 @@ class ChainDual:
                     theta, stall = theta / 2, 0
                     lam, mu = best_lam.copy(), best_mu.copy()
             norm2 = float(s @ s + s_mu @ s_mu)
-            if theta < 1e-3 or norm2 <= 0 or time.perf_counter() - t0 > time_limit_s or best >= target:
+            if theta < 1e-3 or norm2 <= 0 or time.perf_counter() - t0 > time_limit_s or best >= stop:
                 break
             step = theta * max(target - v, 1e-12 * abs(target)) / norm2
             lam, mu = lam + step * s, mu + step * s_mu

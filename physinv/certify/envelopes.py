@@ -160,16 +160,43 @@ def rate_bounds(model: Any, scheme: str, ts: float, u_lo: float, u_hi: float, *,
                 u_points: int = U_POINTS, x_graded: int = X_GRADED) -> RateBounds:
     """:class:`RateBounds` of one muscle's ``model`` (scalar parameters) under ``scheme`` at sample
     period ``ts`` (s), excitations in [u_lo, u_hi], x ∈ [0, 1] (``x_grid``). Cached per (model, scheme,
-    ts, range, grid)."""
+    ts, range, grid) in the process and on disk (``physinv.cache``, namespace ``certify_rate_bounds``):
+    the disk key names the sha256 of the source files the bounds are derived from (this module,
+    ``intervals``, the model's module and its bases, ``discretization``, ``physiology.backend``), so an edit of any of them
+    recomputes them rather than reusing bounds of other equations."""
     key = (type(model).__name__, repr(model.to_dict()), scheme, float(ts), float(u_lo), float(u_hi),
            int(x_points), int(u_points), int(x_graded))
     if key not in _CACHE:
-        _CACHE[key] = _compute(model, scheme, float(ts), float(u_lo), float(u_hi), x_grid(x_points, x_graded),
-                               int(u_points))
+        import physinv
+        from physinv.cache import cached
+
+        disk_key = {"model": key[0], "parameters": key[1], "scheme": scheme, "ts_s": key[3], "u_lo": key[4],
+                    "u_hi": key[5], "x_points": key[6], "u_points": key[7], "x_graded": key[8],
+                    "block": BLOCK, "pad": PAD, "sources": _source_digest(model), "physinv": physinv.__version__}
+        _CACHE[key] = cached("certify_rate_bounds", disk_key, lambda: _compute(
+            model, scheme, float(ts), float(u_lo), float(u_hi), x_grid(x_points, x_graded), int(u_points)))
     return _CACHE[key]
 
 
 _CACHE: dict[tuple, RateBounds] = {}
+
+
+def _source_digest(model: Any) -> str:
+    """sha256 of the source files the rate bounds of ``model`` are derived from."""
+    import hashlib
+    import inspect
+    import sys
+
+    from physinv.certify import intervals
+    from physinv.physiology import backend
+
+    files = {inspect.getsourcefile(m) for m in (sys.modules[__name__], intervals, discretization, backend)}
+    files |= {inspect.getsourcefile(c) for c in type(model).__mro__ if c.__module__.startswith("physinv.")}
+    h = hashlib.sha256()
+    for f in sorted(str(f) for f in files if f):
+        with open(f, "rb") as fh:
+            h.update(fh.read())
+    return h.hexdigest()
 
 
 def _compute(model: Any, scheme: str, ts: float, u_lo: float, u_hi: float, x: np.ndarray, nu: int) -> RateBounds:
@@ -193,4 +220,6 @@ def _compute(model: Any, scheme: str, ts: float, u_lo: float, u_hi: float, x: np
     lower = np.minimum(np.append(left_lo, np.inf), np.insert(right_lo, 0, np.inf))
     upper = np.maximum(np.append(left_hi, -np.inf), np.insert(right_hi, 0, -np.inf))
     pad = PAD * (1.0 + float(np.max(np.abs(V))))
-    return RateBounds(x, lower - pad, upper + pad, u_lo, u_hi, float(m.max()))
+    out = RateBounds(x, lower - pad, upper + pad, u_lo, u_hi, float(m.max()))
+    out.envelope_pieces(0, x.size - 1)  # the full range's hulls, stored with the bounds
+    return out

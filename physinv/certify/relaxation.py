@@ -53,6 +53,7 @@ import scipy.sparse as sp
 from physinv.certify.cost import relaxation_cost
 from physinv.certify.envelopes import RateBounds, rate_bounds
 from physinv.certify.program import ExactProgram, NotCovered
+from physinv.status import Status, from_cvxpy
 
 __all__ = ["Relations", "relations", "Relaxation", "RelaxationSolution", "CutPool", "CLARABEL_CERTIFY_OPTIONS"]
 
@@ -213,7 +214,7 @@ class CutPool:
 class RelaxationSolution:
     """A solved relaxation: ``lower_bound`` (the certified bound, NaN when unsolved), its point and the rounds."""
 
-    status: str
+    status: Status  # physinv.status.Status of Clarabel's solve (through cvxpy)
     lower_bound: float
     objective: float
     a: np.ndarray
@@ -232,7 +233,7 @@ class RelaxationSolution:
 
     @property
     def success(self) -> bool:
-        return self.status == "optimal"
+        return self.status is Status.OPTIMAL
 
 
 def bound_from(value: float, options: dict[str, Any] = CLARABEL_CERTIFY_OPTIONS) -> float:
@@ -374,11 +375,11 @@ class Relaxation:
             with warnings.catch_warnings():  # "inaccurate" comes back as the status, handled by the callers
                 warnings.simplefilter("ignore")
                 prob.solve(solver=cp.CLARABEL, **CLARABEL_CERTIFY_OPTIONS)
-            status = prob.status
+            status = from_cvxpy(prob.status)  # no time limit is set: a user_limit is Clarabel's iteration limit
         except cp.error.SolverError:
-            status = "solver_error"
+            status = Status.ERROR
         dt = time.perf_counter() - t0
-        if status != "optimal" or a.value is None:
+        if status is not Status.OPTIMAL or a.value is None:
             nan = (np.full(tr.eq_rhs.size, np.nan), np.full(rel.E.shape[0], np.nan))
             return status, float("nan"), np.full(rel.nz, np.nan), np.full(prog.K * A, np.nan), nan, dt
         cv = np.asarray(c.value, float) if A else np.zeros(0)
@@ -409,12 +410,12 @@ class Relaxation:
         history: list[float] = []
         solve_s = 0.0
         rounds, viol_max = 0, float("nan")
-        status, value, z, c, lam = "unsolved", float("nan"), np.zeros(0), np.zeros(0), (np.zeros(0), np.zeros(0))
+        status, value, z, c, lam = Status.NOT_RUN, float("nan"), np.zeros(0), np.zeros(0), (np.zeros(0), np.zeros(0))
         while True:
             status, value, z, c, lam, dt = self._solve_once(pool, lo, hi, restricted)
             solve_s += dt
             rounds += 1
-            if status != "optimal":
+            if status is not Status.OPTIMAL:
                 break
             history.append(bound_from(value))
             new, viol = self.separate(z, lo, hi, tol=tol)
@@ -426,6 +427,6 @@ class Relaxation:
             if pool.add(*new) == 0:
                 break
         KJ = self.prog.K * self.prog.J
-        lb = history[-1] if status == "optimal" else float("nan")
+        lb = history[-1] if status is Status.OPTIMAL else float("nan")
         return RelaxationSolution(status, lb, value, z[:KJ] if z.size else z, c, z, rounds, len(pool), viol_max,
                                   time.perf_counter() - t0, solve_s, history, pool, *lam)

@@ -39,5 +39,5 @@ def test_branch_and_bound_without_a_heuristic_proves_the_optimum_from_below():
     rx = Relaxation(exact_program(blk))
     res = branch_and_bound(rx, None, incumbent=(2 * f_star, a_star, np.zeros(2)), tol=1e-6, max_nodes=400,
                            time_limit_s=None)
-    assert res.status == "resolution_limit" and res.upper_bound == 2 * f_star
+    assert res.status == "iteration_limit" and res.reason == "resolution_limit" and res.upper_bound == 2 * f_star
     assert f_star * (1 - 1e-5) <= res.lower_bound <= f_star

@@ -74,14 +74,14 @@ def test_periodic_dual_below_phase2_and_certificate_of_a_he_block():
 
 
 def test_certificate_of_a_nearly_convex_block_and_of_an_uncovered_cost():
-    """DeGrooteFregly (default) block: certified within 1e-3 by the relaxation alone; MocoInverse's cost
+    """DeGrooteFregly (default) block: certified within 1e-3 by the Lagrangian of the relaxation alone; MocoInverse's cost
     (excitations in the cost) is reported as not covered, with the reason."""
     problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
     blk = PreparedBlock.whole(problem, Settings())
     ph1 = blk.phase1().solve()
     ph2 = blk.phase2().solve(ph1.a, ph1.u, ph1.c, hot=True, multipliers=ph1.multipliers)
     cert = certify(blk, phase2=(ph2.report.objective, ph2.a, ph2.c))
-    assert cert.status == "certified" and cert.method == "relaxation" and cert.certified_gap <= 1e-3
+    assert cert.status == "certified" and cert.method == "lagrangian" and cert.certified_gap <= 1e-3
     moco = PreparedBlock.whole(problem, Settings(objective=Objective.mocoinverse()))
     out = certify(moco, phase2=(1.0, ph2.a, ph2.c))
     assert out.status == "not_covered" and "excitation" in out.message and np.isnan(out.lower_bound)
