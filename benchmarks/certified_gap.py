@@ -8,6 +8,8 @@ Cases (each block certified separately):
 
 * ``demo``: the embedded default trial (``physinv demo``: 40 muscles × 114 samples per leg), ``Settings()``;
 * ``gait10dof``: ``shared/reference/export/gait10dof_dt0.01`` (18 muscles), ``Settings()``;
+* ``moco3dwalking``: imported from ``shared/data/opensim/moco3dwalking`` (model, coordinates, GRF) with
+  the import defaults, t = 0.48–1.61 s (the MocoInverse window), ``Settings()``;
 * ``he60``: the paper's study, as ``benchmarks/random_starts.py`` ran it for the issue (right leg of
   the 80-muscle walking trial resampled to 60 Hz, 40 muscles × 68 samples, He activation 11/68 ms,
   Σ (F/Fmax)² + Σ reserve²: the default objective when that study ran);
@@ -43,7 +45,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 from benchmarks.common import DEFAULT_SHARED, git_state, machine_info, median_range, write_json  # noqa: E402
 
-CASES = ("demo", "gait10dof", "he60", "gc5")
+CASES = ("demo", "gait10dof", "moco3dwalking", "he60", "gc5")
 
 
 def case(name: str, shared: Path) -> tuple[Any, Any, list[str] | None]:
@@ -60,6 +62,13 @@ def case(name: str, shared: Path) -> tuple[Any, Any, list[str] | None]:
     if name == "he60":
         p = Problem.load(shared / "reference" / "export" / "3dwalking_dt0.01" / "bundle.npz").resample(60.0)
         return p, Settings(activation="he", time_constants=(0.011, 0.068), objective=Objective()), ["right"]
+    if name == "moco3dwalking":
+        from physinv.io.opensim import import_trial
+
+        m = shared / "data" / "opensim" / "moco3dwalking"
+        arrays = import_trial(m / "subject_walk_scaled.osim", m / "coordinates.sto", external_loads=m / "grf_walk.xml",
+                              t0=0.48, t1=1.61)
+        return Problem.from_arrays(arrays, name="moco3dwalking"), Settings(), None
     if name == "gc5":
         from physinv.io.opensim import import_trial
 
@@ -105,6 +114,7 @@ def block_result(name: str, label: str, blk: Any, args: argparse.Namespace, pool
 
     problem, settings = blk.problem, blk.settings
     blk.identified()
+    load0 = list(os.getloadavg())
     solve_w, solve_c, bound_w, bound_c, certs = [], [], [], [], []
     ph2 = None
     for _ in range(args.repeat):
@@ -129,6 +139,8 @@ def block_result(name: str, label: str, blk: Any, args: argparse.Namespace, pool
         "bound_over_solve_cpu": float(np.median(bound_c) / np.median(solve_c)),
         "bound_wall_s_runs": median_range(bound_w), "solve_wall_s_runs": median_range(solve_w),
         "bound_cpu_s_runs": median_range(bound_c), "solve_cpu_s_runs": median_range(solve_c),
+        "bound_over_solve_wall": float(np.median(bound_w) / np.median(solve_w)),
+        "loadavg_at_start": load0, "loadavg_at_end": list(os.getloadavg()),
         "first_bound_wall_s": bound_w[0], "lower_bound_spread": float(np.ptp([c.lower_bound for c in certs])),
     }
     print(f"  {name}/{label}: Phase II {f2:.6f}, bound {cert.lower_bound:.6f} ({cert.method}), gap "

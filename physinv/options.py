@@ -575,14 +575,25 @@ _OPTIONS: tuple[Option, ...] = (
            "(and a duality gap of 1e-1, feasibility 2e-4 when Phase II follows: Phase I only hot-starts Phase II, whose optimum stays "
            "within 1e-5 relative; IPOPT keeps tol 1e-8 either way, see benchmarks/results/tolerances.json and "
            "phase1_hot_start_models.json)", commands=SOLVE),
-    Option("certify", "settings", Choice(CERTIFY_MODES), "none",
+    Option("certify", "settings", Choice(CERTIFY_MODES), "bound",
            "a certificate of each block's Phase II solution (physinv.certify, docs/METHOD.md): bound = a lower "
-           "bound on the global optimum from a convex relaxation and the certified gap (Phase II objective − "
-           "bound)/objective, in summary.json and the console (0.33–0.43× the CPU time of Phase I + II on the demo "
-           "legs and gait10dof, 1.6–3.1× on GC5 ss1 and with He dynamics at 60 Hz; benchmarks/results/certified_gap.md); global = "
-           "also branch-and-bound until the gap is <= 1e-3 or the time limit; none = no certificate. Blocks with "
-           "excitation, EMG, metabolic or tendon-force-rate terms or compliant tendons as states get none, with "
-           "the reason", commands=("run", "demo"), in_manifest=False),
+           "bound on the global optimum of Phase II's program and the certified gap (Phase II objective − "
+           "bound)/objective, in summary.json and the console: the Lagrangian of a convex relaxation at "
+           "multipliers fitted at Phase II's point (0.02–0.07x the CPU time of Phase I + II on the demo legs, "
+           "gait10dof and the 3D walking legs, gaps <= 3e-6), and where that leaves more than --certify-gap "
+           "the relaxation solved by Clarabel and a chain dual (GC5 ss1, He dynamics: 1.6–3x Phase I + II; "
+           "benchmarks/results/certified_gap.json); global = also branch-and-bound until the gap is <= "
+           "--certify-gap or --certify-time-limit; none = no certificate. Blocks with excitation, EMG, metabolic "
+           "or tendon-force-rate terms or compliant tendons as states get none (not_covered), with the reason, "
+           "at no cost", commands=("run", "demo", "random-starts"), in_manifest=False),
+    Option("certify_gap", "settings", Interval(0, 1, closed="neither"), 1e-3,
+           "the certificate's target relative gap: a block is certified when (objective − bound)/objective is "
+           "at most this; bound tightens past the Lagrangian bound, and global searches, only until it is",
+           commands=("run", "demo", "random-starts"), in_manifest=False),
+    Option("certify_time_limit_s", "settings", Interval(0, 7 * 24 * 3600.0, closed="neither"), 600.0,
+           "wall-time limit of --certify global per block (its chain dual and branch-and-bound stop there with "
+           "the bound found so far, still valid)", unit="s", flag="--certify-time-limit",
+           commands=("run", "demo", "random-starts"), in_manifest=False),
     Option("seed", "settings", Interval(0, 2**32 - 1, integer=True), 0,
            "seed of the identification experiment's signals", commands=SOLVE + ("identify",)),
     Option("parallel", "settings", Parallel(), "auto",

@@ -39,6 +39,8 @@ class Settings:
     muscle_model: str | None = _default("muscle_model")
     synergies: int | None = _default("synergies")
     certify: str = _default("certify")
+    certify_gap: float = _default("certify_gap")
+    certify_time_limit_s: float = _default("certify_time_limit_s")
 
     def __post_init__(self) -> None:
         check_fields(self, "Settings")  # each field checked (and text normalized) by its row of the options table

@@ -22,7 +22,8 @@ from physinv.errors import PhysinvInputError
 from physinv.io.paths import recorded_path
 
 KEY_VERSION = 1
-NOT_IN_KEY = ("time_limit_s", "parallel", "certify")  # certify: not a manifest column, keys unchanged
+# the certificate's settings: not manifest columns, keys unchanged
+NOT_IN_KEY = ("time_limit_s", "parallel", "certify", "certify_gap", "certify_time_limit_s")
 
 
 def file_sha256(path: Path, role: str = "input") -> str:

@@ -123,10 +123,10 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
         return _gap(incumbent[0], best[0]) <= tol
 
     # 1. the relaxation's Lagrangian at multipliers fitted at Phase II's point (milliseconds)
-    quick = lagrangian_bound(rx, a2, c2)
+    quick = lagrangian_bound(rx, a2, c2, stop=f2 - tol * abs(f2))
     if quick is not None:
         cert.details["lagrangian"] = {"lower_bound": quick.lower_bound, "cuts": quick.cuts, "passes": quick.passes,
-                                      "wall_s": quick.wall_s}
+                                      "ascent_iterations": quick.ascent_iterations, "wall_s": quick.wall_s}
         offer(quick.lower_bound, "lagrangian")
     dual = None
     if not done():

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,6 +56,10 @@ PASSES = 3
 BOX = 1e-6
 """A coordinate of Phase II's point this close to a bound is at it (its stationarity is not fitted)."""
 
+ASCENT_ITERATIONS = 300
+"""L-BFGS-B iterations at most of ``Lagrangian.ascend`` (each one or a few evaluations of g: two sparse
+products and a clip)."""
+
 RIDGE = 1e-10
 """Relative ridge on the normal equations' diagonal (dependent rows); rows without a free coordinate get 1."""
 
@@ -66,10 +71,11 @@ class LagrangianBound:
     lower_bound: float
     equilibrium_dual: np.ndarray  # λ, one per equilibrium row (cvxpy's sign)
     extra_dual: np.ndarray  # ν, one per row of ``Relations.E``
-    cut_dual: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))  # μ ≥ 0 of the cuts used
+    cut_dual: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))  # μ ≥ 0 of every cut
     cuts: int = 0  # how many cuts have a multiplier
-    passes: int = 0
+    passes: int = 0  # least-squares fits
     wall_s: float = 0.0
+    ascent_iterations: int = 0  # L-BFGS-B iterations of ``Lagrangian.ascend`` (0: the fit's multipliers)
 
     @property
     def success(self) -> bool:
@@ -169,12 +175,13 @@ class Lagrangian:
             y = np.asarray(spla.spsolve(H, -(Mw @ grad)), float).ravel()
             lam, nu, mu = y[:nA], y[nA: nA + nE], y[nA + nE:]
             neg = mu < 0
-            mu = np.maximum(mu, 0.0)
-            cand = LagrangianBound(self.value(lam, nu, mu, rows), lam, nu, mu, rows.size, k + 1)
+            mu_all = np.zeros(self.h.size)
+            mu_all[rows] = np.maximum(mu, 0.0)
+            cand = LagrangianBound(self.value(lam, nu, mu_all), lam, nu, mu_all, rows.size, k + 1)
             if best is None or cand.lower_bound > best.lower_bound:
                 best = cand
             # revise: drop cuts that want a negative multiplier, fit box coordinates pulled inside
-            r_now = grad + M.T @ np.concatenate([lam, nu, mu])
+            r_now = grad + M.T @ np.concatenate([lam, nu, mu_all[rows]])
             pulled = ((at_lo & (r_now < 0)) | (at_hi & (r_now > 0))) & ~fit
             if not neg.any() and not pulled.any():
                 break
@@ -184,9 +191,49 @@ class Lagrangian:
         best.wall_s = time.perf_counter() - t0
         return best
 
+    def ascend(self, start: LagrangianBound, *, stop: float, max_iter: int = ASCENT_ITERATIONS) -> LagrangianBound:
+        """g maximized from ``start``'s multipliers by L-BFGS-B (μ ≥ 0 as bounds) over every cut, until
+        it reaches ``stop`` or ``max_iter`` iterations. Where every P > 0 the inner minimizer is unique
+        and g is differentiable, its gradient the constraint residuals at it (Danskin): (A v* − τ,
+        E v*, h − G v*). The best multipliers' g (``value``, with the rounding bound) is returned when
+        it beats ``start``'s."""
+        from scipy.optimize import Bounds, minimize
 
-def lagrangian_bound(rx: Relaxation, a: np.ndarray, c: np.ndarray, **fit: float) -> LagrangianBound | None:
-    """``Lagrangian(rx, a, c).fit(**fit)``, the bound at multipliers fitted at the exact point (a, c);
+        t0 = time.perf_counter()
+        nA, nE = self.A.shape[0], self.E.shape[0]
+        M = sp.vstack([self.A, self.E, -self.G], format="csr")
+        MT = M.T.tocsr()
+        c0 = np.concatenate([-self.tau, np.zeros(nE), self.h])
+        P, Q, lo, hi = self.P, self.Q, self.lo, self.hi
+
+        def negative(y: np.ndarray) -> tuple[float, np.ndarray]:
+            b = Q + MT @ y
+            v = _inner(P, b, lo, hi)
+            if not np.all(np.isfinite(v)):
+                return np.inf, np.zeros_like(y)
+            return -float(c0 @ y + self.R + np.sum(P * v * v + b * v)), -(M @ v + c0)
+
+        def reached(intermediate_result: Any) -> None:  # (the name makes scipy pass the OptimizeResult)
+            if -intermediate_result.fun >= stop:
+                raise StopIteration
+
+        y0 = np.concatenate([start.equilibrium_dual, start.extra_dual, start.cut_dual])
+        free = np.full(nA + nE, -np.inf)
+        bounds = Bounds(np.concatenate([free, np.zeros(self.h.size)]), np.full(y0.size, np.inf))
+        res = minimize(negative, y0, jac=True, method="L-BFGS-B", bounds=bounds, callback=reached,
+                       options={"maxiter": max_iter, "ftol": 1e-15, "gtol": 1e-12})
+        y = np.concatenate([res.x[: nA + nE], np.maximum(res.x[nA + nE:], 0.0)])
+        out = LagrangianBound(self.value(y[:nA], y[nA: nA + nE], y[nA + nE:]), y[:nA], y[nA: nA + nE],
+                              y[nA + nE:], int(np.count_nonzero(y[nA + nE:])), start.passes, 0.0, int(res.nit))
+        best = out if out.lower_bound > start.lower_bound else start
+        best.wall_s = start.wall_s + time.perf_counter() - t0
+        return best
+
+
+def lagrangian_bound(rx: Relaxation, a: np.ndarray, c: np.ndarray, *, stop: float | None = None,
+                     **fit: float) -> LagrangianBound | None:
+    """``Lagrangian(rx, a, c).fit(**fit)``, the bound at multipliers fitted at the exact point (a, c),
+    then, where it is below ``stop`` (e.g. the objective less the gap tolerance), ``ascend`` toward it;
     None when the cost is not diagonal."""
     t0 = time.perf_counter()
     try:
@@ -194,5 +241,7 @@ def lagrangian_bound(rx: Relaxation, a: np.ndarray, c: np.ndarray, **fit: float)
     except NotCovered:
         return None
     out = lg.fit(**fit)  # type: ignore[arg-type]
+    if stop is not None and not out.lower_bound >= stop:
+        out = lg.ascend(out, stop=stop)
     out.wall_s = time.perf_counter() - t0
     return out

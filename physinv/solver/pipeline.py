@@ -173,26 +173,23 @@ def _solve_block(blk: PreparedBlock) -> BlockOutcome:
     return BlockOutcome(result, sols, blk.tendon_columns)
 
 
-CERTIFY_TIME_LIMIT_S = 600.0
-"""``--certify global``'s time limit per block when the solve has none (``Settings.time_limit_s``)."""
-
-
 def _certificate(blk: PreparedBlock, fin: Solution, key: Phase) -> dict[str, Any]:
     """``Certificate.to_dict()`` of the block's Phase II solution (``Settings.certify``); a block
     without a converged Phase II solution, or whose certificate fails, gets the status and why."""
     from physinv.certify import certify
+    from physinv.status import Certification
 
-    mode = blk.settings.certify
+    s = blk.settings
     if key is not Phase.PHASE2 or not fin.report.success:
         why = "Phase II did not run" if key is not Phase.PHASE2 else f"Phase II ended {fin.report.status.value}"
-        return {"block": blk.label, "mode": mode, "status": "not_run",
+        return {"block": blk.label, "mode": s.certify, "status": Certification.NOT_RUN.value,
                 "message": f"block {blk.label!r}: no certificate: {why} (the certificate bounds a converged "
                            "Phase II solution)"}
     try:
-        cert = certify(blk, phase2=(fin.report.objective, fin.a, fin.c), mode=mode,
-                       time_limit_s=blk.settings.time_limit_s or CERTIFY_TIME_LIMIT_S)
+        cert = certify(blk, phase2=(fin.report.objective, fin.a, fin.c), mode=s.certify, tol=s.certify_gap,
+                       time_limit_s=s.certify_time_limit_s)
     except Exception as exc:  # the solve stands; a certificate that could not be computed says why
-        return {"block": blk.label, "mode": mode, "status": "failed",
+        return {"block": blk.label, "mode": s.certify, "status": Certification.ERROR.value,
                 "message": f"block {blk.label!r}: the certificate failed: {type(exc).__name__}: {exc}"}
     return cert.to_dict()
 

@@ -69,10 +69,22 @@ def test_without_phase2_there_is_nothing_to_certify(problem_file, tmp_path):
                for b in _blocks(out))
 
 
-def test_no_certificate_unless_asked(problem_file, tmp_path):
+def test_bound_by_default_and_none_on_request(problem_file, tmp_path):
+    """The default (DeGrooteFregly) block is certified by the Lagrangian bound; --certify none writes no
+    certificate; --certify-gap sets the gap that certifies (a gap above it is only bounded)."""
     out = tmp_path / "o"
     assert main(["run", str(problem_file), "--out", str(out), "--quiet"]) == 0
-    assert all("certificate" not in b and "lower_bound" not in b for b in _blocks(out))
+    for b in _blocks(out):
+        assert b["certificate"]["mode"] == "bound" and b["certificate"]["status"] == "certified"
+        assert b["certificate"]["method"] == "lagrangian" and b["lower_bound"] <= b["objective"]
+    assert main(["run", str(problem_file), "--out", str(tmp_path / "n"), "--quiet", "--certify", "none"]) == 0
+    assert all("certificate" not in b and "lower_bound" not in b for b in _blocks(tmp_path / "n"))
+    gap = min(b["certified_gap"] for b in _blocks(out))
+    assert main(["run", str(problem_file), "--out", str(tmp_path / "g"), "--quiet", "--certify-gap",
+                 f"{gap / 10:.3g}"]) == 0
+    assert all(b["certificate"]["status"] in ("certified", "bounded") and b["lower_bound"] <= b["objective"]
+               for b in _blocks(tmp_path / "g"))
+    assert main(["run", str(problem_file), "--out", str(tmp_path / "x"), "--certify-gap", "0"]) != 0
 
 
 def test_an_unknown_mode_is_refused(problem_file, tmp_path, capsys):

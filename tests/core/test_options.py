@@ -39,6 +39,8 @@ NON_DEFAULT = {
     "seed": ("7", lambda s: s.seed == 7),
     "precise": ("true", lambda s: s.precise is True),
     "certify": ("global", lambda s: s.certify == "global"),
+    "certify_gap": ("1e-2", lambda s: s.certify_gap == 1e-2),
+    "certify_time_limit_s": ("30", lambda s: s.certify_time_limit_s == 30.0),
     "parallel": ("false", lambda s: s.parallel is False),
     "ipopt_options": ("tol=1e-6", lambda s: s.ipopt_options == {"tol": 1e-6}),
     "time_limit_s": ("12", lambda s: s.time_limit_s == 12.0),
