@@ -559,16 +559,44 @@ def cmd_random_starts(args: argparse.Namespace) -> int:
                                     transforms=transforms,
                                     scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     doc = run.summary
+    s = doc["summary"] or {}
+    plot = None
+    if args.plot and doc["summary"]:
+        from physinv.experiments.random_starts import plot_random_starts
+
+        plot = plot_random_starts(s, run.rows, Path(args.out) / "random_starts.png")
     if args.json:
         print(json.dumps(doc, indent=1, default=str))
     else:
-        s, c = doc["summary"] or {}, doc["chunks"]
+        c = doc["chunks"]
         print(f"{s.get('n_starts', 0)} random starts in {c['done']}/{c['total']} chunks ({c['reused']} reused, "
               f"{len(c['failed'])} failed) in {doc['wall_s']:.1f} s; exit classes {s.get('exit_classes')}; "
               f"hot objective {s.get('hot_objective')}, best random {s.get('best_random_objective')}, "
               f"at the hot optimum {s.get('at_hot_optimum_fraction')}; distinct optima {s.get('distinct_optima')}, hot "
               f"start rank {s.get('hot_start_rank')}; summary {Path(args.out) / 'summary.json'}")
+        rel, ratio = s.get("relative_objective") or {}, s.get("time_ratio") or {}
+        if rel.get("min") is not None:
+            print(f"converged starts: (f - f_hot)/f_hot {rel['min']:.3g} .. {rel['max']:.3g} (median "
+                  f"{rel['median']:.3g}), time / hot start's {ratio['min']:.3g} .. {ratio['max']:.3g} (median "
+                  f"{ratio['median']:.3g})")
+        if s.get("certificate_status"):
+            print(_random_starts_bound_line(s))
+        if plot:
+            print(f"figure {plot}")
+    if s.get("starts_below_bound"):
+        return 3
     return run.exit_code
+
+
+def _random_starts_bound_line(s: dict[str, Any]) -> str:
+    """The console line of a random-start study's certified lower bound."""
+    if s.get("lower_bound") is None:
+        return f"certified lower bound: none ({s['certificate_status']}) — {s.get('certificate_message', '')}"
+    below = s.get("starts_below_bound") or []
+    tail = (f"{len(below)} start(s) BELOW it ({below[:10]}): the bound is INVALID, please report it" if below
+            else "no start below it")
+    return (f"certified lower bound {s['lower_bound']:.8g} ({s['certificate_method']}, {s['certificate_status']}): "
+            f"(bound - f_hot)/f_hot {s['relative_lower_bound']:.3g}, certified gap {s['certified_gap']:.2e}; {tail}")
 
 
 def cmd_validate_knee_loads(args: argparse.Namespace) -> int:
@@ -781,13 +809,19 @@ def _random_starts_parser(sub: Any) -> None:
                        description="Splits N random starts of Phase II on one block into chunks (one task each, "
                                    "DIR/chunks/chunk_XXXX.json), on local processes or Dask; --time-limit S "
                                    "limits each Phase II solve (default 60 s); a rerun computes only "
-                                   "missing chunks; DIR/summary.json and DIR/starts.csv hold the merged study.")
+                                   "missing chunks; DIR/summary.json and DIR/starts.csv hold the merged study, "
+                                   "with the hot start's certified lower bound (--certify bound by default, "
+                                   "DIR/certificate.json) beside the starts; exit code 3 if a start lies below "
+                                   "it (an invalid bound).")
     p.add_argument("problem", help="problem file (.npz)")
     p.add_argument("--starts", type=int, default=100, help="number of random starts N (default 100)")
     p.add_argument("--chunk", type=int, default=50, help="starts per chunk (default 50)")
     p.add_argument("--block", default="0", help="block label (right, left, ...) or index (default 0)")
     p.add_argument("--start-seed", type=int, default=0, metavar="SEED",
                    help="start i uses seed SEED + i (default 0); --seed sets the identification seed as in run")
+    p.add_argument("--plot", action="store_true",
+                   help="DIR/random_starts.png: exit classes, and the converged starts' (f - f_hot)/f_hot against "
+                        "their time ratio, with the certified lower bound (--certify) as the line none may cross")
     _add_batch_options(p)
     _add_solve_options(p, "random-starts")
     p.set_defaults(func=cmd_random_starts)

@@ -122,6 +122,7 @@ class StudyRun:
     interrupted: bool = False
     computed: list[int] = field(default_factory=list)
     failed: list[dict[str, Any]] = field(default_factory=list)
+    rows: list[dict[str, Any]] = field(default_factory=list)  # one per start (DIR/starts.csv's)
 
     @property
     def exit_code(self) -> int:
@@ -223,7 +224,9 @@ def run_chunked_random_starts(problem: str | Path, out: str | Path, *, starts: i
                     bar.close()
         else:
             bar.close()
-        merged = merge_chunks(out, key, plan, time_limit_s=time_limit_s, seed=seed)
+        cert = None if settings.certify == "none" or interrupted else \
+            study_certificate(out, key, str(problem), transforms, settings, block, time_limit_s)
+        merged = merge_chunks(out, key, plan, time_limit_s=time_limit_s, seed=seed, certificate=cert)
         doc = {"study": {**study_meta, "finished_utc": utc_now()}, "summary": merged["summary"],
                "chunks": {"total": len(plan), "done": merged["chunks_done"], "reused": len(reused),
                           "computed": len(computed), "failed": failed, "missing": merged["chunks_missing"]},
@@ -231,7 +234,33 @@ def run_chunked_random_starts(problem: str | Path, out: str | Path, *, starts: i
         write_json(out / "summary.json", doc)
         text = _starts_csv(merged["rows"])
         atomic_write(out / "starts.csv", lambda f: f.write(text.encode("utf-8")))
-        return StudyRun(doc, interrupted, computed, failed)
+        return StudyRun(doc, interrupted, computed, failed, merged["rows"])
+
+
+CERTIFICATE_FILE = "certificate.json"
+
+
+def study_certificate(out: Path, key: str, problem: str, transforms: dict[str, float], settings: Any,
+                      block: str | int, time_limit_s: float) -> dict[str, Any]:
+    """The hot start's certificate (``random_starts.hot_start_certificate``: one more hot-start solve
+    in this process, then ``physinv.certify``), kept in ``out/certificate.json`` for the study key and
+    the certificate's settings (mode, gap, time limit) and reused by reruns with the same ones."""
+    from physinv.experiments.random_starts import run_random_starts
+
+    ident = {"study_key": key, "certify": settings.certify, "certify_gap": settings.certify_gap,
+             "certify_time_limit_s": settings.certify_time_limit_s}
+    path = Path(out) / CERTIFICATE_FILE
+    try:
+        doc = json.loads(path.read_text())
+        if isinstance(doc, dict) and doc.get("for") == ident and isinstance(doc.get("certificate"), dict):
+            return doc["certificate"]
+    except (OSError, ValueError):
+        pass
+    study = run_random_starts(load_study_problem(problem, transforms), settings, block=block, n_starts=0,
+                              time_limit_s=time_limit_s, certify=True)
+    assert study.certificate is not None
+    write_json(path, {"for": ident, "certificate": study.certificate, "finished_utc": utc_now()})
+    return study.certificate
 
 
 def _check_study(out: Path, key: str) -> None:
@@ -257,8 +286,9 @@ def _executor(scheduler: str | None, workers: int | None, problem: Path, n_tasks
 
 
 def merge_chunks(out: Path, key: str, plan: list[tuple[int, ...]], *, time_limit_s: float | None = None,
-                 seed: int = 0) -> dict[str, Any]:
-    """The study over every finished chunk: summary (None without any), per-start rows, chunk counts."""
+                 seed: int = 0, certificate: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The study over every finished chunk: summary (None without any), per-start rows, chunk counts;
+    ``certificate``: the hot start's (``study_certificate``), beside the starts in the summary."""
     from physinv.experiments.random_starts import RandomStartStudy, StartOutcome
 
     docs = [(i, read_chunk(chunk_path(out, i), key, idx)) for i, idx in enumerate(plan)]
@@ -287,7 +317,7 @@ def merge_chunks(out: Path, key: str, plan: list[tuple[int, ...]], *, time_limit
     rows.sort(key=lambda r: r["start"])
     m = first["meta"]
     study = RandomStartStudy(m["block"], m["muscles"], m["samples"], m["sample_rate_hz"], m["phase1_s"],
-                             outcome(hot), starts, time_limit_s=time_limit_s, seed=seed)
+                             outcome(hot), starts, time_limit_s=time_limit_s, seed=seed, certificate=certificate)
     return {"summary": study.summary(), "rows": rows, "chunks_done": len(have),
             "chunks_missing": [i for i, d in docs if d is None]}
 
