@@ -3,6 +3,7 @@
     python benchmarks/certified_gap.py [--cases demo,gait10dof,he60,gc5] [--starts 50] [--time-limit 60]
                                        [--repeat 3] [--global-time-limit 600] [--workers 2] [--out DIR]
     python benchmarks/certified_gap.py --smoke --out /tmp/x      # gait10dof, 2 starts, no global search
+    python benchmarks/certified_gap.py --cases he60 --update     # rerun one case, keep the others
 
 Cases (each block certified separately):
 
@@ -192,6 +193,9 @@ def main() -> None:
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--smoke", action="store_true", help="gait10dof, 2 starts, 1 repeat, no global search")
+    ap.add_argument("--update", action="store_true",
+                    help="replace only the cases run in DIR/certified_gap.json, keep the others (each case records "
+                         "its own command, git state and load)")
     args = ap.parse_args()
     if args.smoke:
         args.cases, args.starts, args.repeat, args.global_time_limit = "gait10dof", 2, 1, 0.0
@@ -208,7 +212,15 @@ def main() -> None:
                 if labels is None or blk.label in labels:
                     key = name if labels is not None or len(prep.blocks) == 1 else f"{name}_{blk.label}"
                     cases[key] = block_result(name, blk.label, blk, args, pool)
-    result = {"benchmark": "certified_gap", "command": "python benchmarks/certified_gap.py " + " ".join(sys.argv[1:]),
+    command = "python benchmarks/certified_gap.py " + " ".join(sys.argv[1:])
+    for c in cases.values():
+        c.update(command=command, git=git_state())
+    if args.update and (Path(args.out) / "certified_gap.json").exists():
+        import json
+
+        old = json.loads((Path(args.out) / "certified_gap.json").read_text())["cases"]
+        cases = {**old, **cases}
+    result = {"benchmark": "certified_gap", "command": command,
               "cases": cases,
               "all_random_starts_above_bound": all(c["random_below_bound"] == 0 for c in cases.values()),
               "machine": machine, "loadavg_at_end": list(os.getloadavg()), "git": git_state(),
