@@ -42,7 +42,7 @@ from physinv.certify.cost import diagonal_cost
 from physinv.certify.program import ExactProgram, NotCovered
 from physinv.certify.relaxation import Relaxation
 
-__all__ = ["ChainDual", "DualResult"]
+__all__ = ["ChainDual", "DualResult", "DualCeiling", "ceiling"]
 
 PAD = 1e-9
 """Relative pad subtracted from each muscle's DP minimum against rounding."""
@@ -240,3 +240,96 @@ class ChainDual:
             step = theta * max(target - v, 1e-12 * abs(target)) / norm2
             lam, mu = lam + step * s, mu + step * s_mu
         return DualResult(best, best_lam, best_mu, len(hist), time.perf_counter() - t0, hist)
+
+
+@dataclass
+class DualCeiling:
+    """``ChainDual.ceiling``: ``upper`` ≥ max_λ g(λ) (the Dantzig–Wolfe master's value: no multiplier
+    gives a better bound than that), ``lower`` the best g met on the way (a valid bound), after
+    ``columns`` trajectories per muscle."""
+
+    upper: float
+    lower: float
+    columns: int
+    wall_s: float
+    history: list[tuple[float, float]] = field(default_factory=list)  # (lower, upper) per iteration
+
+
+def _master(dual: ChainDual, B: np.ndarray, F: np.ndarray, T: int) -> tuple[float, np.ndarray]:
+    """The Dantzig–Wolfe master: min Σ w φ + cost(c) over convex weights w of each muscle's T columns
+    and controls c in bounds, s.t. equilibrium B w + E_c c = τ; (value, equilibrium multipliers)."""
+    import warnings
+
+    import cvxpy as cp
+    import scipy.sparse as sp
+
+    from physinv.certify.relaxation import CLARABEL_CERTIFY_OPTIONS
+
+    prog, tr = dual.prog, dual.prog.tr
+    J = prog.J
+    w = cp.Variable(T * J, nonneg=True)
+    lhs = B @ w
+    cost: Any = F @ w
+    cons = []
+    if prog.A:
+        c = cp.Variable(prog.K * prog.A)
+        Pc, Qc, Rc = dual.cost_c if dual.cost_c is not None else (np.zeros(c.size),) * 3
+        lhs = lhs + tr.eq_c @ c
+        cost = cost + cp.sum(cp.multiply(Pc, cp.square(c))) + Qc @ c + float(np.sum(Rc))
+        fl, fh = np.isfinite(prog.c_lo), np.isfinite(prog.c_hi)
+        if fl.any():
+            cons.append(c[np.flatnonzero(fl)] >= prog.c_lo[fl])
+        if fh.any():
+            cons.append(c[np.flatnonzero(fh)] <= prog.c_hi[fh])
+    eq = lhs == tr.eq_rhs
+    cons += [eq, sp.kron(np.ones((1, T)), sp.eye(J)) @ w == 1]
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prob.solve(solver=cp.CLARABEL, **CLARABEL_CERTIFY_OPTIONS)
+    if prob.status != "optimal":
+        return float("nan"), np.zeros(tr.eq_rhs.size)
+    return float(prob.value), np.asarray(eq.dual_value, float)
+
+
+def ceiling(dual: ChainDual, lam0: np.ndarray, feasible_a: np.ndarray, *, iterations: int = 60,
+            time_limit_s: float = 600.0) -> DualCeiling:
+    """How high the chain dual can go: Dantzig–Wolfe column generation from λ0, the columns the DP's
+    trajectories (at their exact costs φ) and an exact feasible point's (``feasible_a``, e.g. Phase
+    II's: the master is feasible from the start). The master's optimum is over convex combinations of
+    points of the muscles' chain sets at costs ≥ their convex envelope, so it is ≥ the convexified
+    program's optimum = max_λ g(λ): an upper estimate of every bound the dual can give, which falls as
+    columns are added. Not for the periodic initial condition (its μ couples a(0) and a(K−1))."""
+    prog = dual.prog
+    if prog.initial == "periodic":
+        raise NotCovered("the dual's ceiling does not cover the periodic initial condition")
+    t0 = time.perf_counter()
+    K, J = prog.K, prog.J
+    Ea = dual.Ea
+    cols_of = [Ea[:, np.arange(K) * J + j] for j in range(J)]  # [m, K] per muscle
+
+    def column(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        X = np.asarray(a, float).reshape(K, J)
+        B = np.stack([cols_of[j] @ X[:, j] for j in range(J)], axis=1)  # [m, J]
+        return B, (dual.P * X * X + dual.Q * X + dual.R).sum(axis=0)
+
+    Bs, Fs = [], []
+    for a in (feasible_a,):
+        b, f = column(a)
+        Bs.append(b)
+        Fs.append(f)
+    lam, lower, upper, hist = np.asarray(lam0, float), -np.inf, np.inf, []
+    for _ in range(iterations):
+        g, _, _, traj, _ = dual.value(lam)
+        lower = max(lower, g)
+        b, f = column(traj)
+        Bs.append(b)
+        Fs.append(f)
+        value, lam_new = _master(dual, np.concatenate(Bs, axis=1), np.concatenate(Fs), len(Bs))
+        if np.isfinite(value):
+            upper = min(upper, value)
+            lam = lam_new
+        hist.append((lower, upper))
+        if time.perf_counter() - t0 > time_limit_s or upper - lower <= 1e-9 * abs(upper):
+            break
+    return DualCeiling(upper, lower, len(Bs), time.perf_counter() - t0, hist)

@@ -56,9 +56,21 @@ PASSES = 3
 BOX = 1e-6
 """A coordinate of Phase II's point this close to a bound is at it (its stationarity is not fitted)."""
 
-ASCENT_ITERATIONS = 300
-"""L-BFGS-B iterations at most of ``Lagrangian.ascend`` (each one or a few evaluations of g: two sparse
+ASCENT_ITERATIONS = 20
+"""Projected gradient steps at most of ``Lagrangian.ascend`` (each one evaluation of g: two sparse
 products and a clip)."""
+
+STALL = 5
+"""``Lagrangian.ascend`` stops after this many steps without a better bound."""
+
+BOX_TIGHT = 1e-9
+"""The second fit's ``box`` where the first leaves more than the gap (measured: the demo legs need 1e-6 —
+1e-9 leaves 3.8e-5..6.5e-4 there —, GC5 ss1's saturating muscles fit better with 1e-9)."""
+
+ASCEND_WITHIN = 1e-2
+"""``Lagrangian.ascend`` runs only where the fits leave the bound within this fraction of the target:
+there a few projected gradient steps certify (the moco3dwalking left leg: 3.0e-3 → 5.9e-4 in one); far
+below it (GC5 ss1, He at 60 Hz) the relaxation and the chain dual are the cheaper way up."""
 
 RIDGE = 1e-10
 """Relative ridge on the normal equations' diagonal (dependent rows); rows without a free coordinate get 1."""
@@ -75,7 +87,7 @@ class LagrangianBound:
     cuts: int = 0  # how many cuts have a multiplier
     passes: int = 0  # least-squares fits
     wall_s: float = 0.0
-    ascent_iterations: int = 0  # L-BFGS-B iterations of ``Lagrangian.ascend`` (0: the fit's multipliers)
+    ascent_iterations: int = 0  # projected gradient steps of ``Lagrangian.ascend`` (0: the fit's multipliers)
 
     @property
     def success(self) -> bool:
@@ -153,13 +165,14 @@ class Lagrangian:
         terms = np.concatenate([-lam * self.tau, mu * self.h[rows], self.P * v * v + b * v, [self.R]])
         return float(np.sum(terms)) - _rounding(M, y, v, self.P, terms)
 
-    def fit(self, *, active: float = ACTIVE, passes: int = PASSES) -> LagrangianBound:
-        """The bound at multipliers fitted at the exact point (module docstring)."""
+    def fit(self, *, active: float = ACTIVE, passes: int = PASSES, box: float = BOX) -> LagrangianBound:
+        """The bound at multipliers fitted at the exact point (module docstring); ``box``: how close to
+        a bound a coordinate of the point is at it."""
         t0 = time.perf_counter()
         P, lo, hi, v2 = self.P, self.lo, self.hi, self.v
         nA, nE = self.A.shape[0], self.E.shape[0]
         grad = 2 * P * v2 + self.Q
-        at_lo, at_hi = v2 <= lo + BOX, v2 >= hi - BOX
+        at_lo, at_hi = v2 <= lo + box, v2 >= hi - box
         fit = ~(at_lo | at_hi)
         use = (self.G @ v2 - self.h) <= active
         pmin = max(float(np.max(P, initial=0.0)), 1.0) * 1e-8  # no quadratic: its stationarity weighs most
@@ -192,39 +205,51 @@ class Lagrangian:
         return best
 
     def ascend(self, start: LagrangianBound, *, stop: float, max_iter: int = ASCENT_ITERATIONS) -> LagrangianBound:
-        """g maximized from ``start``'s multipliers by L-BFGS-B (μ ≥ 0 as bounds) over every cut, until
-        it reaches ``stop`` or ``max_iter`` iterations. Where every P > 0 the inner minimizer is unique
-        and g is differentiable, its gradient the constraint residuals at it (Danskin): (A v* − τ,
-        E v*, h − G v*). The best multipliers' g (``value``, with the rounding bound) is returned when
-        it beats ``start``'s."""
-        from scipy.optimize import Bounds, minimize
-
+        """g climbed from ``start``'s multipliers over every cut by projected gradient steps (μ ≥ 0 by
+        projection) of Barzilai–Borwein length, until it reaches ``stop``, ``max_iter`` steps or
+        ``STALL`` steps without a better value. Where every P > 0 the inner minimizer is unique and g
+        is differentiable, its gradient the constraint residuals there (Danskin): (A v* − τ, E v*,
+        h − G v*). Every iterate's μ is ≥ 0, so each value is a bound; the best one (``value``, with
+        the rounding bound) is returned when it beats ``start``'s."""
         t0 = time.perf_counter()
         nA, nE = self.A.shape[0], self.E.shape[0]
         M = sp.vstack([self.A, self.E, -self.G], format="csr")
         MT = M.T.tocsr()
         c0 = np.concatenate([-self.tau, np.zeros(nE), self.h])
         P, Q, lo, hi = self.P, self.Q, self.lo, self.hi
+        n_free = nA + nE
 
-        def negative(y: np.ndarray) -> tuple[float, np.ndarray]:
+        def evaluate(y: np.ndarray) -> tuple[float, np.ndarray]:
             b = Q + MT @ y
             v = _inner(P, b, lo, hi)
             if not np.all(np.isfinite(v)):
-                return np.inf, np.zeros_like(y)
-            return -float(c0 @ y + self.R + np.sum(P * v * v + b * v)), -(M @ v + c0)
+                return -np.inf, np.zeros_like(y)
+            return float(c0 @ y + self.R + np.sum(P * v * v + b * v)), M @ v + c0
 
-        def reached(intermediate_result: Any) -> None:  # (the name makes scipy pass the OptimizeResult)
-            if -intermediate_result.fun >= stop:
-                raise StopIteration
+        def project(y: np.ndarray) -> np.ndarray:
+            y[n_free:] = np.maximum(y[n_free:], 0.0)
+            return y
 
-        y0 = np.concatenate([start.equilibrium_dual, start.extra_dual, start.cut_dual])
-        free = np.full(nA + nE, -np.inf)
-        bounds = Bounds(np.concatenate([free, np.zeros(self.h.size)]), np.full(y0.size, np.inf))
-        res = minimize(negative, y0, jac=True, method="L-BFGS-B", bounds=bounds, callback=reached,
-                       options={"maxiter": max_iter, "ftol": 1e-15, "gtol": 1e-12})
-        y = np.concatenate([res.x[: nA + nE], np.maximum(res.x[nA + nE:], 0.0)])
-        out = LagrangianBound(self.value(y[:nA], y[nA: nA + nE], y[nA + nE:]), y[:nA], y[nA: nA + nE],
-                              y[nA + nE:], int(np.count_nonzero(y[nA + nE:])), start.passes, 0.0, int(res.nit))
+        y = np.concatenate([start.equilibrium_dual, start.extra_dual, start.cut_dual])
+        val, grad = evaluate(y)
+        best_val, best_y, stall, it = val, y.copy(), 0, 0
+        step = max(stop - val, 1e-12 * abs(stop)) / max(float(grad @ grad), 1e-300)  # Polyak's, toward stop
+        for it in range(1, max_iter + 1):
+            y_new = project(y + step * grad)
+            val_new, grad_new = evaluate(y_new)
+            if val_new > best_val:
+                best_val, best_y, stall = val_new, y_new.copy(), 0
+            else:
+                stall += 1
+            if best_val >= stop or stall >= STALL or not np.isfinite(val_new):
+                break
+            s_, d_ = y_new - y, grad_new - grad
+            curv = -float(s_ @ d_)
+            step = float(s_ @ s_) / curv if curv > 0 else 2 * step
+            y, grad = y_new, grad_new
+        y = best_y
+        out = LagrangianBound(self.value(y[:nA], y[nA:n_free], y[n_free:]), y[:nA], y[nA:n_free], y[n_free:],
+                              int(np.count_nonzero(y[n_free:])), start.passes, 0.0, it)
         best = out if out.lower_bound > start.lower_bound else start
         best.wall_s = start.wall_s + time.perf_counter() - t0
         return best
@@ -232,9 +257,9 @@ class Lagrangian:
 
 def lagrangian_bound(rx: Relaxation, a: np.ndarray, c: np.ndarray, *, stop: float | None = None,
                      **fit: float) -> LagrangianBound | None:
-    """``Lagrangian(rx, a, c).fit(**fit)``, the bound at multipliers fitted at the exact point (a, c),
-    then, where it is below ``stop`` (e.g. the objective less the gap tolerance), ``ascend`` toward it;
-    None when the cost is not diagonal."""
+    """``Lagrangian(rx, a, c).fit(**fit)``, the bound at multipliers fitted at the exact point (a, c);
+    where it is below ``stop`` (e.g. the objective less the gap tolerance) a second fit (``BOX_TIGHT``)
+    and, within ``ASCEND_WITHIN`` of it, ``ascend`` toward it. None when the cost is not diagonal."""
     t0 = time.perf_counter()
     try:
         lg = Lagrangian(rx, a, c)
@@ -242,6 +267,9 @@ def lagrangian_bound(rx: Relaxation, a: np.ndarray, c: np.ndarray, *, stop: floa
         return None
     out = lg.fit(**fit)  # type: ignore[arg-type]
     if stop is not None and not out.lower_bound >= stop:
+        other = lg.fit(box=BOX_TIGHT, **fit)  # type: ignore[arg-type]
+        out = other if other.lower_bound > out.lower_bound else out
+    if stop is not None and stop > out.lower_bound >= stop - ASCEND_WITHIN * abs(stop):
         out = lg.ascend(out, stop=stop)
     out.wall_s = time.perf_counter() - t0
     return out

@@ -85,3 +85,23 @@ def test_certificate_of_a_nearly_convex_block_and_of_an_uncovered_cost():
     moco = PreparedBlock.whole(problem, Settings(objective=Objective.mocoinverse()))
     out = certify(moco, phase2=(1.0, ph2.a, ph2.c))
     assert out.status == "not_covered" and "excitation" in out.message and np.isnan(out.lower_bound)
+
+
+def test_the_dual_ceiling_lies_above_every_dual_bound_and_below_phase2():
+    """He block: the Dantzig–Wolfe master's value (``ceiling``) is ≥ every g the subgradient ascent
+    finds (weak duality for the convexified program) and ≤ Phase II's objective (its column is in)."""
+    from physinv.certify.chain_dual import ceiling
+
+    problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
+    blk = PreparedBlock.whole(problem, Settings(activation="he"))
+    ph1 = blk.phase1().solve()
+    ph2 = blk.phase2().solve(ph1.a, ph1.u, ph1.c, hot=True)
+    f2 = ph2.report.objective
+    rx = Relaxation(exact_program(blk))
+    chain = ChainDual(rx)
+    lam0, _ = chain.start(rx.solve(references=(ph2.a,)))
+    top = ceiling(chain, lam0, ph2.a, iterations=15)
+    climbed = chain.maximize(lam0, target=f2, max_evaluations=30)
+    assert top.lower <= top.upper <= f2 * (1 + 1e-7)
+    assert climbed.lower_bound <= top.upper + 1e-7 * abs(top.upper)
+    assert all(u2 <= u1 for (_, u1), (_, u2) in zip(top.history, top.history[1:]))  # the ceiling only falls
