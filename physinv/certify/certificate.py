@@ -2,10 +2,12 @@
 
 ``certify(block, phase2=...)`` with ``mode``:
 
-* ``"bound"``: the convex relaxation (``relaxation``), its cuts started at Phase II's point. Where it
-  leaves more than ``tol`` of gap and the program is covered by ``chain_dual``, the chain dual at the
-  multipliers of the relaxation localized around Phase II's point (each relation's x within a grid
-  cell of Phase II's) is evaluated once and the better bound kept;
+* ``"bound"`` (the default of ``physinv run``): the Lagrangian of the relaxation at multipliers fitted
+  at Phase II's point (``lagrangian``: milliseconds, no solve). Where it leaves more than ``tol`` of
+  gap: the relaxation solved by Clarabel (``relaxation``, its cuts started at Phase II's point),
+  and where the program is covered by ``chain_dual``, the chain dual at the multipliers of the
+  relaxation localized around Phase II's point (each relation's x within a grid cell of Phase II's),
+  evaluated once; the best bound is kept;
 * ``"global"``: that, then the chain dual maximized (up to ``DUAL_SHARE`` of the time limit), Phase
   II from the dual's and the relaxation's points as upper bounds, and branch-and-bound on the
   relaxation for the rest of the time, until (best objective − bound)/|best objective| ≤ ``tol``.
@@ -13,6 +15,7 @@
 The relative ``certified_gap`` is always Phase II's: (Phase II objective − bound)/|Phase II objective|:
 no solution, local or global, can be better than Phase II's by more than that. ``global`` may find a
 better exact point than Phase II's (``upper_bound`` < ``phase2_objective``); its gap is ``gap``.
+The status is a ``physinv.status.Certification``.
 """
 from __future__ import annotations
 
@@ -30,11 +33,11 @@ __all__ = ["Certificate", "certify", "MODES", "TOL"]
 MODES = ("bound", "global")
 
 TOL = 1e-3
-"""The certificate's target relative gap: ``global`` stops there, and ``bound`` evaluates the chain
-dual only where the relaxation leaves more. Measured (benchmarks/results/certified_gap.json): GC5 ss1
-(saturating muscles, DeGrooteFregly) relaxation 1.43e-3, the dual at the localized multipliers
-1.9e-4; He 60 Hz 21.7 % → 1.76 %; the walking and gait10dof legs stay below it (≤ 3e-6) and never
-pay for the dual."""
+"""The certificate's default target relative gap (``--certify-gap``): ``global`` stops there, and
+``bound`` goes past the Lagrangian bound only where it leaves more. Measured
+(benchmarks/results/certified_gap.json): the demo and gait10dof legs ≤ 3e-6 and the imported
+moco3dwalking legs ≤ 6e-4 by the Lagrangian alone; GC5 ss1 (saturating muscles) needs the chain dual
+(1.9e-4), He 60 Hz stays above it (1.76e-2)."""
 
 DUAL_SHARE = 0.4
 """In ``global`` mode the share of the time limit given to maximizing the chain dual."""
