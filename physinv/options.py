@@ -579,10 +579,10 @@ _OPTIONS: tuple[Option, ...] = (
            "a certificate of each block's Phase II solution (physinv.certify, docs/METHOD.md): bound = a lower "
            "bound on the global optimum of Phase II's program and the certified gap (Phase II objective − "
            "bound)/objective, in summary.json and the console: the Lagrangian of a convex relaxation at "
-           "multipliers fitted at Phase II's point (9–17 % of the CPU time of Phase I + II on the demo legs, "
+           "multipliers fitted at Phase II's point (9–19 % of the CPU time of Phase I + II on the demo legs, "
            "gait10dof and the imported moco3dwalking legs, gaps <= 6.7e-4), and where that leaves more than "
-           "--certify-gap the relaxation solved by Clarabel and a chain dual (GC5 ss1, He dynamics: 1.6–4x "
-           "Phase I + II; benchmarks/results/certified_gap.md); global = also branch-and-bound until the gap is <= "
+           "--certify-gap the relaxation solved by Clarabel and a chain dual (GC5 ss1 3.4x, He dynamics at 60 Hz "
+           "1.7x Phase I + II; benchmarks/results/certified_gap.md); global = also branch-and-bound until the gap is <= "
            "--certify-gap or --certify-time-limit; none = no certificate. Blocks with excitation, EMG, metabolic "
            "or tendon-force-rate terms or compliant tendons as states get none (not_covered), with the reason, "
            "at no cost", commands=("run", "demo", "random-starts"), in_manifest=False),

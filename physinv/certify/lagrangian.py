@@ -26,8 +26,8 @@ dropped, and coordinates at a bound whose residual would pull them inside are ad
 ``PASSES`` fits. The multipliers have the signs of ``RelaxationSolution`` (cvxpy's: the Lagrangian
 adds λ·(A v − τ)), so ``chain_dual.ChainDual.start`` takes them as they are.
 
-Measured (benchmarks/results/certified_gap.json): on the walking legs and gait10dof the same bound
-as the relaxation solved by Clarabel (relative gaps 2.7e-6, 1.7e-6) in 8–30 ms.
+Measured (benchmarks/results/certified_gap.json): on the demo legs and gait10dof the same bound as
+the relaxation solved by Clarabel (relative gaps 2.7e-6, 1.7e-6) in 10–40 ms wall.
 Covered: the costs ``diagonal_cost`` covers (Σ (F/C)², Σ a², Σ c²); others (Σ (F/C)³) return None.
 """
 from __future__ import annotations
@@ -69,7 +69,7 @@ BOX_TIGHT = 1e-9
 
 ASCEND_WITHIN = 1e-2
 """``Lagrangian.ascend`` runs only where the fits leave the bound within this fraction of the target:
-there a few projected gradient steps certify (the moco3dwalking left leg: 3.0e-3 → 5.9e-4 in one); far
+there a few projected gradient steps certify (the moco3dwalking left leg: 3.0e-3 → 6.7e-4 in two); far
 below it (GC5 ss1, He at 60 Hz) the relaxation and the chain dual are the cheaper way up."""
 
 RIDGE = 1e-10
