@@ -3,11 +3,14 @@
     python benchmarks/certified_gap.py [--cases demo,gait10dof,he60,gc5] [--starts 50] [--time-limit 60]
                                        [--repeat 3] [--global-time-limit 600] [--workers 2] [--out DIR]
     python benchmarks/certified_gap.py --smoke --out /tmp/x      # gait10dof, 2 starts, no global search
+    python benchmarks/certified_gap.py --cases he60 --update     # rerun one case, keep the others
 
 Cases (each block certified separately):
 
 * ``demo``: the embedded default trial (``physinv demo``: 40 muscles × 114 samples per leg), ``Settings()``;
 * ``gait10dof``: ``shared/reference/export/gait10dof_dt0.01`` (18 muscles), ``Settings()``;
+* ``moco3dwalking``: imported from ``shared/data/opensim/moco3dwalking`` (model, coordinates, GRF) with
+  the import defaults, t = 0.48–1.61 s (the MocoInverse window), ``Settings()``;
 * ``he60``: the paper's study, as ``benchmarks/random_starts.py`` ran it for the issue (right leg of
   the 80-muscle walking trial resampled to 60 Hz, 40 muscles × 68 samples, He activation 11/68 ms,
   Σ (F/Fmax)² + Σ reserve²: the default objective when that study ran);
@@ -21,7 +24,8 @@ the rate bounds are cached per model after the first) alternate ``--repeat`` tim
 medians, the ratio bound/solve. Then ``--starts`` random starts of Phase II
 (``physinv.experiments.random_starts.run_random_starts``, ``--workers`` processes, chunks of 5, start i
 seeded 0 + i) against the bound (``physinv.certify.checks.starts_below_bound``: must be 0), and for
-``he60`` the global certificate (``certify(mode="global")``, ``--global-time-limit`` s).
+``he60`` the global certificate (``certify(mode="global")``, ``--global-time-limit`` s) and the chain dual's
+ceiling (``chain_dual.ceiling``, ``--ceiling-iterations``: an upper estimate of every bound the dual can give).
 
 Output ``DIR/certified_gap.json``: ``{"cases": {CASE: {"phase2_objective", "lower_bound",
 "certified_gap", "bound_s", "solve_s", "random_starts", "best_random", "random_below_bound", ...}}}``.
@@ -43,7 +47,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 from benchmarks.common import DEFAULT_SHARED, git_state, machine_info, median_range, write_json  # noqa: E402
 
-CASES = ("demo", "gait10dof", "he60", "gc5")
+CASES = ("demo", "gait10dof", "moco3dwalking", "he60", "gc5")
 
 
 def case(name: str, shared: Path) -> tuple[Any, Any, list[str] | None]:
@@ -60,6 +64,13 @@ def case(name: str, shared: Path) -> tuple[Any, Any, list[str] | None]:
     if name == "he60":
         p = Problem.load(shared / "reference" / "export" / "3dwalking_dt0.01" / "bundle.npz").resample(60.0)
         return p, Settings(activation="he", time_constants=(0.011, 0.068), objective=Objective()), ["right"]
+    if name == "moco3dwalking":
+        from physinv.io.opensim import import_trial
+
+        m = shared / "data" / "opensim" / "moco3dwalking"
+        arrays = import_trial(m / "subject_walk_scaled.osim", m / "coordinates.sto", external_loads=m / "grf_walk.xml",
+                              t0=0.48, t1=1.61)
+        return Problem.from_arrays(arrays, name="moco3dwalking"), Settings(), None
     if name == "gc5":
         from physinv.io.opensim import import_trial
 
@@ -105,6 +116,7 @@ def block_result(name: str, label: str, blk: Any, args: argparse.Namespace, pool
 
     problem, settings = blk.problem, blk.settings
     blk.identified()
+    load0 = list(os.getloadavg())
     solve_w, solve_c, bound_w, bound_c, certs = [], [], [], [], []
     ph2 = None
     for _ in range(args.repeat):
@@ -129,6 +141,8 @@ def block_result(name: str, label: str, blk: Any, args: argparse.Namespace, pool
         "bound_over_solve_cpu": float(np.median(bound_c) / np.median(solve_c)),
         "bound_wall_s_runs": median_range(bound_w), "solve_wall_s_runs": median_range(solve_w),
         "bound_cpu_s_runs": median_range(bound_c), "solve_cpu_s_runs": median_range(solve_c),
+        "bound_over_solve_wall": float(np.median(bound_w) / np.median(solve_w)),
+        "loadavg_at_start": load0, "loadavg_at_end": list(os.getloadavg()),
         "first_bound_wall_s": bound_w[0], "lower_bound_spread": float(np.ptp([c.lower_bound for c in certs])),
     }
     print(f"  {name}/{label}: Phase II {f2:.6f}, bound {cert.lower_bound:.6f} ({cert.method}), gap "
@@ -163,6 +177,23 @@ def block_result(name: str, label: str, blk: Any, args: argparse.Namespace, pool
                          "random_below_global_bound": len(starts_below_bound(study_g, g.lower_bound))}
         print(f"  {name}/{label} global: bound {g.lower_bound:.6f}, best {g.upper_bound:.6f} (gap {g.gap:.2e}, "
               f"Phase II's {g.certified_gap:.2e}), {w:.0f} s, {g.status}", flush=True)
+        if args.ceiling_iterations:
+            from physinv.certify.certificate import _local_ranges
+            from physinv.certify.chain_dual import ChainDual, ceiling
+            from physinv.certify.program import exact_program
+            from physinv.certify.relaxation import Relaxation
+
+            rx = Relaxation(exact_program(blk))
+            chain = ChainDual(rx)
+            lam0, _ = chain.start(rx.solve(references=(ph2.a,), ranges=_local_ranges(rx, rx.z_of(ph2.a))))
+            top = ceiling(chain, lam0, ph2.a, iterations=args.ceiling_iterations)
+            best_known = min(g.upper_bound, out["best_random"] or np.inf)
+            out["dual_ceiling"] = {"upper": top.upper, "lower": top.lower, "columns": top.columns,
+                                   "wall_s": top.wall_s, "gap_floor_vs_best_known": (best_known - top.upper) / best_known,
+                                   "history": top.history}
+            print(f"  {name}/{label} chain dual's ceiling: max over multipliers <= {top.upper:.6f} after "
+                  f"{top.columns} columns ({top.wall_s:.0f} s): gap >= {out['dual_ceiling']['gap_floor_vs_best_known']:.2e}"
+                  f" to the best known {best_known:.6f} for any chain-dual bound", flush=True)
     print(f"  {name}/{label}: {len(conv)}/{len(study.starts)} random starts converged, best "
           f"{out['best_random']}, below the bound: {len(below)}", flush=True)
     return out
@@ -177,9 +208,14 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="alternating timing repeats per block (default 3)")
     ap.add_argument("--global-time-limit", type=float, default=600.0, help="he60's global certificate, s (0: skip)")
     ap.add_argument("--workers", type=int, default=2, help="processes for the random starts")
+    ap.add_argument("--ceiling-iterations", type=int, default=60,
+                    help="he60: Dantzig-Wolfe iterations of the chain dual's ceiling (chain_dual.ceiling; 0: skip)")
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--smoke", action="store_true", help="gait10dof, 2 starts, 1 repeat, no global search")
+    ap.add_argument("--update", action="store_true",
+                    help="replace only the cases run in DIR/certified_gap.json, keep the others (each case records "
+                         "its own command, git state and load)")
     args = ap.parse_args()
     if args.smoke:
         args.cases, args.starts, args.repeat, args.global_time_limit = "gait10dof", 2, 1, 0.0
@@ -196,7 +232,15 @@ def main() -> None:
                 if labels is None or blk.label in labels:
                     key = name if labels is not None or len(prep.blocks) == 1 else f"{name}_{blk.label}"
                     cases[key] = block_result(name, blk.label, blk, args, pool)
-    result = {"benchmark": "certified_gap", "command": "python benchmarks/certified_gap.py " + " ".join(sys.argv[1:]),
+    command = "python benchmarks/certified_gap.py " + " ".join(sys.argv[1:])
+    for c in cases.values():
+        c.update(command=command, git=git_state())
+    if args.update and (Path(args.out) / "certified_gap.json").exists():
+        import json
+
+        old = json.loads((Path(args.out) / "certified_gap.json").read_text())["cases"]
+        cases = {**old, **cases}
+    result = {"benchmark": "certified_gap", "command": command,
               "cases": cases,
               "all_random_starts_above_bound": all(c["random_below_bound"] == 0 for c in cases.values()),
               "machine": machine, "loadavg_at_end": list(os.getloadavg()), "git": git_state(),

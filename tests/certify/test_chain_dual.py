@@ -74,14 +74,34 @@ def test_periodic_dual_below_phase2_and_certificate_of_a_he_block():
 
 
 def test_certificate_of_a_nearly_convex_block_and_of_an_uncovered_cost():
-    """DeGrooteFregly (default) block: certified within 1e-3 by the relaxation alone; MocoInverse's cost
+    """DeGrooteFregly (default) block: certified within 1e-3 by the Lagrangian of the relaxation alone; MocoInverse's cost
     (excitations in the cost) is reported as not covered, with the reason."""
     problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
     blk = PreparedBlock.whole(problem, Settings())
     ph1 = blk.phase1().solve()
     ph2 = blk.phase2().solve(ph1.a, ph1.u, ph1.c, hot=True, multipliers=ph1.multipliers)
     cert = certify(blk, phase2=(ph2.report.objective, ph2.a, ph2.c))
-    assert cert.status == "certified" and cert.method == "relaxation" and cert.certified_gap <= 1e-3
+    assert cert.status == "certified" and cert.method == "lagrangian" and cert.certified_gap <= 1e-3
     moco = PreparedBlock.whole(problem, Settings(objective=Objective.mocoinverse()))
     out = certify(moco, phase2=(1.0, ph2.a, ph2.c))
     assert out.status == "not_covered" and "excitation" in out.message and np.isnan(out.lower_bound)
+
+
+def test_the_dual_ceiling_lies_above_every_dual_bound_and_below_phase2():
+    """He block: the Dantzig–Wolfe master's value (``ceiling``) is ≥ every g the subgradient ascent
+    finds (weak duality for the convexified program) and ≤ Phase II's objective (its column is in)."""
+    from physinv.certify.chain_dual import ceiling
+
+    problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
+    blk = PreparedBlock.whole(problem, Settings(activation="he"))
+    ph1 = blk.phase1().solve()
+    ph2 = blk.phase2().solve(ph1.a, ph1.u, ph1.c, hot=True)
+    f2 = ph2.report.objective
+    rx = Relaxation(exact_program(blk))
+    chain = ChainDual(rx)
+    lam0, _ = chain.start(rx.solve(references=(ph2.a,)))
+    top = ceiling(chain, lam0, ph2.a, iterations=15)
+    climbed = chain.maximize(lam0, target=f2, max_evaluations=30)
+    assert top.lower <= top.upper <= f2 * (1 + 1e-7)
+    assert climbed.lower_bound <= top.upper + 1e-7 * abs(top.upper)
+    assert all(u2 <= u1 for (_, u1), (_, u2) in zip(top.history, top.history[1:]))  # the ceiling only falls
