@@ -3,12 +3,12 @@
 ``certify(block, phase2=...)`` with ``mode``:
 
 * ``"bound"`` (the default of ``physinv run``): the Lagrangian of the relaxation at multipliers fitted
-  at Phase II's point (``lagrangian``: milliseconds, no solve). Where it leaves more than ``tol`` of
-  gap: the relaxation solved by Clarabel (``relaxation``, its cuts started at Phase II's point),
-  and where the program is covered by ``chain_dual``, the chain dual at the multipliers of the
-  relaxation localized around Phase II's point (each relation's x within a grid cell of Phase II's),
-  evaluated once; the best bound is kept;
-* ``"global"``: that, then the chain dual maximized (up to ``DUAL_SHARE`` of the time limit), Phase
+  at Phase II's point (``lagrangian``: milliseconds, no solve), and only where it gives no bound at all
+  the tightening below;
+* ``"global"``: where the Lagrangian leaves more than ``tol`` of gap, the relaxation solved by Clarabel
+  (``relaxation``, its cuts started at Phase II's point) and, where the program is covered by
+  ``chain_dual``, the chain dual at the multipliers of the relaxation localized around Phase II's
+  point (each relation's x within a grid cell of Phase II's), the best bound kept; then the chain dual maximized (up to ``DUAL_SHARE`` of the time limit), Phase
   II from the dual's and the relaxation's points as upper bounds, and branch-and-bound on the
   relaxation for the rest of the time, until (best objective − bound)/|best objective| ≤ ``tol``.
 
@@ -131,8 +131,12 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
         cert.details["lagrangian"] = {"lower_bound": quick.lower_bound, "cuts": quick.cuts, "passes": quick.passes,
                                       "ascent_iterations": quick.ascent_iterations, "wall_s": quick.wall_s}
         offer(quick.lower_bound, "lagrangian")
+    # ``bound`` stops at the Lagrangian, which costs 9-19 % of Phase I + II on the default-model legs:
+    # the relaxation and the chain dual that tighten it cost 1.7x (He 60 Hz) to 3.4x (GC5 ss1) the
+    # solve, too much for every run's default; ``global`` (or a program the Lagrangian cannot bound) runs them
+    tighten = mode == "global" or quick is None
     dual = None
-    if not done():
+    if tighten and not done():
         try:
             from physinv.certify.chain_dual import ChainDual
 
@@ -140,7 +144,7 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
         except NotCovered as exc:
             cert.details["chain_dual"] = {"status": Certification.NOT_COVERED, "message": str(exc)}
     root = None
-    if not done():
+    if tighten and not done():
         # 2. the relaxation solved (Clarabel). Where the chain dual can take over it gets one round
         # first: if that leaves more than tol, the dual's bound is computed before more rounds are
         # spent (GC5 ss1: 4 rounds 2.5 s CPU, one 0.6 s).

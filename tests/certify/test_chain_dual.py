@@ -53,7 +53,8 @@ def test_dual_bound_below_the_grid_optimum_with_exact_zoh():
 
 def test_periodic_dual_below_phase2_and_certificate_of_a_he_block():
     """A synthetic He block, periodic: the dual (with μ on a(0) = a(K−1)) is below Phase II's objective,
-    and ``certify`` in bound mode keeps the better of relaxation and dual (measured: relaxation 3.2273,
+    ``certify`` in bound mode stops at the Lagrangian and in global mode keeps the best of relaxation,
+    dual and branch-and-bound (measured: relaxation 3.2273,
     dual at the localized relaxation's multipliers 3.4281, Phase II 3.4396)."""
     problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
     blk = PreparedBlock.whole(problem, Settings(activation="he", initial="periodic", objective=Objective()))
@@ -67,10 +68,12 @@ def test_periodic_dual_below_phase2_and_certificate_of_a_he_block():
     lam0, mu0 = chain.start(root)
     dual = chain.maximize(lam0, mu0=mu0, target=f2, max_evaluations=10)
     assert root.lower_bound <= f2 and dual.lower_bound <= f2
-    cert = certify(blk, phase2=(f2, ph2.a, ph2.c))
-    assert cert.status in ("certified", "bounded")
-    assert cert.lower_bound >= root.lower_bound - 1e-12 and cert.lower_bound <= f2
-    assert cert.method == "chain_dual" and 0 <= cert.certified_gap < 0.01
+    cert = certify(blk, phase2=(f2, ph2.a, ph2.c))  # bound: the Lagrangian alone (cheap, every run's default)
+    assert cert.status in ("certified", "bounded") and cert.method == "lagrangian" and cert.lower_bound <= f2
+    assert "chain_dual" not in cert.details and "relaxation" not in cert.details
+    full = certify(blk, phase2=(f2, ph2.a, ph2.c), mode="global", time_limit_s=5.0)  # tightens past it
+    assert full.lower_bound >= max(root.lower_bound, cert.lower_bound) - 1e-12 and full.lower_bound <= f2
+    assert full.details["chain_dual"]["lower_bound"] <= f2 and 0 <= full.certified_gap < 0.01
 
 
 def test_certificate_of_a_nearly_convex_block_and_of_an_uncovered_cost():
