@@ -33,11 +33,11 @@ __all__ = ["Certificate", "certify", "MODES", "TOL"]
 MODES = ("bound", "global")
 
 TOL = 1e-3
-"""The certificate's default target relative gap (``--certify-gap``): ``global`` stops there, and
-``bound`` goes past the Lagrangian bound only where it leaves more. Measured
+"""The certificate's default target relative gap (``--certify-gap``): ``global`` stops there and
+tightens past the Lagrangian bound only where it leaves more. Measured
 (benchmarks/results/certified_gap.json): the demo and gait10dof legs ≤ 3e-6 and the imported
-moco3dwalking legs ≤ 6e-4 by the Lagrangian alone; GC5 ss1 (saturating muscles) needs the chain dual
-(1.9e-4), He 60 Hz stays above it (1.76e-2)."""
+moco3dwalking legs ≤ 6e-4 by the Lagrangian alone; GC5 ss1 (saturating muscles) 4.5e-3 by it, 1.9e-4
+with the chain dual; He 60 Hz 0.66 by it, 1.76e-2 with the chain dual, 8.3e-3 after 600 s of global."""
 
 DUAL_SHARE = 0.4
 """In ``global`` mode the share of the time limit given to maximizing the chain dual."""
