@@ -39,6 +39,11 @@ tightens past the Lagrangian bound only where it leaves more. Measured
 moco3dwalking legs ≤ 6e-4 by the Lagrangian alone; GC5 ss1 (saturating muscles) 4.5e-3 by it, 1.9e-4
 with the chain dual; He 60 Hz 0.66 by it, 1.76e-2 with the chain dual, 8.3e-3 after 600 s of global."""
 
+BETTER = 1e-8
+"""``global``'s exact points count as better than Phase II's only when lower by more than this, relative:
+IPOPT stops at tol 1e-8, so a Phase II from another start that reaches the same optimum ends within
+about that of it (imported gait10dof18musc right leg: 428.67101 both, reported as 'a better point')."""
+
 DUAL_SHARE = 0.4
 """In ``global`` mode the share of the time limit given to maximizing the chain dual."""
 
@@ -192,6 +197,8 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
         if bb.upper_bound < incumbent[0]:
             incumbent = (bb.upper_bound, bb.a, bb.c)
         offer(bb.lower_bound, "branch_and_bound")
+    if incumbent[0] >= f2 - BETTER * abs(f2):  # the same optimum reached again, not a better point
+        incumbent = (f2, a2, c2)
     cert.upper_bound = float(incumbent[0])
     if incumbent[0] < f2:
         cert.a, cert.c = incumbent[1], incumbent[2]

@@ -108,3 +108,21 @@ def test_the_dual_ceiling_lies_above_every_dual_bound_and_below_phase2():
     assert top.lower <= top.upper <= f2 * (1 + 1e-7)
     assert climbed.lower_bound <= top.upper + 1e-7 * abs(top.upper)
     assert all(u2 <= u1 for (_, u1), (_, u2) in zip(top.history, top.history[1:]))  # the ceiling only falls
+
+
+def test_global_reports_a_better_point_only_when_it_is_lower_by_more_than_rounding():
+    """A Phase II from another start that ends at the same optimum (within IPOPT's tolerance) is not a
+    better point; one lower by more than ``BETTER`` is, and the console line says so."""
+    from physinv.certify.certificate import BETTER
+    from physinv.result import certificate_line
+
+    problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
+    blk = PreparedBlock.whole(problem, Settings(activation="he", initial="periodic", objective=Objective()))
+    ph1 = blk.phase1().solve()
+    ph2 = blk.phase2().solve(ph1.a, ph1.u, ph1.c, hot=True)
+    f2 = ph2.report.objective
+    for factor, better in ((1 - 0.1 * BETTER, False), (1 - 1e-3, True)):
+        cert = certify(blk, phase2=(f2, ph2.a, ph2.c), mode="global", time_limit_s=2.0,
+                       upper=lambda traj, c, v=f2 * factor: (v, ph2.a, ph2.c))
+        assert (cert.upper_bound < f2) == better, (factor, cert.upper_bound, f2)
+        assert ("found a better point" in certificate_line("all", cert.to_dict())) == better
