@@ -411,6 +411,16 @@ def _iterations(row: dict[str, Any]) -> tuple[int, int]:
     return sum(i[0] or 0 for i in its), sum(i[1] or 0 for i in its)
 
 
+def _conclusion(parts: list[str], ok: list[bool], rule: str, reason: str) -> dict[str, Any]:
+    """One conclusion's entry: reproduced when at least one case was checked and every checked case
+    (``ok``) reproduces it; the why lists the cases' figures (``parts``), then ``reason`` where not."""
+    reproduced = bool(ok) and all(ok)
+    why = "; ".join(parts)
+    if not reproduced:
+        why += (". " if why else "") + reason
+    return {"reproduced": reproduced, "why": why, "rule": rule}
+
+
 def conclusions(study: dict[str, Any]) -> dict[str, Any]:
     """One entry per conclusion of the source: reproduced or not, and why (from the measured numbers)."""
     out: dict[str, Any] = {}
@@ -429,14 +439,12 @@ def conclusions(study: dict[str, Any]) -> dict[str, Any]:
         ok.append(good)
         parts.append(f"{t}: e_F H2 {_r(h2)}, H3 {_r(h3)}, NP {_r(nn)}; e_a H2 {_r(eF(t, 'h2', 'e_a'))}, "
                      f"H3 {_r(eF(t, 'h3', 'e_a'))}")
-    why = "; ".join(parts) + (". " if parts else "")
-    if ok and not all(ok):
-        why += ("In the inverse every rung meets the same measured joint moments at every sample, so the force sharing "
+    out["h2_lt_h3_approx_np"] = _conclusion(
+        parts, ok, "e_F(H2) < e_F(H3), e_F(H2) < e_F(NP), |e_F(H3) - e_F(NP)| <= 25 %",
+        ("In the inverse every rung meets the same measured joint moments at every sample, so the force sharing "
                 "is decided by the cost (Σa²) and each rung's force bounds; without activation dynamics (H3) the "
                 "activations follow the moments sample by sample while H1/H2 spread them over the activation time "
-                "constants, and NP, with F0 as its only bound, shares the moment by Σ(F/F0)² alone.")
-    out["h2_lt_h3_approx_np"] = {"reproduced": bool(ok) and all(ok), "why": why,
-                                 "rule": "e_F(H2) < e_F(H3), e_F(H2) < e_F(NP), |e_F(H3) - e_F(NP)| <= 25 %"}
+                "constants, and NP, with F0 as its only bound, shares the moment by Σ(F/F0)² alone."))
     parts, ok = [], []
     for t in rows:
         for r in ("h2", "h3", "np"):
@@ -445,11 +453,12 @@ def conclusions(study: dict[str, Any]) -> dict[str, Any]:
                 continue
             ok.append(lo > sh)
             parts.append(f"{t} {r}: long {_r(lo)} vs short {_r(sh)}")
-    out["long_tendon_errors_gt_short"] = {"reproduced": bool(ok) and all(ok), "why": "; ".join(parts) + (
-        "" if ok and all(ok) else ". Where not: physinv's H1 differs from the rigid rungs in the tendon only (the "
+    out["long_tendon_errors_gt_short"] = _conclusion(
+        parts, ok, "e_F_long > e_F_short for H2, H3 and NP",
+        "Where not: physinv's H1 differs from the rigid rungs in the tendon only (the "
         "same measured kinematics and moments); a long compliant tendon lets the fiber work at another length and "
         "speed, but the inverse redistributes the same moments among the muscles, so the error follows how much "
-        "load a muscle takes in the sharing rather than its tendon alone.")}
+        "load a muscle takes in the sharing rather than its tendon alone.")
     parts, ok = [], []
     for t, kind in (("moco3dwalking", "gait"), ("hamner_running", "jump")):
         if t not in rows or "mtg_activation_error" not in rows[t]["mtg"]:
@@ -461,15 +470,13 @@ def conclusions(study: dict[str, Any]) -> dict[str, Any]:
         parts.append(f"{t}: mean MTG activation error {e:.4f} vs the source's {src:.4f} ({kind}); MTG solve "
                      f"{m['time_s'] - m['prepare_s']:.2f} s wall after a {m['prepare_s']:.2f} s fit (CPU {m['cpu_s']:.2f} s "
                      f"in all), H2 {rows[t]['h2']['time_s']:.2f} s wall, {rows[t]['h2']['cpu_s']:.2f} s CPU")
-    why = "; ".join(parts)
-    if ok and not all(ok):
-        why += (". The generators are fitted to the muscles' capacity at each sample's angles and speeds, and each "
+    out["mtg_activation_error_about_5_percent"] = _conclusion(
+        parts, ok, "within a factor 2 of the source's mean",
+        ("The generators are fitted to the muscles' capacity at each sample's angles and speeds, and each "
                 "dof direction's generator then carries that direction's whole net moment alone; H1's muscles "
                 "co-contract and share moments across joints (biarticular muscles), which the force-weighted mean "
                 "activation of one direction does not capture, so the two activations differ where co-contraction "
-                "or coupling matter.")
-    out["mtg_activation_error_about_5_percent"] = {"reproduced": bool(ok) and all(ok), "why": why,
-                                                   "rule": "within a factor 2 of the source's mean"}
+                "or coupling matter."))
     parts, ok = [], []
     for t in rows:
         syn = [rows[t][f"synergies_{n}"] for n in SYNERGIES]
@@ -487,17 +494,14 @@ def conclusions(study: dict[str, Any]) -> dict[str, Any]:
                      f"for {SYNERGIES[0]}…{SYNERGIES[-1]} synergies; CPU {', '.join(f'{x:.2f}' for x in tt)} s vs H2 "
                      f"{h2t:.2f} s; Clarabel / IPOPT iterations summed over the blocks "
                      f"{', '.join(f'{a}/{b}' for a, b in its)} vs H2 {'/'.join(map(str, _iterations(rows[t]['h2'])))}")
-    why = "; ".join(parts)
-    if ok and not all(ok):
-        why += (". The accuracy side is the source's (fewer synergies, a larger torque RMSE: the reserves carry what "
+    out["synergies_accuracy_time_trade"] = _conclusion(
+        parts, ok, "torque RMSE and e_a at 6 synergies below 2's and every synergy solve 0-20 % less CPU than H2",
+        ("The accuracy side is the source's (fewer synergies, a larger torque RMSE: the reserves carry what "
                 "W·s cannot). The time side is not: a = W·s removes no work from physinv's programs (the dynamics "
                 "and the equilibrium stay per muscle, the synergy constraint adds K·G variables and K·J equality "
                 "rows), and the tied activations make both programs harder (more iterations above), so a synergy "
                 "solve costs several times H2's; the source's forward simulation saved the per-muscle excitation "
-                "optimisation instead")
-    out["synergies_accuracy_time_trade"] = {"reproduced": bool(ok) and all(ok), "why": why,
-                                            "rule": "torque RMSE and e_a at 6 synergies below 2's and every synergy "
-                                                    "solve 0-20 % less CPU than H2"}
+                "optimisation instead"))
     parts, ok = [], []
     for t in rows:
         for step in (5, 10):
@@ -512,15 +516,13 @@ def conclusions(study: dict[str, Any]) -> dict[str, Any]:
                          f"iterations {'/'.join(map(str, _iterations(r)))} vs H1 {'/'.join(map(str, _iterations(rows[t]['h1'])))}, "
                          f"import {imp.get(str(step), float('nan')):.1f} s vs {imp.get('None', float('nan')):.1f} s "
                          f"without tables, table {((r.get('table') or {}).get('bytes') or 0) / 1e6:.2f} MB")
-    why = "; ".join(parts)
-    if not ok or not all(ok):
-        why += (". physinv evaluates the paths once per sample before the solve (polynomials with numpy or OpenSim "
+    out["tables_save_time"] = _conclusion(
+        parts, ok, "solve CPU time saved >= 16 % vs H1 on the model's own paths",
+        ("physinv evaluates the paths once per sample before the solve (polynomials with numpy or OpenSim "
                 "in the import worker) and the programs hold the resulting numbers, so the solve never touches the "
                 "geometry: a table changes the import, not the solve (the comparison's forward simulation evaluated "
                 "the paths at every step and Newton iteration, where a table pays). The table's accuracy (e_F) is "
-                "reproduced in magnitude.")
-    out["tables_save_time"] = {"reproduced": bool(ok) and all(ok), "why": why,
-                               "rule": "solve CPU time saved >= 16 % vs H1 on the model's own paths"}
+                "reproduced in magnitude."))
     sc = study.get("scaling")
     if sc:
         parts, ok = [], []
@@ -530,12 +532,10 @@ def conclusions(study: dict[str, Any]) -> dict[str, Any]:
             super_lin = (t[-1] / t[0]) > (ks[-1] / ks[0])
             ok.append(super_lin)
             parts.append(f"{r}: {', '.join(f'{k}: {x:.2f} s CPU' for k, x in zip(ks, t))}")
-        out["run_time_superlinear_in_muscles"] = {
-            "reproduced": all(ok), "why": "; ".join(parts) + ("" if all(ok) else
-                                                             ". Per-muscle work dominates: the programs' size grows "
-                                                             "linearly with the muscles, with fixed costs (compile, "
-                                                             "identification) at small sizes"),
-            "rule": "CPU time(all) / CPU time(8) > 80 / 8"}
+        out["run_time_superlinear_in_muscles"] = _conclusion(
+            parts, ok, "CPU time(all) / CPU time(8) > 80 / 8",
+            "Per-muscle work dominates: the programs' size grows linearly with the muscles, with fixed costs "
+            "(compile, identification) at small sizes")
     h = rows.get("moco3dwalking")
     if h:
         src = dict(zip(SOURCE["run_time_s"]["columns"], SOURCE["run_time_s"]["gait"]["43"]))
