@@ -1,9 +1,12 @@
-"""Shared fixtures: where ../shared is, and skips with a clear reason when it is absent."""
+"""Shared fixtures: where ../shared is, and skips with a clear reason when it is absent; small filesystems."""
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
+import subprocess
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 
@@ -60,3 +63,23 @@ def _private_import_cache(tmp_path_factory):
         os.environ.pop("PHYSINV_CACHE", None)
     else:
         os.environ["PHYSINV_CACHE"] = old
+
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of ``size`` (e.g. "8k") mounted at ``path`` (skips the test where mounting is not
+    permitted: it needs root); unmounted on exit."""
+    path.mkdir(parents=True, exist_ok=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True,
+                       text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root): {r.stderr.strip()}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def remount_read_only(path: Path) -> None:
+    """Make the tmpfs at ``path`` read-only (`tmpfs`)."""
+    subprocess.run(["mount", "-o", "remount,ro", str(path)], check=True, capture_output=True)

@@ -23,6 +23,7 @@ from physinv.batch.runner import run_batch
 from physinv.cli import main
 from physinv.errors import PhysinvInputError
 from physinv.experiments.synthetic import make_problem
+from tests.conftest import tmpfs
 from physinv.io import run_folder
 from physinv.io.results import is_complete, read_result
 from physinv.plausibility import DEFAULT_TIME_LIMIT_S
@@ -296,19 +297,12 @@ def test_injected_enospc_is_a_clear_error_and_the_folder_is_unchanged(tmp_path, 
 
 @pytest.fixture
 def small_tmpfs(tmp_path):
-    """A 1 MB tmpfs (needs root and a kernel that lets this container mount); skipped otherwise."""
-    mnt = tmp_path / "tmpfs"
-    mnt.mkdir()
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mnt)], capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot mount a tmpfs here ({r.stderr.strip() or r.returncode}); the injected ENOSPC test covers it")
-    try:
+    """A 1 MB tmpfs (needs root and a kernel that lets this container mount; skipped otherwise: the
+    injected ENOSPC test covers it)."""
+    with tmpfs(tmp_path / "tmpfs", "1m") as mnt:
         yield mnt
-    finally:
-        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
 
 
-@pytest.mark.slow
 def test_full_disk_is_a_clear_error_and_no_broken_folder(tmp_path, small_tmpfs):
     p = make_problem(12, 400, 3, 100.0, seed=1).problem.save(tmp_path / "big.npz")
     out = small_tmpfs / "D"

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from physinv.io.opensim import cache, import_trial
-from tests.io.conftest import remount_read_only, tmpfs
+from tests.conftest import remount_read_only, tmpfs
 
 pytestmark = [pytest.mark.opensim]
 
