@@ -240,7 +240,7 @@ def _warn_undetermined_controls(settings: Settings) -> None:
     shared trials: gait2354 right cycle 358 / 1680 / 120 Phase II iterations, 47 s, one block only
     acceptable; with ``--objective excitation`` 143 / 110 / 34, 5.7 s; gait10dof18musc 211 / 216 ->
     62 / 91)."""
-    if (int(getattr(ACTIVATION_MODELS[settings.activation], "n_controls", 1)) == 2 and Phase.PHASE2 in settings.phases
+    if (ACTIVATION_MODELS[settings.activation].n_controls == 2 and Phase.PHASE2 in settings.phases
             and settings.objective.excitation == 0):
         warnings.warn(
             f"activation {settings.activation!r} has two controls per muscle (recruitment and stimulation rate) and "
