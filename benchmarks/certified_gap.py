@@ -24,8 +24,8 @@ the rate bounds are cached per model after the first) alternate ``--repeat`` tim
 medians, the ratio bound/solve. Then ``--starts`` random starts of Phase II
 (``physinv.experiments.random_starts.run_random_starts``, ``--workers`` processes, chunks of 5, start i
 seeded 0 + i) against the bound (``physinv.certify.checks.starts_below_bound``: must be 0), and for
-``he60`` the global certificate (``certify(mode="global")``, ``--global-time-limit`` s) and the chain dual's
-ceiling (``chain_dual.ceiling``, ``--ceiling-iterations``: an upper estimate of every bound the dual can give).
+``he60`` the global certificate (``certify(mode="global")``, ``--global-time-limit`` s; its chain dual's
+bound per grid in ``global.details.chain_dual.grids``).
 
 Output ``DIR/certified_gap.json``: ``{"cases": {CASE: {"phase2_objective", "lower_bound",
 "certified_gap", "bound_s", "solve_s", "random_starts", "best_random", "random_below_bound", ...}}}``.
@@ -177,23 +177,6 @@ def block_result(name: str, label: str, blk: Any, args: argparse.Namespace, pool
                          "random_below_global_bound": len(starts_below_bound(study_g, g.lower_bound))}
         print(f"  {name}/{label} global: bound {g.lower_bound:.6f}, best {g.upper_bound:.6f} (gap {g.gap:.2e}, "
               f"Phase II's {g.certified_gap:.2e}), {w:.0f} s, {g.status}", flush=True)
-        if args.ceiling_iterations:
-            from physinv.certify.certificate import _local_ranges
-            from physinv.certify.chain_dual import ChainDual, ceiling
-            from physinv.certify.program import exact_program
-            from physinv.certify.relaxation import Relaxation
-
-            rx = Relaxation(exact_program(blk))
-            chain = ChainDual(rx)
-            lam0, _ = chain.start(rx.solve(references=(ph2.a,), ranges=_local_ranges(rx, rx.z_of(ph2.a))))
-            top = ceiling(chain, lam0, ph2.a, iterations=args.ceiling_iterations)
-            best_known = min(g.upper_bound, out["best_random"] or np.inf)
-            out["dual_ceiling"] = {"upper": top.upper, "lower": top.lower, "columns": top.columns,
-                                   "wall_s": top.wall_s, "gap_floor_vs_best_known": (best_known - top.upper) / best_known,
-                                   "history": top.history}
-            print(f"  {name}/{label} chain dual's ceiling: max over multipliers <= {top.upper:.6f} after "
-                  f"{top.columns} columns ({top.wall_s:.0f} s): gap >= {out['dual_ceiling']['gap_floor_vs_best_known']:.2e}"
-                  f" to the best known {best_known:.6f} for any chain-dual bound", flush=True)
     print(f"  {name}/{label}: {len(conv)}/{len(study.starts)} random starts converged, best "
           f"{out['best_random']}, below the bound: {len(below)}", flush=True)
     return out
@@ -208,8 +191,6 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="alternating timing repeats per block (default 3)")
     ap.add_argument("--global-time-limit", type=float, default=600.0, help="he60's global certificate, s (0: skip)")
     ap.add_argument("--workers", type=int, default=2, help="processes for the random starts")
-    ap.add_argument("--ceiling-iterations", type=int, default=60,
-                    help="he60: Dantzig-Wolfe iterations of the chain dual's ceiling (chain_dual.ceiling; 0: skip)")
     ap.add_argument("--shared", default=str(DEFAULT_SHARED))
     ap.add_argument("--out", default=str(REPO / "benchmarks" / "results"))
     ap.add_argument("--smoke", action="store_true", help="gait10dof, 2 starts, 1 repeat, no global search")

@@ -8,8 +8,9 @@
 * ``"global"``: where the Lagrangian leaves more than ``tol`` of gap, the relaxation solved by Clarabel
   (``relaxation``, its cuts started at Phase II's point) and, where the program is covered by
   ``chain_dual``, the chain dual at the multipliers of the relaxation localized around Phase II's
-  point (each relation's x within a grid cell of Phase II's), the best bound kept; then the chain dual maximized (up to ``DUAL_SHARE`` of the time limit), Phase
-  II from the dual's and the relaxation's points as upper bounds, and branch-and-bound on the
+  point (each relation's x within a grid cell of Phase II's), the best bound kept; then the chain dual
+  maximized on its default grid and on finer ones (``REFINE_WIDTHS``; up to ``DUAL_SHARE`` of the time
+  limit), Phase II from its trajectories after each grid as upper bounds, and branch-and-bound on the
   relaxation for the rest of the time, until (best objective − bound)/|best objective| ≤ ``tol``.
 
 The relative ``certified_gap`` is always Phase II's: (Phase II objective − bound)/|Phase II objective|:
@@ -37,15 +38,20 @@ TOL = 1e-3
 tightens past the Lagrangian bound only where it leaves more. Measured
 (benchmarks/results/certified_gap.json): the demo and gait10dof legs ≤ 3e-6 and the imported
 moco3dwalking legs ≤ 6e-4 by the Lagrangian alone; GC5 ss1 (saturating muscles) 4.5e-3 by it, 1.9e-4
-with the chain dual; He 60 Hz 0.66 by it, 1.76e-2 with the chain dual, 8.3e-3 after 600 s of global."""
+with the chain dual; He 60 Hz 0.66 by it, 8.9e-4 by global's chain dual on refined grids in 85 s."""
 
 BETTER = 1e-8
 """``global``'s exact points count as better than Phase II's only when lower by more than this, relative:
 IPOPT stops at tol 1e-8, so a Phase II from another start that reaches the same optimum ends within
 about that of it (imported gait10dof18musc right leg: 428.67101 both, reported as 'a better point')."""
 
-DUAL_SHARE = 0.4
-"""In ``global`` mode the share of the time limit given to maximizing the chain dual."""
+DUAL_SHARE = 0.9
+"""In ``global`` mode the share of the time limit given to the chain dual (its grids in turn); the
+rest, and what it leaves, goes to branch-and-bound on the relaxation."""
+
+REFINE_WIDTHS = (1e-4, 2.5e-5, 6.25e-6)
+"""The cell widths (activation) of ``global``'s finer chain-dual grids, each tried once the one before
+has converged short of the gap (``chain_dual``: the grid's slack shrinks about as √width)."""
 
 
 @dataclass
@@ -159,20 +165,20 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
             offer(root.lower_bound, "relaxation")
         else:
             cert.message = f"the relaxation ended {root.status}"
-    traj = None
     if dual is not None and root is not None and root.success and not done():
         # 3. the chain dual at the multipliers of the relaxation localized around Phase II's point
         loc = rx.solve(references=(a2,), ranges=_local_ranges(rx, rx.z_of(a2)))
         lam0, mu0 = dual.start(loc if loc.success else root)
         if mode == "bound":
-            value, _, _, traj, _ = dual.value(lam0, mu0)
+            value = dual.value(lam0, mu0)[0]
             info: dict[str, Any] = {"lower_bound": value, "evaluations": 1}
         else:
-            stop = incumbent[0] - tol * abs(incumbent[0])
-            res = dual.maximize(lam0, mu0=mu0, target=f2, stop=stop,
-                                time_limit_s=DUAL_SHARE * max(0.0, deadline - time.perf_counter()))
-            value, traj = res.lower_bound, dual.value(res.lam, res.mu)[3]
-            info = {"lower_bound": value, "evaluations": res.evaluations, "wall_s": res.wall_s}
+            if upper is None:
+                from physinv.certify.branch_and_bound import phase2_upper_bound
+
+                upper = phase2_upper_bound(block)
+            value, info, incumbent = _climb(dual, rx, lam0, mu0, incumbent, tol, upper, c2,
+                                            t_end=time.perf_counter() + DUAL_SHARE * max(0.0, deadline - time.perf_counter()))
         cert.details["chain_dual"] = info
         if value > best[0]:
             offer(value, "chain_dual")
@@ -182,14 +188,10 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
                 _record(cert, more)
                 offer(more.lower_bound, "relaxation")
     if mode == "global" and root is not None and root.success and not done():
-        # 4. branch-and-bound, Phase II from the chain dual's trajectories as a first upper bound
+        # 4. branch-and-bound on the relaxation for the time left
         from physinv.certify.branch_and_bound import branch_and_bound, phase2_upper_bound
 
         up = upper if upper is not None else phase2_upper_bound(block)
-        if traj is not None:
-            found = up(traj, c2)
-            if found is not None and found[0] < incumbent[0]:
-                incumbent = found
         bb = branch_and_bound(rx, up, incumbent=incumbent, references=(a2,), tol=tol,
                               time_limit_s=max(0.0, deadline - time.perf_counter()), known_bound=best[0])
         cert.details["branch_and_bound"] = {"status": bb.status, "reason": bb.reason, "lower_bound": bb.lower_bound,
@@ -209,6 +211,36 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
     cert.lower_bound, cert.method = best
     cert.status = Certification.CERTIFIED if done() else Certification.BOUNDED
     return cert
+
+
+def _climb(dual: Any, rx: Any, lam0: np.ndarray, mu0: np.ndarray, incumbent: tuple, tol: float, upper: Any,
+           c_start: np.ndarray, *, t_end: float) -> tuple[float, dict[str, Any], tuple]:
+    """``global``'s chain dual: maximized on the default grid, then on finer ones (``REFINE_WIDTHS``)
+    while the one before has converged and the bound is short of the incumbent by more than ``tol``,
+    each started at the last multipliers; after each grid, Phase II from its DP trajectories and
+    ``c_start`` (``upper``) may lower the incumbent. (best bound, details per grid, incumbent)."""
+    from physinv.certify.chain_dual import ChainDual
+
+    value, levels = -np.inf, []
+    lam, mu = lam0, mu0
+    for width in (None,) + REFINE_WIDTHS:
+        if time.perf_counter() >= t_end:
+            break
+        d = dual if width is None else ChainDual(rx, width=width)
+        stop = incumbent[0] - tol * abs(incumbent[0])
+        res = d.maximize(lam, mu0=mu, stop=stop, time_limit_s=max(0.0, t_end - time.perf_counter()))
+        levels.append({"cell_width": width, "cells": int(d.groups[0][1].size - 1), "lower_bound": res.lower_bound,
+                       "evaluations": res.evaluations, "converged": res.converged, "wall_s": res.wall_s})
+        lam, mu = res.lam, res.mu
+        value = max(value, res.lower_bound)
+        found = upper(res.traj.ravel(), c_start) if res.traj is not None else None
+        if found is not None and found[0] < incumbent[0]:
+            incumbent = found
+        if _gap(incumbent[0], value) <= tol or not res.converged:
+            break
+    info = {"lower_bound": value, "evaluations": sum(v["evaluations"] for v in levels),
+            "wall_s": sum(v["wall_s"] for v in levels), "grids": levels}
+    return value, info, incumbent
 
 
 def _record(cert: Certificate, sol: Any) -> None:

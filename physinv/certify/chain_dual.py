@@ -23,9 +23,17 @@ the periodic one, is relaxed with a multiplier μ_j of its own (a(0) − a(K−1
 
 The bound is the convexification of each muscle's whole trajectory set: tighter than the per-step
 convex envelopes of ``relaxation`` where the dynamics are nonconvex (He's fastest deactivation at an
-intermediate excitation), though with its own duality gap. ``ChainDual.maximize`` climbs g from a
-starting λ by projected-free subgradient steps toward a target (Polyak's step); every value it
-reports is a valid bound, the best one is kept.
+intermediate excitation), though with its own duality gap. The grid costs bound too: a kept
+transition lets a trajectory gain up to a cell per step over the exact rate, so the DP's minimum
+falls below the exact one by an amount that shrinks with the cells. ``ChainDual(rx, width=w)`` runs the
+DP on the rate bounds' grid with every cell split to at most w (``RateBounds.refined``: the same
+valid bounds). Measured on the He 60 Hz study (40 muscles × 68 samples, 38.2873 the best point known),
+max over λ of g: 37.984 on the default grid (4499 cells), 38.135 at w = 1e-4 (12 499), 38.215 at
+2.5e-5 (42 499), 38.253 at 6.25e-6 (162 499 cells, 2.7 s per evaluation): the gap to 38.2873 falls
+about as the square root of w. The DP is compiled (numba): a sliding-window minimum over each
+cell's predecessor range, 45 ms per evaluation on the default grid where numpy's sparse tables took
+0.49 s. ``ChainDual.maximize`` climbs g by a proximal bundle method; every value it reports is a
+valid bound, the best one is kept.
 
 Covered: backward Euler and exact_zoh (each step ties a(k−1) and a(k) only), costs whose terms are
 squares of a and c (Σ (F/C)², Σ a², Σ c²).
@@ -37,12 +45,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
+from numba import njit
 
 from physinv.certify.cost import diagonal_cost
 from physinv.certify.program import ExactProgram, NotCovered
 from physinv.certify.relaxation import Relaxation
 
-__all__ = ["ChainDual", "DualResult", "DualCeiling", "ceiling"]
+__all__ = ["ChainDual", "DualResult"]
 
 PAD = 1e-9
 """Relative pad subtracted from each muscle's DP minimum against rounding."""
@@ -58,12 +68,15 @@ class DualResult:
     evaluations: int
     wall_s: float
     history: list[float] = field(default_factory=list)
+    traj: np.ndarray | None = None  # the muscles' DP trajectories [K, J] at the best multipliers
+    converged: bool = False  # the bundle's predicted increase fell below its tolerance
 
 
 class ChainDual:
-    """g(λ, μ) of one block's program (module docstring) on the grids of ``rx``'s rate bounds."""
+    """g(λ, μ) of one block's program (module docstring) on the grids of ``rx``'s rate bounds, their
+    cells split to at most ``width`` (activation) when given."""
 
-    def __init__(self, rx: Relaxation) -> None:
+    def __init__(self, rx: Relaxation, *, width: float | None = None) -> None:
         prog: ExactProgram = rx.prog
         if prog.scheme not in ("backward_euler", "exact_zoh"):
             raise NotCovered(f"the chain dual covers backward_euler and exact_zoh, not {prog.scheme!r}")
@@ -80,6 +93,7 @@ class ChainDual:
         for g, b in enumerate(rx.rel.bounds):
             js = np.flatnonzero(muscle_group == g)
             if js.size:
+                b = b if width is None else b.refined(width)
                 self.groups.append((js, b.x, *self._predecessors(b)))
         self.Ea = prog.tr.eq_a.tocsc()
         self.Ec = prog.tr.eq_c.tocsc() if prog.A else None
@@ -106,8 +120,8 @@ class ChainDual:
             # the contiguous hull of {p : [s_lo(p), s_hi(p)] ∩ cell q ≠ ∅} (monotone envelopes: a superset)
             p_lo = np.searchsorted(np.maximum.accumulate(s_hi), g[:-1], side="left")
             p_hi = n - 1 - np.searchsorted(np.maximum.accumulate(-s_lo[::-1]), -g[1:], side="left")
-        p_lo = np.clip(p_lo, 0, n - 1)
-        p_hi = np.clip(p_hi, -1, n - 1)
+        p_lo = np.clip(p_lo, 0, n - 1).astype(np.int64)
+        p_hi = np.clip(p_hi, -1, n - 1).astype(np.int64)
         return p_lo, p_hi
 
     # -- one evaluation ---------------------------------------------------------------------
@@ -116,58 +130,9 @@ class ChainDual:
         """DP minima [len(js)] and argmin trajectories [K, len(js)] of muscles ``js``; ``pi`` [K, len(js)]
         linear coefficients, ``first`` [len(js), n] cost offsets of a(0)'s cells (inf: excluded),
         ``last`` [len(js)] linear coefficients on a(K−1)."""
-        K = self.prog.K
-        n = g.size - 1
-        lo_, hi_ = g[None, :-1], g[None, 1:]
-        empty = p_hi < p_lo
-        length = np.maximum(p_hi - p_lo + 1, 1)
-        level = np.floor(np.log2(length)).astype(int)
-        by_level = [(lv, np.flatnonzero((level == lv) & ~empty)) for lv in np.unique(level)]
-        V = None
-        back = []
-        argpts = []
-        for k in range(K):
-            P, Q, R = self.P[k, js][:, None], (self.Q[k, js] + pi[k])[:, None], self.R[k, js][:, None]
-            if k == K - 1:
-                Q = Q + last[:, None]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                v = np.where(P > 0, -Q / (2 * np.where(P > 0, P, 1.0)), np.where(Q >= 0, -np.inf, np.inf))
-            a = np.clip(v, lo_, hi_)
-            cm = P * a * a + Q * a + R
-            argpts.append(a)
-            if k == 0:
-                V = cm + first
-                back.append(None)
-                continue
-            # range minima of V over [p_lo(q), p_hi(q)] from a sparse table of minima and argmins
-            tabs, args = [V], [np.broadcast_to(np.arange(n), V.shape)]
-            for lv in range(int(level.max())):
-                s = 1 << lv
-                T, I = tabs[-1], args[-1]
-                m = T.shape[1] - s
-                take = T[:, :m] <= T[:, s:s + m]
-                tabs.append(np.where(take, T[:, :m], T[:, s:s + m]))
-                args.append(np.where(take, I[:, :m], I[:, s:s + m]))
-            best = np.full(V.shape, np.inf)
-            arg = np.zeros(V.shape, np.int32)
-            for lv, q in by_level:
-                s = 1 << lv
-                i1, i2 = p_lo[q], p_hi[q] - s + 1
-                v1, v2 = tabs[lv][:, i1], tabs[lv][:, i2]
-                take = v1 <= v2
-                best[:, q] = np.where(take, v1, v2)
-                arg[:, q] = np.where(take, args[lv][:, i1], args[lv][:, i2])
-            V = cm + best
-            back.append(arg)
-        q = np.argmin(V, axis=1)
-        val = V[np.arange(js.size), q]
-        traj = np.empty((K, js.size))
-        rows = np.arange(js.size)
-        for k in range(K - 1, -1, -1):
-            traj[k] = argpts[k][rows, q]
-            if k:
-                q = back[k][rows, q]
-        return val, traj
+        f64 = lambda x: np.ascontiguousarray(x, dtype=np.float64)  # noqa: E731
+        return _chain_dp(f64(self.P[:, js]), f64(self.Q[:, js] + pi), f64(self.R[:, js]), f64(g), p_lo, p_hi,
+                         f64(first), f64(last))
 
     def value(self, lam: np.ndarray, mu: np.ndarray | None = None
               ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -190,17 +155,10 @@ class ChainDual:
             val, tj = self._chain(js, g, p_lo, p_hi, pik, first, -mu[js])
             total += float(np.sum(val - PAD * (1.0 + np.abs(val))))
             traj[:, js] = tj
-        c = np.zeros(K * prog.A)
-        if prog.A:
-            gc = self.Ec.T @ lam
-            Pc, Qc, Rc = self.cost_c if self.cost_c is not None else (np.zeros_like(gc),) * 3
-            Qt = Qc + gc
-            with np.errstate(divide="ignore", invalid="ignore"):
-                v = np.where(Pc > 0, -Qt / (2 * np.where(Pc > 0, Pc, 1.0)), np.where(Qt >= 0, -np.inf, np.inf))
-            c = np.clip(v, prog.c_lo, prog.c_hi)
-            if not np.all(np.isfinite(c)):
-                return -np.inf, np.zeros_like(lam), np.zeros(J), traj.ravel(), c
-            total += float(np.sum(Pc * c * c + Qt * c + Rc))
+        value_c, c = self._controls(lam)
+        if not np.isfinite(value_c):
+            return -np.inf, np.zeros_like(lam), np.zeros(J), traj.ravel(), c
+        total += value_c
         sub = tr.eq_a @ traj.ravel() + (tr.eq_c @ c if prog.A else 0.0) - tr.eq_rhs
         sub_mu = traj[0] - traj[-1] if periodic else np.zeros(J)
         return total, sub, sub_mu, traj.ravel(), c
@@ -213,123 +171,182 @@ class ChainDual:
         mu = sol.extra_dual if self.prog.initial == "periodic" and sol.extra_dual.size == J else np.zeros(J)
         return np.asarray(sol.equilibrium_dual, float), np.asarray(mu, float)
 
-    def maximize(self, lam0: np.ndarray, *, target: float, time_limit_s: float = 60.0, max_evaluations: int = 200,
-                 mu0: np.ndarray | None = None, stop: float | None = None) -> DualResult:
-        """Subgradient ascent from λ0 with Polyak's step toward ``target`` (an incumbent objective);
-        the step factor halves after 5 evaluations without improvement, restarting from the best λ.
-        Stops once the bound reaches ``stop`` (default ``target``: e.g. the incumbent less the gap tolerance)."""
-        stop = target if stop is None else stop
+    def _controls(self, lam: np.ndarray) -> tuple[float, np.ndarray]:
+        """min over the actuator controls c in their bounds of φ_c(c) + (E_cᵀλ)ᵀc: (value, minimizer [K*A])."""
+        if not self.prog.A:
+            return 0.0, np.zeros(0)
+        gc = self.Ec.T @ lam
+        Pc, Qc, Rc = self.cost_c if self.cost_c is not None else (np.zeros_like(gc),) * 3
+        Qt = Qc + gc
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v = np.where(Pc > 0, -Qt / (2 * np.where(Pc > 0, Pc, 1.0)), np.where(Qt >= 0, -np.inf, np.inf))
+        c = np.clip(v, self.prog.c_lo, self.prog.c_hi)
+        if not np.all(np.isfinite(c)):
+            return -np.inf, c
+        return float(np.sum(Pc * c * c + Qt * c + Rc)), c
+
+    def _columns(self, traj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each muscle's column of a trajectory set [K*J]: its coupling rows (equilibrium, then for the
+        periodic condition a(0) − a(K−1) in the muscle's own row) [rows, J] and its exact cost [J]."""
+        K, J = self.prog.K, self.prog.J
+        X = np.asarray(traj, float).reshape(K, J)
+        B = self.Ea @ sp.csc_matrix((X.ravel(), (np.arange(K * J), np.tile(np.arange(J), K))), shape=(K * J, J))
+        B = B.toarray()
+        if self.prog.initial == "periodic":
+            B = np.vstack([B, np.diag(X[0] - X[-1])])
+        return B, (self.P * X * X + self.Q * X + self.R).sum(axis=0)
+
+    def maximize(self, lam0: np.ndarray, *, mu0: np.ndarray | None = None, stop: float = np.inf,
+                 time_limit_s: float = 60.0, max_evaluations: int = 200, tol: float = 1e-6, step: float = 10.0
+                 ) -> DualResult:
+        """Maximize g from (λ0, μ0) by a proximal bundle method: each muscle keeps the DP trajectories met
+        so far as columns; a master QP (Clarabel) over convex combinations of each muscle's columns and
+        the controls, with a proximal term (step t) around the current centre, gives the next (λ, μ) =
+        centre + t·(coupling residual); the centre moves when g rises by ≥ 10 % of the increase the
+        columns predict (t doubles at ≥ 50 %, halves otherwise). Converged when the predicted increase
+        is ≤ ``tol``·max(1, |g|): no multiplier gives more than that above the centre on these columns.
+        Stops at ``stop``, ``time_limit_s`` or ``max_evaluations``. Every value is a valid bound; the
+        best is kept. Measured on the He 60 Hz study (40 muscles × 68 samples, default grid): 37.984 in
+        66 evaluations, 30 s, where Polyak-step subgradient ascent had reached 37.971 in 116."""
+        import clarabel
+
         t0 = time.perf_counter()
-        J = self.prog.J
-        lam, mu = np.asarray(lam0, float).copy(), (np.zeros(J) if mu0 is None else np.asarray(mu0, float).copy())
-        best, best_lam, best_mu = -np.inf, lam.copy(), mu.copy()
-        theta, stall, hist = 1.0, 0, []
-        for _ in range(max_evaluations):
-            v, s, s_mu, _, _ = self.value(lam, mu)
-            hist.append(v)
-            if v > best:
-                best, best_lam, best_mu, stall = v, lam.copy(), mu.copy(), 0
-            else:
-                stall += 1
-                if stall >= 5:
-                    theta, stall = theta / 2, 0
-                    lam, mu = best_lam.copy(), best_mu.copy()
-            norm2 = float(s @ s + s_mu @ s_mu)
-            if theta < 1e-3 or norm2 <= 0 or time.perf_counter() - t0 > time_limit_s or best >= stop:
+        prog, tr = self.prog, self.prog.tr
+        J, periodic = prog.J, prog.initial == "periodic"
+        m = tr.eq_rhs.size
+        y = np.concatenate([np.asarray(lam0, float), np.zeros(J) if mu0 is None else np.asarray(mu0, float)]) \
+            if periodic else np.asarray(lam0, float).copy()
+        split = lambda yy: (yy[:m], yy[m:] if periodic else None)  # noqa: E731
+        rhs = np.concatenate([tr.eq_rhs, np.zeros(J)]) if periodic else tr.eq_rhs
+        M = rhs.size
+        C = prog.K * prog.A
+        Ec = sp.vstack([self.Ec, sp.csc_matrix((J, C))]) if (periodic and C) else (self.Ec if C else None)
+        Pc, Qc, Rc = self.cost_c if (C and self.cost_c is not None) else (np.zeros(C),) * 3
+        fl, fh = (np.isfinite(prog.c_lo), np.isfinite(prog.c_hi)) if C else (np.zeros(0, bool),) * 2
+
+        def evaluate(yy: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+            v, _, _, traj, c = self.value(*split(yy))
+            return v, traj, c
+
+        g_c, traj, c_best = evaluate(y)
+        best = (g_c, y.copy(), traj)
+        cols_B, cols_F, owner = [], [], []
+
+        def add(trj: np.ndarray) -> None:
+            B, F = self._columns(trj)
+            cols_B.extend(B.T)
+            cols_F.extend(F)
+            owner.extend(range(J))
+
+        add(traj)
+        hist, t, evals, converged = [g_c], float(step), 1, False
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+        while evals < max_evaluations and time.perf_counter() - t0 < time_limit_s and best[0] < stop:
+            T = len(cols_F)
+            B = sp.csc_matrix(np.column_stack(cols_B))
+            F = np.asarray(cols_F)
+            own = np.asarray(owner)
+            # x = [w (T), c (C), r (M)]: min F·w + φ_c(c) + ŷ·r + t/2 |r|², r = B w + E_c c − rhs, Σ_j w = 1
+            P = sp.diags(np.concatenate([np.zeros(T), 2 * Pc, np.full(M, t)])).tocsc()
+            q = np.concatenate([F, Qc, y])
+            blocks = [[-B, -Ec, sp.eye(M)] if C else [-B, sp.eye(M)],
+                      [sp.csc_matrix((np.ones(T), (own, np.arange(T))), shape=(J, T))] + [None] * (2 if C else 1)]
+            ineq = [sp.hstack([-sp.eye(T), sp.csc_matrix((T, C + M))])]
+            b_in = [np.zeros(T)]
+            for mask, sign, bound in ((fl, -1.0, prog.c_lo if C else None), (fh, 1.0, prog.c_hi if C else None)):
+                if mask.any():
+                    E = sign * sp.eye(C, format="csr")[np.flatnonzero(mask)]
+                    ineq.append(sp.hstack([sp.csc_matrix((E.shape[0], T)), E, sp.csc_matrix((E.shape[0], M))]))
+                    b_in.append(sign * bound[mask])
+            A_eq, A_in = sp.bmat(blocks).tocsc(), sp.vstack(ineq).tocsc()
+            sol = clarabel.DefaultSolver(P, q, sp.vstack([A_eq, A_in]).tocsc(),
+                                         np.concatenate([-rhs, np.ones(J)] + b_in),
+                                         [clarabel.ZeroConeT(A_eq.shape[0]), clarabel.NonnegativeConeT(A_in.shape[0])],
+                                         settings).solve()
+            if str(sol.status) not in ("Solved", "AlmostSolved"):
+                break  # the bound so far stands
+            x = np.asarray(sol.x)
+            w, r = x[:T], x[T + C:]
+            y_new = y + t * r
+            # the columns' model of g at y_new: the increase they predict
+            per = F + y_new @ B
+            model = sum(float(per[own == j].min()) for j in range(J)) - float(y_new @ rhs)
+            model += self._controls(split(y_new)[0])[0]
+            predicted = model - g_c
+            if predicted <= tol * max(1.0, abs(g_c)):
+                converged = True
                 break
-            step = theta * max(target - v, 1e-12 * abs(target)) / norm2
-            lam, mu = lam + step * s, mu + step * s_mu
-        return DualResult(best, best_lam, best_mu, len(hist), time.perf_counter() - t0, hist)
+            g_new, traj, _ = evaluate(y_new)
+            evals += 1
+            hist.append(g_new)
+            if g_new > best[0]:
+                best = (g_new, y_new.copy(), traj)
+            if g_new - g_c >= 0.1 * predicted:  # a serious step
+                if g_new - g_c >= 0.5 * predicted:
+                    t *= 2.0
+                y, g_c = y_new, g_new
+            else:
+                t = max(t / 2.0, 1e-8)
+            keep = w > 1e-7  # columns without weight leave the master (one per muscle stays: Σ_j w = 1)
+            cols_B[:] = [b for b, k in zip(cols_B, keep) if k]
+            cols_F[:] = [f for f, k in zip(cols_F, keep) if k]
+            owner[:] = [o for o, k in zip(owner, keep) if k]
+            add(traj)
+        lam, mu = split(best[1])
+        return DualResult(best[0], lam, np.zeros(J) if mu is None else mu, evals, time.perf_counter() - t0, hist,
+                          best[2], converged)
 
 
-@dataclass
-class DualCeiling:
-    """``ChainDual.ceiling``: ``upper`` ≥ max_λ g(λ) (the Dantzig–Wolfe master's value: no multiplier
-    gives a better bound than that), ``lower`` the best g met on the way (a valid bound), after
-    ``columns`` trajectories per muscle."""
-
-    upper: float
-    lower: float
-    columns: int
-    wall_s: float
-    history: list[tuple[float, float]] = field(default_factory=list)  # (lower, upper) per iteration
-
-
-def _master(dual: ChainDual, B: np.ndarray, F: np.ndarray, T: int) -> tuple[float, np.ndarray]:
-    """The Dantzig–Wolfe master: min Σ w φ + cost(c) over convex weights w of each muscle's T columns
-    and controls c in bounds, s.t. equilibrium B w + E_c c = τ; (value, equilibrium multipliers)."""
-    import warnings
-
-    import cvxpy as cp
-    import scipy.sparse as sp
-
-    from physinv.certify.relaxation import CLARABEL_CERTIFY_OPTIONS
-
-    prog, tr = dual.prog, dual.prog.tr
-    J = prog.J
-    w = cp.Variable(T * J, nonneg=True)
-    lhs = B @ w
-    cost: Any = F @ w
-    cons = []
-    if prog.A:
-        c = cp.Variable(prog.K * prog.A)
-        Pc, Qc, Rc = dual.cost_c if dual.cost_c is not None else (np.zeros(c.size),) * 3
-        lhs = lhs + tr.eq_c @ c
-        cost = cost + cp.sum(cp.multiply(Pc, cp.square(c))) + Qc @ c + float(np.sum(Rc))
-        fl, fh = np.isfinite(prog.c_lo), np.isfinite(prog.c_hi)
-        if fl.any():
-            cons.append(c[np.flatnonzero(fl)] >= prog.c_lo[fl])
-        if fh.any():
-            cons.append(c[np.flatnonzero(fh)] <= prog.c_hi[fh])
-    eq = lhs == tr.eq_rhs
-    cons += [eq, sp.kron(np.ones((1, T)), sp.eye(J)) @ w == 1]
-    prob = cp.Problem(cp.Minimize(cost), cons)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        prob.solve(solver=cp.CLARABEL, **CLARABEL_CERTIFY_OPTIONS)
-    if prob.status != "optimal":
-        return float("nan"), np.zeros(tr.eq_rhs.size)
-    return float(prob.value), np.asarray(eq.dual_value, float)
-
-
-def ceiling(dual: ChainDual, lam0: np.ndarray, feasible_a: np.ndarray, *, iterations: int = 60,
-            time_limit_s: float = 600.0) -> DualCeiling:
-    """How high the chain dual can go: Dantzig–Wolfe column generation from λ0, the columns the DP's
-    trajectories (at their exact costs φ) and an exact feasible point's (``feasible_a``, e.g. Phase
-    II's: the master is feasible from the start). The master's optimum is over convex combinations of
-    points of the muscles' chain sets at costs ≥ their convex envelope, so it is ≥ the convexified
-    program's optimum = max_λ g(λ): an upper estimate of every bound the dual can give, which falls as
-    columns are added. Not for the periodic initial condition (its μ couples a(0) and a(K−1))."""
-    prog = dual.prog
-    if prog.initial == "periodic":
-        raise NotCovered("the dual's ceiling does not cover the periodic initial condition")
-    t0 = time.perf_counter()
-    K, J = prog.K, prog.J
-    Ea = dual.Ea
-    cols_of = [Ea[:, np.arange(K) * J + j] for j in range(J)]  # [m, K] per muscle
-
-    def column(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        X = np.asarray(a, float).reshape(K, J)
-        B = np.stack([cols_of[j] @ X[:, j] for j in range(J)], axis=1)  # [m, J]
-        return B, (dual.P * X * X + dual.Q * X + dual.R).sum(axis=0)
-
-    Bs, Fs = [], []
-    for a in (feasible_a,):
-        b, f = column(a)
-        Bs.append(b)
-        Fs.append(f)
-    lam, lower, upper, hist = np.asarray(lam0, float), -np.inf, np.inf, []
-    for _ in range(iterations):
-        g, _, _, traj, _ = dual.value(lam)
-        lower = max(lower, g)
-        b, f = column(traj)
-        Bs.append(b)
-        Fs.append(f)
-        value, lam_new = _master(dual, np.concatenate(Bs, axis=1), np.concatenate(Fs), len(Bs))
-        if np.isfinite(value):
-            upper = min(upper, value)
-            lam = lam_new
-        hist.append((lower, upper))
-        if time.perf_counter() - t0 > time_limit_s or upper - lower <= 1e-9 * abs(upper):
-            break
-    return DualCeiling(upper, lower, len(Bs), time.perf_counter() - t0, hist)
+@njit(cache=True)
+def _chain_dp(P, Q, R, g, p_lo, p_hi, first, last):  # pragma: no cover (compiled)
+    """Per muscle j (columns of P, Q, R [K, m]), the DP of ``ChainDual._chain``: V_0(q) = cost_0(q) +
+    first[j, q], V_k(q) = cost_k(q) + min over p in [p_lo(q), p_hi(q)] of V_k−1(p), cost_k(q) the
+    minimum of P a² + Q a + R over cell q (plus last[j]·a at k = K−1). The ranges are monotone in q
+    (both ends of the rate interval increase with a), so each minimum comes from a sliding-window deque:
+    O(n) per sample. Returns (minima [m], argmin trajectories [K, m])."""
+    K, m = P.shape
+    n = g.size - 1
+    val = np.empty(m)
+    traj = np.empty((K, m))
+    back = np.empty((K, n), np.int64)
+    V = np.empty(n)
+    W = np.empty(n)
+    dq = np.empty(n, np.int64)
+    for j in range(m):
+        for k in range(K):
+            p, qq, r = P[k, j], Q[k, j] + (last[j] if k == K - 1 else 0.0), R[k, j]
+            v = -qq / (2.0 * p) if p > 0 else (-np.inf if qq >= 0 else np.inf)
+            if k == 0:
+                for q in range(n):
+                    a = min(max(v, g[q]), g[q + 1])
+                    V[q] = p * a * a + qq * a + r + first[j, q]
+                continue
+            head, tail, nxt = 0, 0, 0
+            for q in range(n):
+                while nxt <= p_hi[q]:  # push the new predecessors, keeping the deque's values increasing
+                    while tail > head and V[dq[tail - 1]] >= V[nxt]:
+                        tail -= 1
+                    dq[tail] = nxt
+                    tail += 1
+                    nxt += 1
+                while tail > head and dq[head] < p_lo[q]:
+                    head += 1
+                if p_hi[q] < p_lo[q] or tail == head:
+                    W[q] = np.inf
+                    back[k, q] = 0
+                    continue
+                a = min(max(v, g[q]), g[q + 1])
+                W[q] = p * a * a + qq * a + r + V[dq[head]]
+                back[k, q] = dq[head]
+            V[:] = W
+        qb = int(np.argmin(V))
+        val[j] = V[qb]
+        for k in range(K - 1, -1, -1):
+            p, qq = P[k, j], Q[k, j] + (last[j] if k == K - 1 else 0.0)
+            v = -qq / (2.0 * p) if p > 0 else (-np.inf if qq >= 0 else np.inf)
+            traj[k, j] = min(max(v, g[qb]), g[qb + 1])
+            if k:
+                qb = back[k, qb]
+    return val, traj

@@ -94,6 +94,19 @@ class RateBounds:
     margin_max: float  # the largest cell margin m_C (1/s), for reports
     hull_cache: dict = field(default_factory=dict, repr=False)  # (i0, i1) -> hull vertices
 
+    def refined(self, width: float) -> "RateBounds":
+        """The same bounds on a finer grid: every cell wider than ``width`` split into equal sub-cells
+        no wider than it, L and U linearly interpolated. PL[L] and PL[U] are unchanged (the old points
+        are kept and the functions were linear between them), so the bounds stay valid; only
+        ``chain_dual``'s cells get narrower (its transitions allow up to a cell of slack per step)."""
+        n_sub = np.maximum(np.ceil(np.diff(self.x) / width).astype(int), 1)
+        t = np.concatenate([np.arange(k) / k for k in n_sub] + [np.ones(1)])
+        cell = np.concatenate([np.full(k, i) for i, k in enumerate(n_sub)] + [np.array([n_sub.size - 1])])
+        x = self.x[cell] + t * (self.x[cell + 1] - self.x[cell])
+        lower = self.lower[cell] + t * (self.lower[cell + 1] - self.lower[cell])
+        upper = self.upper[cell] + t * (self.upper[cell + 1] - self.upper[cell])
+        return RateBounds(x, lower, upper, self.u_lo, self.u_hi, self.margin_max)
+
     def index(self, x: np.ndarray, side: str = "below") -> np.ndarray:
         """Grid index at or below (``side`` "below") or at or above ("above") each x."""
         i = np.searchsorted(self.x, np.asarray(x, float), side="right") - 1 if side == "below" else \

@@ -40,7 +40,7 @@ def test_dual_values_are_below_the_global_optimum_for_any_multipliers():
     rng = np.random.default_rng(1)
     for _ in range(50):
         assert dual.value(rng.normal(0, 30, 2))[0] <= f_star
-    res = dual.maximize(rx.solve().equilibrium_dual, target=f_star, max_evaluations=100)
+    res = dual.maximize(rx.solve().equilibrium_dual, max_evaluations=100)
     assert res.lower_bound <= f_star and res.lower_bound >= res.history[0]
 
 
@@ -48,7 +48,7 @@ def test_dual_bound_below_the_grid_optimum_with_exact_zoh():
     blk = one_muscle(3, [0.7, 0.05, 0.3], Settings(activation="he", scheme="exact_zoh"))
     rx = Relaxation(exact_program(blk))
     lam = rx.solve().equilibrium_dual
-    assert ChainDual(rx).maximize(lam, target=1e9, max_evaluations=30).lower_bound <= three_sample_grid_optimum(blk)
+    assert ChainDual(rx).maximize(lam, max_evaluations=30).lower_bound <= three_sample_grid_optimum(blk)
 
 
 def test_periodic_dual_below_phase2_and_certificate_of_a_he_block():
@@ -66,7 +66,7 @@ def test_periodic_dual_below_phase2_and_certificate_of_a_he_block():
     root = rx.solve(references=(ph2.a,))
     chain = ChainDual(rx)
     lam0, mu0 = chain.start(root)
-    dual = chain.maximize(lam0, mu0=mu0, target=f2, max_evaluations=10)
+    dual = chain.maximize(lam0, mu0=mu0, max_evaluations=10)
     assert root.lower_bound <= f2 and dual.lower_bound <= f2
     cert = certify(blk, phase2=(f2, ph2.a, ph2.c))  # bound: the Lagrangian alone (cheap, every run's default)
     assert cert.status in ("certified", "bounded") and cert.method == "lagrangian" and cert.lower_bound <= f2
@@ -90,24 +90,50 @@ def test_certificate_of_a_nearly_convex_block_and_of_an_uncovered_cost():
     assert out.status == "not_covered" and "excitation" in out.message and np.isnan(out.lower_bound)
 
 
-def test_the_dual_ceiling_lies_above_every_dual_bound_and_below_phase2():
-    """He block: the Dantzig–Wolfe master's value (``ceiling``) is ≥ every g the subgradient ascent
-    finds (weak duality for the convexified program) and ≤ Phase II's objective (its column is in)."""
-    from physinv.certify.chain_dual import ceiling
-
+def test_the_bundle_climbs_and_finer_cells_raise_the_bound_below_phase2():
+    """He block: the bundle's bound is ≥ its start and ≤ Phase II's objective; on cells split to
+    1e-4 (the same valid rate bounds) it is higher still and still ≤ Phase II's; the compiled DP
+    gives the same value as the sliding minimum written out in numpy on a 3-sample toy."""
     problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
-    blk = PreparedBlock.whole(problem, Settings(activation="he"))
+    blk = PreparedBlock.whole(problem, Settings(activation="he", objective=Objective()))
     ph1 = blk.phase1().solve()
     ph2 = blk.phase2().solve(ph1.a, ph1.u, ph1.c, hot=True)
     f2 = ph2.report.objective
     rx = Relaxation(exact_program(blk))
     chain = ChainDual(rx)
     lam0, _ = chain.start(rx.solve(references=(ph2.a,)))
-    top = ceiling(chain, lam0, ph2.a, iterations=15)
-    climbed = chain.maximize(lam0, target=f2, max_evaluations=30)
-    assert top.lower <= top.upper <= f2 * (1 + 1e-7)
-    assert climbed.lower_bound <= top.upper + 1e-7 * abs(top.upper)
-    assert all(u2 <= u1 for (_, u1), (_, u2) in zip(top.history, top.history[1:]))  # the ceiling only falls
+    coarse = chain.maximize(lam0, max_evaluations=60)
+    fine = ChainDual(rx, width=1e-4).maximize(coarse.lam, max_evaluations=30)
+    assert coarse.history[0] <= coarse.lower_bound <= f2 and coarse.lower_bound == max(coarse.history)
+    assert coarse.lower_bound < fine.lower_bound <= f2
+    assert chain.groups[0][1].size < ChainDual(rx, width=1e-4).groups[0][1].size
+
+
+def test_compiled_chain_matches_a_brute_force_dp():
+    """``_chain_dp`` against the DP written with explicit minima over each predecessor range."""
+    from physinv.certify.chain_dual import _chain_dp
+
+    rng = np.random.default_rng(3)
+    K, m, n = 5, 3, 40
+    g = np.sort(np.concatenate([[0.0, 1.0], rng.uniform(0, 1, n - 1)]))
+    p_lo = np.sort(rng.integers(0, n, n)).astype(np.int64)
+    p_hi = np.maximum.accumulate(np.minimum(p_lo + rng.integers(-2, 12, n), n - 1)).astype(np.int64)
+    P, Q, R = rng.uniform(0, 2, (K, m)), rng.normal(0, 1, (K, m)), rng.normal(0, 1, (K, m))
+    first, last = np.where(rng.uniform(size=(m, n)) < 0.2, np.inf, 0.0), rng.normal(0, 1, m)
+    val, traj = _chain_dp(P, Q, R, g, p_lo, p_hi, first, last)
+    for j in range(m):
+        def cost(k, q):
+            qq = Q[k, j] + (last[j] if k == K - 1 else 0.0)
+            a = np.clip(-qq / (2 * P[k, j]), g[q], g[q + 1])
+            return P[k, j] * a * a + qq * a + R[k, j]
+        V = np.array([cost(0, q) + first[j, q] for q in range(n)])
+        for k in range(1, K):
+            V = np.array([cost(k, q) + (V[p_lo[q]:p_hi[q] + 1].min() if p_hi[q] >= p_lo[q] else np.inf)
+                          for q in range(n)])
+        assert val[j] == pytest.approx(V.min(), rel=1e-12, abs=1e-12)
+        x = traj[:, j]
+        total = sum(P[k, j] * x[k] ** 2 + (Q[k, j] + (last[j] if k == K - 1 else 0)) * x[k] + R[k, j] for k in range(K))
+        assert total == pytest.approx(val[j], rel=1e-9, abs=1e-9)  # the trajectory costs what the DP says
 
 
 def test_global_reports_a_better_point_only_when_it_is_lower_by_more_than_rounding():
