@@ -28,9 +28,9 @@ transition lets a trajectory gain up to a cell per step over the exact rate, so 
 falls below the exact one by an amount that shrinks with the cells. ``ChainDual(rx, width=w)`` runs the
 DP on the rate bounds' grid with every cell split to at most w (``RateBounds.refined``: the same
 valid bounds). Measured on the He 60 Hz study (40 muscles × 68 samples, 38.2873 the best point known),
-max over λ of g: 37.984 on the default grid (4499 cells), 38.135 at w = 1e-4 (12 499), 38.215 at
-2.5e-5 (42 499), 38.253 at 6.25e-6 (162 499 cells, 2.7 s per evaluation): the gap to 38.2873 falls
-about as the square root of w. The DP is compiled (numba): a sliding-window minimum over each
+max over λ of g: 37.984 on the default grid (4499 cells), 38.137 at w = 1e-4 (13 300), 38.220 at
+2.5e-5 (43 096), ≥ 38.253 at 6.25e-6 (162 920 cells, ~2 s per evaluation): the gap to 38.2873 falls
+about as the square root of w (benchmarks/results/certified_gap.md). The DP is compiled (numba): a sliding-window minimum over each
 cell's predecessor range, 45 ms per evaluation on the default grid where numpy's sparse tables took
 0.49 s. ``ChainDual.maximize`` climbs g by a proximal bundle method; every value it reports is a
 valid bound, the best one is kept.
@@ -310,7 +310,7 @@ def _chain_dp(P, Q, R, g, p_lo, p_hi, first, last):  # pragma: no cover (compile
     n = g.size - 1
     val = np.empty(m)
     traj = np.empty((K, m))
-    back = np.empty((K, n), np.int64)
+    back = np.empty((K, n), np.int32)  # 68 samples × 162 920 cells: 44 MB
     V = np.empty(n)
     W = np.empty(n)
     dq = np.empty(n, np.int64)
