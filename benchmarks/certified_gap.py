@@ -15,7 +15,10 @@ Cases (each block certified separately):
   the 80-muscle walking trial resampled to 60 Hz, 40 muscles × 68 samples, He activation 11/68 ms,
   Σ (F/Fmax)² + Σ reserve²: the default objective when that study ran);
 * ``gc5``: GC5 ss1 imported from its OpenSim files with the import defaults (as
-  ``benchmarks/phase1_hot_start.py imported_cases``), ``Settings()``.
+  ``benchmarks/phase1_hot_start.py imported_cases``), ``Settings()``;
+* ``compliant``: the demo's right leg with every tendon compliant under the affine contraction
+  (``--tendon-compliance all --contraction affine``, the compliant program the certificate covers; with
+  the tendon force a state, ``--contraction exact``, it is refused with the reason).
 
 Per block, in this one process: Phase I + Phase II as the pipeline runs them (``PreparedBlock.phase1().
 solve()``, ``phase2().solve`` warm-started with Phase I's multipliers; fresh programs each repeat,
@@ -47,7 +50,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 from benchmarks.common import DEFAULT_SHARED, git_state, machine_info, median_range, write_json  # noqa: E402
 
-CASES = ("demo", "gait10dof", "moco3dwalking", "he60", "gc5")
+CASES = ("demo", "gait10dof", "moco3dwalking", "he60", "gc5", "compliant")
 
 
 def case(name: str, shared: Path) -> tuple[Any, Any, list[str] | None]:
@@ -80,6 +83,8 @@ def case(name: str, shared: Path) -> tuple[Any, Any, list[str] | None]:
                               external_loads=ss1 / "PS_ngait_og_ss1_External_Forces.xml",
                               ground_forces="nearest_foot", lowpass=6.0)
         return Problem.from_arrays(arrays, name="gc5_ss1"), Settings(), None
+    if name == "compliant":
+        return Problem.load(default_trial_path()), Settings(tendon_compliance="all", contraction="affine"), ["right"]
     raise SystemExit(f"unknown case {name!r}; choose from {CASES}")
 
 

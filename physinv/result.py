@@ -114,7 +114,10 @@ def certificate_line(label: str, cert: dict[str, Any]) -> str:
         return (f"certificate {label}: lower bound {cert['lower_bound']:.8g} ({cert.get('method', '')}) <= global optimum "
                 f"<= objective {cert['phase2_objective']:.8g}: certified gap {cert['certified_gap']:.2e}, {status} "
                 f"({cert.get('bound_s', 0.0):.2f} s)"
-                + (f"; the global search found a better point, objective {cert['upper_bound']:.8g} (not the one written)"
+                + (f"; the global search found this better point (the hot start ended at "
+                   f"{cert['hot_start_objective']:.8g}, gap {cert['hot_start_certified_gap']:.2e})"
+                   if cert.get("written") == "better point" else
+                   f"; the global search found a better point, objective {cert['upper_bound']:.8g} (not the one written)"
                    if cert.get("upper_bound") is not None and cert["upper_bound"] < cert["phase2_objective"] else "")
                 + ("; --certify global tightens it (relaxation, chain dual, branch-and-bound within --certify-time-limit)"
                    if status == "bounded" and cert.get("mode") == "bound" else ""))

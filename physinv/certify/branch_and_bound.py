@@ -30,7 +30,7 @@ import numpy as np
 from physinv.certify.relaxation import CutPool, Relaxation
 from physinv.status import Status
 
-__all__ = ["BranchAndBoundResult", "branch_and_bound", "phase2_upper_bound"]
+__all__ = ["BranchAndBoundResult", "branch_and_bound", "phase2_from", "phase2_upper_bound"]
 
 Upper = Callable[[np.ndarray, np.ndarray], "tuple[float, np.ndarray, np.ndarray] | None"]
 """(a, c) of a relaxed point -> (objective, a, c) of an exact feasible point (a local optimum), or None."""
@@ -108,7 +108,13 @@ def branch_and_bound(rx: Relaxation, upper: Upper | None = None, *,
     best_f, best_a, best_c = incumbent if incumbent is not None else (np.inf, nan, np.full(rx.prog.K * rx.prog.A,
                                                                                             np.nan))
     lo0, hi0 = rx.full_ranges()
-    root = rx.solve(references=references, ranges=(lo0, hi0), **opts)
+    def left() -> dict[str, Any]:
+        """The relaxation's cut rounds stop at the search's time limit too (its bound stays valid)."""
+        if time_limit_s is None or "time_limit_s" in opts:
+            return opts
+        return {**opts, "time_limit_s": max(0.0, time_limit_s - (time.perf_counter() - t0))}
+
+    root = rx.solve(references=references, ranges=(lo0, hi0), **left())
     history: list[tuple[float, float, float]] = []
     if not root.success:
         return BranchAndBoundResult(Status.ERROR, "root_failed", float("nan"), best_f, best_a, best_c, 1,
@@ -157,7 +163,7 @@ def branch_and_bound(rx: Relaxation, upper: Upper | None = None, *,
         for lo_r, hi_r in ((node.lo[r], i), (i, node.hi[r])):
             lo, hi = node.lo.copy(), node.hi.copy()
             lo[r], hi[r] = lo_r, hi_r
-            sol = rx.solve(references=(node.z,), cuts=node.cuts.copy(), ranges=(lo, hi), **opts)
+            sol = rx.solve(references=(node.z,), cuts=node.cuts.copy(), ranges=(lo, hi), **left())
             nodes += 1
             if sol.status is Status.INFEASIBLE:
                 continue  # no exact point in this branch
@@ -173,10 +179,11 @@ def branch_and_bound(rx: Relaxation, upper: Upper | None = None, *,
     return BranchAndBoundResult(status, reason, lb, best_f, best_a, best_c, nodes, elapsed(), root.lower_bound, history)
 
 
-def phase2_upper_bound(block: Any) -> Upper:
-    """Phase II of ``block`` (``PreparedBlock.phase2()``) started from a relaxed point, as ``upper``:
+def phase2_from(block: Any) -> Callable[[np.ndarray, np.ndarray], Any]:
+    """Phase II of ``block`` (``PreparedBlock.phase2()``) started from activations a and controls c:
     the excitations come from the activations through the exact dynamics (backward Euler and the
-    trapezoidal rule, ``discretization.implied_excitation``; the held schemes start u = a)."""
+    trapezoidal rule, ``discretization.implied_excitation``; the held schemes start u = a). Returns
+    the ``Solution``."""
     from physinv.physiology import discretization
 
     ph2 = block.phase2()
@@ -185,13 +192,23 @@ def phase2_upper_bound(block: Any) -> Upper:
     ts = float(block.problem.sample_period)
     model = block.activation
 
-    def upper(a: np.ndarray, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+    def solve(a: np.ndarray, c: np.ndarray) -> Any:
         A = np.clip(np.asarray(a, float).reshape(prog_K, prog_J), 0.0, 1.0)
         U = A.copy()
         if s.scheme in ("backward_euler", "trapezoidal"):
             for k in range(prog_K - 1):  # trapezoidal needs u(k) for u(k+1): one step at a time
                 U[k + 1], _ = discretization.implied_excitation(model, s.scheme, A[k], A[k + 1], U[k], ts)
-        sol = ph2.solve(A.ravel(), U.ravel(), c, hot=True)
+        return ph2.solve(A.ravel(), U.ravel(), c, hot=True)
+
+    return solve
+
+
+def phase2_upper_bound(block: Any) -> Upper:
+    """``phase2_from(block)`` as ``upper``: (objective, a, c) of its local optimum, None if it fails."""
+    solve = phase2_from(block)
+
+    def upper(a: np.ndarray, c: np.ndarray) -> tuple[float, np.ndarray, np.ndarray] | None:
+        sol = solve(a, c)
         if not sol.report.success:
             return None
         return float(sol.report.objective), sol.a, sol.c

@@ -38,7 +38,7 @@ TOL = 1e-3
 tightens past the Lagrangian bound only where it leaves more. Measured
 (benchmarks/results/certified_gap.json): the demo and gait10dof legs ≤ 3e-6 and the imported
 moco3dwalking legs ≤ 6e-4 by the Lagrangian alone; GC5 ss1 (saturating muscles) 4.5e-3 by it, 1.9e-4
-with the chain dual; He 60 Hz 0.66 by it, 8.9e-4 by global's chain dual on refined grids in 85 s."""
+with the chain dual; He 60 Hz 0.66 by it, 9.5e-4 by global's chain dual on refined grids in 34 s."""
 
 BETTER = 1e-8
 """``global``'s exact points count as better than Phase II's only when lower by more than this, relative:
@@ -48,6 +48,10 @@ about that of it (imported gait10dof18musc right leg: 428.67101 both, reported a
 DUAL_SHARE = 0.9
 """In ``global`` mode the share of the time limit given to the chain dual (its grids in turn); the
 rest, and what it leaves, goes to branch-and-bound on the relaxation."""
+
+STALL = 0.02
+"""On every chain-dual grid but the finest, the bundle moves on to the next grid once the increase its
+columns still predict is ≤ this share of what the bound lacks (``ChainDual.maximize``'s ``stall``)."""
 
 REFINE_WIDTHS = (1e-4, 2.5e-5, 6.25e-6)
 """The cell widths (activation) of ``global``'s finer chain-dual grids, each tried once the one before
@@ -216,9 +220,10 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
 def _climb(dual: Any, rx: Any, lam0: np.ndarray, mu0: np.ndarray, incumbent: tuple, tol: float, upper: Any,
            c_start: np.ndarray, *, t_end: float) -> tuple[float, dict[str, Any], tuple]:
     """``global``'s chain dual: maximized on the default grid, then on finer ones (``REFINE_WIDTHS``)
-    while the one before has converged and the bound is short of the incumbent by more than ``tol``,
-    each started at the last multipliers; after each grid, Phase II from its DP trajectories and
-    ``c_start`` (``upper``) may lower the incumbent. (best bound, details per grid, incumbent)."""
+    while the one before has converged (or stalled: ``STALL``) and the bound is short of the incumbent
+    by more than ``tol``, each started at the last multipliers; after each grid, Phase II from its DP
+    trajectories and ``c_start`` (``upper``) may lower the incumbent. (best bound, details per grid,
+    incumbent)."""
     from physinv.certify.chain_dual import ChainDual
 
     value, levels = -np.inf, []
@@ -228,7 +233,9 @@ def _climb(dual: Any, rx: Any, lam0: np.ndarray, mu0: np.ndarray, incumbent: tup
             break
         d = dual if width is None else ChainDual(rx, width=width)
         stop = incumbent[0] - tol * abs(incumbent[0])
-        res = d.maximize(lam, mu0=mu, stop=stop, time_limit_s=max(0.0, t_end - time.perf_counter()))
+        last = width == REFINE_WIDTHS[-1]
+        res = d.maximize(lam, mu0=mu, stop=stop, time_limit_s=max(0.0, t_end - time.perf_counter()),
+                         max_evaluations=100_000, stall=0.0 if last else STALL)
         levels.append({"cell_width": width, "cells": int(d.groups[0][1].size - 1), "lower_bound": res.lower_bound,
                        "evaluations": res.evaluations, "converged": res.converged, "wall_s": res.wall_s})
         lam, mu = res.lam, res.mu

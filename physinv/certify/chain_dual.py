@@ -68,7 +68,7 @@ class DualResult:
     evaluations: int
     wall_s: float
     history: list[float] = field(default_factory=list)
-    traj: np.ndarray | None = None  # the muscles' DP trajectories [K, J] at the best multipliers
+    traj: np.ndarray | None = None  # the muscles' DP trajectories [K*J] at the best multipliers
     converged: bool = False  # the bundle's predicted increase fell below its tolerance
 
 
@@ -197,15 +197,16 @@ class ChainDual:
         return B, (self.P * X * X + self.Q * X + self.R).sum(axis=0)
 
     def maximize(self, lam0: np.ndarray, *, mu0: np.ndarray | None = None, stop: float = np.inf,
-                 time_limit_s: float = 60.0, max_evaluations: int = 200, tol: float = 1e-6, step: float = 10.0
-                 ) -> DualResult:
+                 time_limit_s: float = 60.0, max_evaluations: int = 200, tol: float = 1e-6, step: float = 10.0,
+                 stall: float = 0.0) -> DualResult:
         """Maximize g from (λ0, μ0) by a proximal bundle method: each muscle keeps the DP trajectories met
         so far as columns; a master QP (Clarabel) over convex combinations of each muscle's columns and
         the controls, with a proximal term (step t) around the current centre, gives the next (λ, μ) =
         centre + t·(coupling residual); the centre moves when g rises by ≥ 10 % of the increase the
         columns predict (t doubles at ≥ 50 %, halves otherwise). Converged when the predicted increase
-        is ≤ ``tol``·max(1, |g|): no multiplier gives more than that above the centre on these columns.
-        Stops at ``stop``, ``time_limit_s`` or ``max_evaluations``. Every value is a valid bound; the
+        is ≤ ``tol``·max(1, |g|) (no multiplier gives more than that above the centre on these columns)
+        or, with a finite ``stop``, ≤ ``stall``·(stop − g) (what is left to gain here is small beside
+        what is missing). Stops at ``stop``, ``time_limit_s`` or ``max_evaluations``. Every value is a valid bound; the
         best is kept. Measured on the He 60 Hz study (40 muscles × 68 samples, default grid): 37.984 in
         66 evaluations, 30 s, where Polyak-step subgradient ascent had reached 37.971 in 116."""
         import clarabel
@@ -275,7 +276,7 @@ class ChainDual:
             model = sum(float(per[own == j].min()) for j in range(J)) - float(y_new @ rhs)
             model += self._controls(split(y_new)[0])[0]
             predicted = model - g_c
-            if predicted <= tol * max(1.0, abs(g_c)):
+            if predicted <= max(tol * max(1.0, abs(g_c)), stall * (stop - g_c) if np.isfinite(stop) else 0.0):
                 converged = True
                 break
             g_new, traj, _ = evaluate(y_new)
