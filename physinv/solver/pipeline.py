@@ -170,7 +170,8 @@ def _solve_block(blk: PreparedBlock) -> BlockOutcome:
         fin = sols[key] = _better_point(blk, fin, better, certificate)
         reports[key] = fin.report
     result = _block_result(blk, fin, key, reports, ph2_problem, ident, infeasible, lin)
-    result.certificate = certificate
+    if certificate is not None:
+        result.certificate = certificate
     return BlockOutcome(result, sols, blk.tendon_columns)
 
 
