@@ -100,8 +100,9 @@ class RateBounds:
         are kept and the functions were linear between them), so the bounds stay valid; only
         ``chain_dual``'s cells get narrower (its transitions allow up to a cell of slack per step)."""
         n_sub = np.maximum(np.ceil(np.diff(self.x) / width).astype(int), 1)
-        t = np.concatenate([np.arange(k) / k for k in n_sub] + [np.ones(1)])
-        cell = np.concatenate([np.full(k, i) for i, k in enumerate(n_sub)] + [np.array([n_sub.size - 1])])
+        cell = np.append(np.repeat(np.arange(n_sub.size), n_sub), n_sub.size - 1)  # each new point's old cell
+        first = np.repeat(np.cumsum(n_sub) - n_sub, n_sub)  # index of that cell's first new point
+        t = np.append((np.arange(first.size) - first) / np.repeat(n_sub, n_sub), 1.0)
         x = self.x[cell] + t * (self.x[cell + 1] - self.x[cell])
         lower = self.lower[cell] + t * (self.lower[cell + 1] - self.lower[cell])
         upper = self.upper[cell] + t * (self.upper[cell + 1] - self.upper[cell])

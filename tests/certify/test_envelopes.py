@@ -65,3 +65,18 @@ def test_lower_hull_of_points():
     x = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
     y = np.array([0.0, -1.0, 0.5, -0.5, 2.0])
     assert lower_hull(x, y).tolist() == [0, 1, 3, 4]
+
+
+def test_refined_bounds_are_the_same_functions_on_narrower_cells():
+    """``RateBounds.refined``: the old grid points kept, no cell wider than asked (or than it was), the
+    new points on the old piecewise-linear bounds, so every exact rate stays inside them."""
+    b = rate_bounds(MODELS["he"], "backward_euler", 1 / 60, 0.01, 1.0, x_points=401, u_points=101)
+    r = b.refined(2.5e-4)
+    assert np.all(np.isin(b.x, r.x)) and np.all(np.diff(r.x) > 0)
+    assert np.all(np.diff(r.x) <= 2.5e-4 * (1 + 1e-9))
+    for old, new in ((b.lower, r.lower), (b.upper, r.upper)):
+        assert np.allclose(new, np.interp(r.x, b.x, old), rtol=0, atol=1e-12)
+    R = rate_function(MODELS["he"], "backward_euler", 1 / 60)
+    rng = np.random.default_rng(2)
+    x, u = rng.uniform(0, 1, 100_000), rng.uniform(0.01, 1.0, 100_000)
+    assert np.all(R(x, u) >= np.interp(x, r.x, r.lower)) and np.all(R(x, u) <= np.interp(x, r.x, r.upper))
