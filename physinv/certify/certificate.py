@@ -74,6 +74,13 @@ class Certificate:
     details: dict[str, Any] = field(default_factory=dict)
     a: np.ndarray | None = field(default=None, repr=False)  # the best exact point, when better than Phase II's
     c: np.ndarray | None = field(default=None, repr=False)
+    written: str = ""  # the pipeline's: "better point" when that point is the solution written, else why not
+    hot_start_objective: float = float("nan")  # the hot start's Phase II objective once the better point is written
+
+    def write_better_point(self, objective: float) -> None:
+        """The better point, re-converged to ``objective``, is the solution written: the certificate now
+        describes it (``phase2_objective``, ``certified_gap``), the hot start's objective kept beside it."""
+        self.hot_start_objective, self.phase2_objective, self.written = self.phase2_objective, objective, "better point"
 
     @property
     def certified_gap(self) -> float:
@@ -86,8 +93,13 @@ class Certificate:
         return _gap(self.upper_bound, self.lower_bound)
 
     def to_dict(self) -> dict[str, Any]:
-        d = {k: v for k, v in asdict(self).items() if k not in ("a", "c")}
+        d = {k: v for k, v in asdict(self).items() if k not in ("a", "c", "written", "hot_start_objective")}
         d.update(status=Certification(self.status).value, certified_gap=self.certified_gap, gap=self.gap)
+        if self.written:
+            d["written"] = self.written
+        if np.isfinite(self.hot_start_objective):
+            d.update(hot_start_objective=self.hot_start_objective,
+                     hot_start_certified_gap=_gap(self.hot_start_objective, self.lower_bound))
         return d
 
 
@@ -169,6 +181,10 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
             offer(root.lower_bound, "relaxation")
         else:
             cert.message = f"the relaxation ended {root.status}"
+    if mode == "global" and upper is None and root is not None and root.success and not done():
+        from physinv.certify.branch_and_bound import phase2_upper_bound
+
+        upper = phase2_upper_bound(block)  # the upper bounds of steps 3 and 4
     if dual is not None and root is not None and root.success and not done():
         # 3. the chain dual at the multipliers of the relaxation localized around Phase II's point
         loc = rx.solve(references=(a2,), ranges=_local_ranges(rx, rx.z_of(a2)))
@@ -177,10 +193,6 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
             value = dual.value(lam0, mu0)[0]
             info: dict[str, Any] = {"lower_bound": value, "evaluations": 1}
         else:
-            if upper is None:
-                from physinv.certify.branch_and_bound import phase2_upper_bound
-
-                upper = phase2_upper_bound(block)
             value, info, incumbent = _climb(dual, rx, lam0, mu0, incumbent, tol, upper, c2,
                                             t_end=time.perf_counter() + DUAL_SHARE * max(0.0, deadline - time.perf_counter()))
         cert.details["chain_dual"] = info
@@ -193,10 +205,9 @@ def certify(block: Any, *, phase2: tuple[float, np.ndarray, np.ndarray], mode: s
                 offer(more.lower_bound, "relaxation")
     if mode == "global" and root is not None and root.success and not done():
         # 4. branch-and-bound on the relaxation for the time left
-        from physinv.certify.branch_and_bound import branch_and_bound, phase2_upper_bound
+        from physinv.certify.branch_and_bound import branch_and_bound
 
-        up = upper if upper is not None else phase2_upper_bound(block)
-        bb = branch_and_bound(rx, up, incumbent=incumbent, references=(a2,), tol=tol,
+        bb = branch_and_bound(rx, upper, incumbent=incumbent, references=(a2,), tol=tol,
                               time_limit_s=max(0.0, deadline - time.perf_counter()), known_bound=best[0])
         cert.details["branch_and_bound"] = {"status": bb.status, "reason": bb.reason, "lower_bound": bb.lower_bound,
                                             "nodes": bb.nodes, "wall_s": bb.wall_s, "root_bound": bb.root_bound}

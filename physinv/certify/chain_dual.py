@@ -94,7 +94,7 @@ class ChainDual:
             js = np.flatnonzero(muscle_group == g)
             if js.size:
                 b = b if width is None else b.refined(width)
-                self.groups.append((js, b.x, *self._predecessors(b)))
+                self.groups.append((js, b.x, *self._predecessors(b), self._first_cells(js, b.x)))
         self.Ea = prog.tr.eq_a.tocsc()
         self.Ec = prog.tr.eq_c.tocsc() if prog.A else None
 
@@ -103,6 +103,14 @@ class ChainDual:
         out = np.full(self.prog.J, -1)
         out[rel.muscle] = rel.group
         return out
+
+    def _first_cells(self, js: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """[len(js), n cells] cost offsets of a(0)'s cells: the steady condition a(0) ∈ [u_lo, u_hi]
+        excludes (inf) the cells outside it; the others add nothing."""
+        if self.prog.initial != "steady":
+            return np.zeros((js.size, g.size - 1))
+        ulo, uhi = self.prog.u_lo[js][:, None], self.prog.u_hi[js][:, None]
+        return np.where((g[None, 1:] >= ulo) & (g[None, :-1] <= uhi), 0.0, np.inf)
 
     def _predecessors(self, b: Any) -> tuple[np.ndarray, np.ndarray]:
         """(P_lo, P_hi) [n cells]: the cells at k−1 that may precede each cell at k."""
@@ -134,34 +142,22 @@ class ChainDual:
         return _chain_dp(f64(self.P[:, js]), f64(self.Q[:, js] + pi), f64(self.R[:, js]), f64(g), p_lo, p_hi,
                          f64(first), f64(last))
 
-    def value(self, lam: np.ndarray, mu: np.ndarray | None = None
-              ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(g(λ, μ), its supergradient in λ [K*N] and μ [J], the muscles' argmin trajectories [K*J] and
-        the actuator controls' minimizers [K*A])."""
+    def value(self, lam: np.ndarray, mu: np.ndarray | None = None) -> tuple[float, np.ndarray, np.ndarray]:
+        """(g(λ, μ), the muscles' argmin trajectories [K*J], the actuator controls' minimizers [K*A])."""
         prog, tr = self.prog, self.prog.tr
         K, J = prog.K, prog.J
-        periodic = prog.initial == "periodic"
-        mu = np.zeros(J) if mu is None or not periodic else np.asarray(mu, float)
+        mu = np.zeros(J) if mu is None or prog.initial != "periodic" else np.asarray(mu, float)
         pi = (self.Ea.T @ lam).reshape(K, J)
         total = -float(lam @ tr.eq_rhs)
         traj = np.empty((K, J))
-        for js, g, p_lo, p_hi in self.groups:
-            first = np.zeros((js.size, g.size - 1))
-            if prog.initial == "steady":
-                ulo, uhi = prog.u_lo[js][:, None], prog.u_hi[js][:, None]
-                first = np.where((g[None, 1:] >= ulo) & (g[None, :-1] <= uhi), 0.0, np.inf)
+        for js, g, p_lo, p_hi, first in self.groups:
             pik = pi[:, js].copy()
             pik[0] += mu[js]  # μ (a(0) − a(K−1))
             val, tj = self._chain(js, g, p_lo, p_hi, pik, first, -mu[js])
             total += float(np.sum(val - PAD * (1.0 + np.abs(val))))
             traj[:, js] = tj
         value_c, c = self._controls(lam)
-        if not np.isfinite(value_c):
-            return -np.inf, np.zeros_like(lam), np.zeros(J), traj.ravel(), c
-        total += value_c
-        sub = tr.eq_a @ traj.ravel() + (tr.eq_c @ c if prog.A else 0.0) - tr.eq_rhs
-        sub_mu = traj[0] - traj[-1] if periodic else np.zeros(J)
-        return total, sub, sub_mu, traj.ravel(), c
+        return (total + value_c if np.isfinite(value_c) else -np.inf), traj.ravel(), c
 
     def start(self, sol: Any) -> tuple[np.ndarray, np.ndarray]:
         """(λ, μ) from a solved relaxation (``RelaxationSolution``): its equilibrium multipliers and, for
@@ -225,11 +221,11 @@ class ChainDual:
         Pc, Qc, Rc = self.cost_c if (C and self.cost_c is not None) else (np.zeros(C),) * 3
         fl, fh = (np.isfinite(prog.c_lo), np.isfinite(prog.c_hi)) if C else (np.zeros(0, bool),) * 2
 
-        def evaluate(yy: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-            v, _, _, traj, c = self.value(*split(yy))
-            return v, traj, c
+        def evaluate(yy: np.ndarray) -> tuple[float, np.ndarray]:
+            v, traj, _ = self.value(*split(yy))
+            return v, traj
 
-        g_c, traj, c_best = evaluate(y)
+        g_c, traj = evaluate(y)
         best = (g_c, y.copy(), traj)
         cols_B, cols_F, owner = [], [], []
 
@@ -279,7 +275,7 @@ class ChainDual:
             if predicted <= max(tol * max(1.0, abs(g_c)), stall * (stop - g_c) if np.isfinite(stop) else 0.0):
                 converged = True
                 break
-            g_new, traj, _ = evaluate(y_new)
+            g_new, traj = evaluate(y_new)
             evals += 1
             hist.append(g_new)
             if g_new > best[0]:

@@ -164,14 +164,13 @@ def _solve_block(blk: PreparedBlock) -> BlockOutcome:
             _with_terms(tr, s)
     key = final_phase(sols, reports)
     fin = sols[key]
-    certificate = _certificate(blk, fin, key) if settings.certify != "none" else None
-    better = certificate.pop("better_point", None) if certificate is not None else None
-    if better is not None:
-        fin = sols[key] = _better_point(blk, fin, better, certificate)
+    cert = _certificate(blk, fin, key) if settings.certify != "none" else None
+    if cert is not None and not isinstance(cert, dict) and cert.a is not None:
+        fin = sols[key] = _better_point(blk, fin, cert)
         reports[key] = fin.report
     result = _block_result(blk, fin, key, reports, ph2_problem, ident, infeasible, lin)
-    if certificate is not None:
-        result.certificate = certificate
+    if cert is not None:
+        result.certificate = cert if isinstance(cert, dict) else cert.to_dict()
     return BlockOutcome(result, sols, blk.tendon_columns)
 
 
@@ -182,31 +181,26 @@ def _with_terms(tr: Transcription, s: Solution) -> None:
         s.report.details["emg_scales"] = scales_of(tr.weights.emg, s.s)
 
 
-def _better_point(blk: PreparedBlock, fin: Solution, point: tuple[np.ndarray, np.ndarray],
-                  certificate: dict[str, Any]) -> Solution:
-    """Phase II from the better exact point (a, c) that ``--certify global`` found: the solution written,
-    its report keeping the hot start's objective; the hot start's solution stays when that solve does
-    not end lower. ``certificate["written"]`` says which."""
+def _better_point(blk: PreparedBlock, fin: Solution, cert: Any) -> Solution:
+    """Phase II from the better exact point (``cert.a``, ``cert.c``) that ``--certify global`` found: the
+    solution written, its report keeping the hot start's objective; the hot start's solution stays
+    when that solve does not end lower. ``cert.written`` says which."""
     from physinv.certify.branch_and_bound import phase2_from
 
-    sol = phase2_from(blk)(*point)
+    sol = phase2_from(blk)(cert.a, cert.c)
     if not (sol.report.success and sol.report.objective < fin.report.objective):
-        certificate["written"] = "hot start (the better point did not re-converge lower)"
+        cert.written = "hot start (the better point did not re-converge lower)"
         return fin
     _with_terms(blk.transcription, sol)
     sol.report.details["hot_start_objective"] = fin.report.objective
-    # the certificate then describes the solution written; the hot start's figures stay beside it
-    certificate.update(written="better point", hot_start_objective=certificate["phase2_objective"],
-                       hot_start_certified_gap=certificate["certified_gap"],
-                       phase2_objective=sol.report.objective,
-                       certified_gap=(sol.report.objective - certificate["lower_bound"]) / abs(sol.report.objective))
+    cert.write_better_point(sol.report.objective)
     return sol
 
 
-def _certificate(blk: PreparedBlock, fin: Solution, key: Phase) -> dict[str, Any]:
-    """``Certificate.to_dict()`` of the block's Phase II solution (``Settings.certify``), with
-    ``"better_point"`` (a, c) when global found a better exact point; a block without a
-    converged Phase II solution, or whose certificate fails, gets the status and why."""
+def _certificate(blk: PreparedBlock, fin: Solution, key: Phase) -> Any:
+    """The ``physinv.certify.Certificate`` of the block's Phase II solution (``Settings.certify``); a
+    block without a converged Phase II solution, or whose certificate fails, gets a dict with the
+    status and why."""
     from physinv.certify import certify
     from physinv.status import Certification
 
@@ -222,10 +216,7 @@ def _certificate(blk: PreparedBlock, fin: Solution, key: Phase) -> dict[str, Any
     except Exception as exc:  # the solve stands; a certificate that could not be computed says why
         return {"block": blk.label, "mode": s.certify, "status": Certification.ERROR.value,
                 "message": f"block {blk.label!r}: the certificate failed: {type(exc).__name__}: {exc}"}
-    out = cert.to_dict()
-    if cert.a is not None:  # global found a better exact point: the caller writes it (``_better_point``)
-        out["better_point"] = (cert.a, cert.c)
-    return out
+    return cert
 
 
 def _block_result(blk: PreparedBlock, fin: Solution, key: Phase, reports: dict[Phase, PhaseReport], ph2_problem: Any,

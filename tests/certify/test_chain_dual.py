@@ -22,7 +22,7 @@ def test_every_exact_step_is_a_kept_transition(activation, scheme):
     """100 000 random exact steps a(k−1) → a(k): the cell of a(k−1) is in the predecessor range of a(k)'s."""
     blk = one_muscle(3, [0.5, 0.5, 0.5], Settings(activation=activation, scheme=scheme))
     dual = ChainDual(Relaxation(exact_program(blk)))
-    _, g, p_lo, p_hi = dual.groups[0]
+    _, g, p_lo, p_hi, _ = dual.groups[0]
     rng = np.random.default_rng(0)
     a0, u0 = rng.uniform(0, 1, 100_000) ** 2, rng.uniform(0.01, 1, 100_000)
     a1 = discretization.step(blk.activation, scheme, a0, u0, u0, blk.problem.sample_period)

@@ -34,14 +34,22 @@ def test_global_certifies_the_he60_study_and_writes_the_better_point():
 def test_a_better_point_that_does_not_reconverge_lower_keeps_the_hot_start():
     """``_better_point`` from the hot start's own point: Phase II ends at the same objective, not lower,
     so the hot start's solution is written and the certificate says so (nothing else changes)."""
+    from physinv.certify.certificate import Certificate
     from physinv.experiments.synthetic import make_problem
     from physinv.solver.pipeline import _better_point
+    from physinv.status import Certification
     from physinv.solver.prepare import PreparedBlock
 
     problem = make_problem(8, 30, 2, 60.0, seed=4, reserves=50.0).problem
     blk = PreparedBlock.whole(problem, Settings(activation="he", objective=Objective()))
     ph1 = blk.phase1().solve()
     fin = blk.phase2().solve(ph1.a, ph1.u, ph1.c, hot=True)
-    cert = {"phase2_objective": fin.report.objective, "certified_gap": 1e-2, "lower_bound": 0.99 * fin.report.objective}
-    assert _better_point(blk, fin, (fin.a, fin.c), cert) is fin
-    assert cert["written"].startswith("hot start") and cert["phase2_objective"] == fin.report.objective
+    f = fin.report.objective
+    cert = Certificate("all", "global", Certification.CERTIFIED, f, 0.99 * f, f, 0.0, a=fin.a, c=fin.c)
+    assert _better_point(blk, fin, cert) is fin
+    d = cert.to_dict()
+    assert d["written"].startswith("hot start") and d["phase2_objective"] == f and "hot_start_objective" not in d
+    cert.write_better_point(0.995 * f)  # as when it re-converges lower: the certificate describes that point
+    d = cert.to_dict()
+    assert d["hot_start_objective"] == f and d["certified_gap"] == pytest.approx(1 - 0.99 / 0.995)
+    assert d["hot_start_certified_gap"] == pytest.approx(0.01)
